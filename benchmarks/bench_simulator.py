@@ -38,13 +38,25 @@ def experiment() -> LiftExperiment:
                                    duration_s=e["duration_s"])
 
 
+LAST_TIMES: list[float] = []
+
+
 def timed(fn, repeats: int) -> tuple[float, object]:
+    """Median wall time of ``fn`` over ``repeats`` calls (all times kept in LAST_TIMES)."""
     ts, out = [], None
     for _ in range(repeats):
         t0 = time.perf_counter()
         out = fn()
         ts.append(time.perf_counter() - t0)
+    LAST_TIMES[:] = ts
     return float(np.median(ts)), out
+
+
+def spread_ms(ts: list[float]) -> dict:
+    """Spread of the timings: the machine is shared, so the median alone can mislead."""
+    a = 1e3 * np.asarray(ts)
+    return {"min_ms": float(a.min()), "p25_ms": float(np.percentile(a, 25)), "p75_ms": float(np.percentile(a, 75)),
+            "max_ms": float(a.max())}
 
 
 def child_plain_radau(repeats: int) -> None:
@@ -57,7 +69,7 @@ def child_plain_radau(repeats: int) -> None:
 
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeats", type=int, default=50)
+    ap.add_argument("--repeats", type=int, default=500)
     ap.add_argument("--baseline-repeats", type=int, default=3)
     ap.add_argument("--batch", type=int, default=200)
     ap.add_argument("--child", action="store_true", help=argparse.SUPPRESS)
@@ -71,7 +83,9 @@ def main() -> int:
     simulate_batch([p, p], exp)
     n_samples = exp.sample_times_s().size
 
+    load_before = os.getloadavg()
     t_sim, r = timed(lambda: simulate(p, exp, rtol=RTOL), args.repeats)
+    sim_spread = spread_ms(LAST_TIMES)
     t_full, _ = timed(lambda: simulate(p, exp, rtol=RTOL).frame, max(5, args.repeats // 5))
 
     out_path = HERE / "results" / "_plain_radau_states.npy"
@@ -106,8 +120,9 @@ def main() -> int:
     res = {
         "experiment": EXPERIMENT, "rtol": RTOL, "samples": int(n_samples), "repeats": args.repeats,
         "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine(),
-                    "cpu_count": os.cpu_count()},
-        "rodas4": {"median_ms": 1e3 * t_sim, "median_ms_with_dataframe": 1e3 * t_full, **r.stats},
+                    "cpu_count": os.cpu_count(), "load_average_1min_before": load_before[0],
+                    "load_average_1min_after": os.getloadavg()[0]},
+        "rodas4": {"median_ms": 1e3 * t_sim, **sim_spread, "median_ms_with_dataframe": 1e3 * t_full, **r.stats},
         "scipy_radau_plain_python": {"median_ms": 1e3 * plain["median_s"], "steps": plain["steps"],
                                      "rhs_evaluations": plain["rhs_evaluations"]},
         "scipy_radau_numba_rhs_jac": {"median_ms": 1e3 * t_radau_jit, **r_radau.stats},
@@ -130,6 +145,8 @@ def main() -> int:
     print(f"{'solver':40s} {'median ms':>10s} {'steps':>7s}")
     for name, ms, steps in rows:
         print(f"{name:40s} {ms:10.3f} {steps:7d}")
+    print(f"RODAS4 spread: min {sim_spread['min_ms']:.3f}  p25 {sim_spread['p25_ms']:.3f}  "
+          f"p75 {sim_spread['p75_ms']:.3f} ms; load average {load_before[0]:.2f} before")
     print(f"speed-up vs plain Radau: {res['speedup_vs_plain_radau']:.1f}x")
     for name, e in errors.items():
         print(f"max rel error {name:16s} RODAS4 {e['rodas4']:.2e}  plain Radau {e['scipy_radau_plain']:.2e}  "

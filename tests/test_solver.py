@@ -12,6 +12,7 @@ from hafo_id.circuit.rhs import evaluate
 from hafo_id.effects import EFFECTS
 from hafo_id.parameters import Parameters, load_parameters, save_parameters
 from hafo_id.solvers import STATE_SCALE, SimulationError, simulate, simulate_batch, simulate_scipy
+from hafo_id.solvers.linalg import JACOBIAN_PATTERN, factor, solve
 
 P = load_parameters()
 EXP = LiftExperiment.from_test_point(1400, 80)
@@ -41,6 +42,35 @@ def test_analytic_jacobian_matches_finite_differences(relief, effects):
             num[:, k] = (d1 - d2) / (2 * h)
         scale = np.abs(num).max(axis=1, keepdims=True) + 1e-30
         assert np.max(np.abs(jac - num) / scale) < 1e-5
+        # the structured solver relies on the pattern: nothing outside it, neither in
+        # the analytic Jacobian nor in the right-hand side's actual dependence
+        outside = np.ones((7, 7), dtype=bool)
+        for r, c in JACOBIAN_PATTERN:
+            outside[r, c] = False
+        assert np.all(jac[outside] == 0.0)
+        assert np.all(num[outside] == 0.0)
+
+
+@pytest.mark.parametrize("effects", [None, ALL_ON])
+def test_structured_iteration_matrix_solve_equals_dense_lu(effects):
+    """linalg.factor/solve on E = I/(h gamma) - J gives numpy's dense solution, for
+    the circuit's Jacobians at the test states and step sizes from 1e-9 s to 10 s."""
+    p = pack(P, EXP, effects)
+    dy, jac, aux = np.empty(7), np.empty((7, 7)), np.empty(1)
+    rng = np.random.default_rng(3)
+    for y in STATES:
+        evaluate(0.7, 0.7, y, p, dy, jac, True, aux, False)
+        for h in (1e-9, 1e-6, 1e-4, 1e-2, 1.0, 10.0):
+            e = np.eye(7) / (0.25 * h) - jac
+            b = rng.normal(size=7) * STATE_SCALE
+            ref = np.linalg.solve(e, b)
+            fac, core, piv, u = e.copy(), np.empty((4, 4)), np.empty(4, dtype=np.int64), np.empty(4)
+            assert factor(fac, core, piv)
+            x = b.copy()
+            solve(fac, core, piv, x, u)
+            # componentwise: the unscaled matrix's condition number (up to 1e19) says
+            # nothing about the states' own scales; measured agreement is <= 2e-11
+            assert np.allclose(x, ref, rtol=1e-9, atol=0.0), (h, x, ref)
 
 
 def test_tolerance_convergence_and_stats():

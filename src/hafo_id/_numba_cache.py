@@ -26,6 +26,7 @@ def source_hash() -> str:
         for f in sorted((root / layer).glob("*.py")):
             h.update(f.name.encode())
             h.update(f.read_bytes())
+    h.update((root / "_jit.py").read_bytes())
     return h.hexdigest()[:16]
 
 

@@ -20,6 +20,9 @@ _CAP_MODES = {"check_valve": L.CAP_CHECK_VALVE, "tank": L.CAP_TANK, "blocked": L
 
 #: parameters copied unchanged (same name in the parameter set and the vector)
 _DIRECT = [s for s in L.SLOTS if s in set(Parameters.__dataclass_fields__)]
+#: slot name -> index in the vector, and the set of slot names (checked on every pack)
+_INDEX = {n: getattr(L, "P_" + n.upper()) for n in L.SLOTS}
+_SLOT_SET = frozenset(L.SLOTS)
 
 
 def base_slots(params: Parameters) -> dict[str, float]:
@@ -58,13 +61,12 @@ def pack(params: Parameters, experiment: LiftExperiment, effects: EffectsSpec = 
     s["command_start_s"] = experiment.command_start_s
     s["command_ramp_rate_rad_s2"] = experiment.command_ramp_rate_rad_s2 or 0.0
     s["duration_s"] = experiment.duration_s
-    missing = [n for n in L.SLOTS if n not in s]
-    extra = [n for n in s if n not in L.SLOTS]
-    if missing or extra:
+    if s.keys() != _SLOT_SET:
+        missing = sorted(_SLOT_SET - s.keys())
+        extra = sorted(s.keys() - _SLOT_SET)
         raise RuntimeError(f"parameter vector layout mismatch: missing {missing}, unexpected {extra}")
     vec = np.empty(L.N_PARAMS)
-    for k, v in s.items():
-        vec[getattr(L, "P_" + k.upper())] = v
+    vec[[_INDEX[k] for k in s]] = list(s.values())
     return vec
 
 

@@ -23,8 +23,7 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from hafo_id._jit import kernel
 from hafo_id.circuit.layout import (
     A_ACCELERATION_M_S2,
     A_BULK_MODULUS_CAP_PA,
@@ -172,7 +171,7 @@ from hafo_id.effects.seal_friction import seal_friction_force_N
 SEAL_FILM_SPEED_SMOOTHING_M_S = 1e-4
 
 
-@njit(cache=True)
+@kernel
 def speed_command(t, t_region, p):
     """Commanded speed and its time derivative.  ``t_region`` picks the branch of the
     piecewise command (the integrator passes a time inside the current segment, so a
@@ -189,7 +188,7 @@ def speed_command(t, t_region, p):
     return math.copysign(rate * (t - t0), w), math.copysign(rate, w)
 
 
-@njit(cache=True)
+@kernel
 def solve_pump_pipe(speed, p_rod, p_cap, p):
     """Pump flow through the pipe (algebraic loop).  Returns
     (Q, dQ/dw, dQ/dp_R, dQ/dp_C, dp_pipe, d dp_pipe/dQ)."""
@@ -226,7 +225,7 @@ def solve_pump_pipe(speed, p_rod, p_cap, p):
     return q, dq_dw / gp, dq_ddp / gp, -dq_ddp / gp, drop, ddrop
 
 
-@njit(cache=True)
+@kernel
 def evaluate(t, t_region, y, p, dy, jac, want_jac, aux, want_aux):
     """Right-hand side ``dy = f(t, y; p)``; ``jac`` = df/dy if ``want_jac``; derived
     signals into ``aux`` if ``want_aux``.  Returns df/dt (through the command only)."""

@@ -1,7 +1,7 @@
 """Component equations of the transmission (thesis §2.2, Figs 2.3 and 2.5).
 
 One module per component; equations only (no solver calls), SI units, the unit in
-every name.  Each function is a scalar ``numba.njit(cache=True)`` function returning
+every name.  Each function is a scalar ``hafo_id._jit.kernel`` (numba njit, cached) function returning
 its value and the partial derivatives the analytic Jacobian needs, so the same
 source is the compiled model and (with ``NUMBA_DISABLE_JIT=1``) the plain-Python one.
 
@@ -15,5 +15,4 @@ source is the compiled model and (with ``NUMBA_DISABLE_JIT=1``) the plain-Python
 - :mod:`~hafo_id.components.smoothing` the C1 regularisations
 """
 
-from hafo_id import _numba_cache  # noqa: F401  (before any compiled module: cache keyed on source)
 

@@ -21,12 +21,11 @@ contact law so that the piston can rest on the extended stop before the lift.
 
 from __future__ import annotations
 
-from numba import njit
-
+from hafo_id._jit import kernel
 from hafo_id.components.smoothing import smoothstep, soft_ramp
 
 
-@njit(cache=True)
+@kernel
 def chamber_volumes_m3(position_m, area_rod_m2, area_cap_m2, dead_volume_rod_m3,
                        dead_volume_cap_m3, stroke_m):
     """Eq. (2.20): (V_R, V_C)."""
@@ -34,25 +33,25 @@ def chamber_volumes_m3(position_m, area_rod_m2, area_cap_m2, dead_volume_rod_m3,
             dead_volume_cap_m3 + area_cap_m2 * (stroke_m - position_m))
 
 
-@njit(cache=True)
+@kernel
 def pressure_rate_Pa_s(bulk_modulus_Pa, volume_m3, net_inflow_m3_s):
     """Eq. (2.10): ``dp/dt = E / V * (net inflow - volume growth)`` (flows net of dV/dt)."""
     return bulk_modulus_Pa / volume_m3 * net_inflow_m3_s
 
 
-@njit(cache=True)
+@kernel
 def hydraulic_force_N(pressure_rod_Pa, pressure_cap_Pa, area_rod_m2, area_cap_m2):
     """Eq. (2.18): ``F = A_R p_R - A_C p_C`` (positive retracts, i.e. lifts)."""
     return area_rod_m2 * pressure_rod_Pa - area_cap_m2 * pressure_cap_Pa
 
 
-@njit(cache=True)
+@kernel
 def piston_acceleration_m_s2(hydraulic_N, load_N, damping_N_s_m, velocity_m_s, other_N, mass_kg):
     """Eq. (2.9): ``(A_R p_R - A_C p_C - F_load - D v + other) / M``."""
     return (hydraulic_N - load_N - damping_N_s_m * velocity_m_s + other_N) / mass_kg
 
 
-@njit(cache=True)
+@kernel
 def end_stop_force_N(position_m, velocity_m_s, stroke_m, stiffness_N_m, damping_N_s_m, smoothing_m):
     """Contact force of the two end stops (at x = 0 and x = stroke), positive = retracting.
 

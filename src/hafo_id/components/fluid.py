@@ -7,18 +7,17 @@ pressure-independent); the effective bulk modulus follows eq. (2.22).
 
 from __future__ import annotations
 
-from numba import njit
-
+from hafo_id._jit import kernel
 from hafo_id.components.smoothing import soft_ramp
 
 
-@njit(cache=True)
+@kernel
 def dynamic_viscosity_Pa_s(kinematic_viscosity_m2_s, density_kg_m3):
     """mu = nu * rho."""
     return kinematic_viscosity_m2_s * density_kg_m3
 
 
-@njit(cache=True)
+@kernel
 def effective_bulk_modulus(pressure_gauge_Pa, bulk_modulus_liquid_Pa, gas_fraction,
                            polytropic_index, atmospheric_pressure_Pa):
     """Effective bulk modulus of oil with entrained gas, eq. (2.22) [41].

@@ -26,18 +26,17 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from hafo_id._jit import kernel
 from hafo_id.components.smoothing import soft_ramp, soft_saturation
 
 
-@njit(cache=True)
+@kernel
 def pi_controller_output_V(speed_error_rad_s, integrator_V, kp_V_s_rad):
     """Unsaturated PI output ``u = K_P e + z`` (z is the integral term in volts)."""
     return kp_V_s_rad * speed_error_rad_s + integrator_V
 
 
-@njit(cache=True)
+@kernel
 def drive_voltage_V(u_V, current_A, supply_voltage_V, smoothing_V,
                     current_limit_on, current_limit_A, current_limit_gain_V_A,
                     current_limit_smoothing_A):
@@ -56,27 +55,27 @@ def drive_voltage_V(u_V, current_A, supply_voltage_V, smoothing_V,
     return v, dv, dv * dpre_di
 
 
-@njit(cache=True)
+@kernel
 def integrator_rate_V_s(speed_error_rad_s, u_V, v_V, ki_V_rad, antiwindup_gain_1_s):
     """PI integrator with back-calculation anti-windup: ``K_I e + K_aw (V - u)``."""
     return ki_V_rad * speed_error_rad_s + antiwindup_gain_1_s * (v_V - u_V)
 
 
-@njit(cache=True)
+@kernel
 def current_rate_A_s(voltage_V, speed_rad_s, current_A, resistance_ohm, inductance_H,
                      back_emf_constant_V_s_rad):
     """Eq. (2.11) solved for di/dt: ``(V - K_b w - R i) / L``."""
     return (voltage_V - back_emf_constant_V_s_rad * speed_rad_s - resistance_ohm * current_A) / inductance_H
 
 
-@njit(cache=True)
+@kernel
 def friction_torque_Nm(speed_rad_s, friction_torque_Nm_, speed_scale_rad_s):
     """Motor drag ``T_f tanh(w / w_s)``.  Returns (T, dT/dw)."""
     th = math.tanh(speed_rad_s / speed_scale_rad_s)
     return friction_torque_Nm_ * th, friction_torque_Nm_ * (1.0 - th * th) / speed_scale_rad_s
 
 
-@njit(cache=True)
+@kernel
 def speed_rate_rad_s2(current_A, friction_Nm, load_torque_Nm, torque_constant_Nm_A, inertia_kg_m2):
     """Eq. (2.12) solved for dw/dt: ``(K_t i - T_friction - T_load) / J``."""
     return (torque_constant_Nm_A * current_A - friction_Nm - load_torque_Nm) / inertia_kg_m2

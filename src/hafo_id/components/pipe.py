@@ -18,23 +18,22 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from hafo_id._jit import kernel
 from hafo_id.components.smoothing import smoothstep
 
 
-@njit(cache=True)
+@kernel
 def pipe_area_m2(diameter_m):
     return 0.25 * math.pi * diameter_m * diameter_m
 
 
-@njit(cache=True)
+@kernel
 def reynolds_number(flow_m3_s, diameter_m, viscosity_m2_s):
     """``Re = |w| D / nu``."""
     return abs(flow_m3_s) / pipe_area_m2(diameter_m) * diameter_m / viscosity_m2_s
 
 
-@njit(cache=True)
+@kernel
 def friction_factor(reynolds, reynolds_laminar, reynolds_turbulent):
     """Darcy friction factor: 64/Re, Blasius 0.3164 Re^-0.25, blended in between.
 
@@ -47,7 +46,7 @@ def friction_factor(reynolds, reynolds_laminar, reynolds_turbulent):
     return (1.0 - s) * f_lam + s * f_turb
 
 
-@njit(cache=True)
+@kernel
 def pipe_pressure_drop_Pa(flow_m3_s, diameter_m, length_m, density_kg_m3, viscosity_m2_s,
                           reynolds_laminar, reynolds_turbulent):
     """Eq. (2.17) in SI, signed with the flow.  Returns (dp, d dp / dQ)."""
@@ -73,7 +72,7 @@ def pipe_pressure_drop_Pa(flow_m3_s, diameter_m, length_m, density_kg_m3, viscos
     return dp, ddp_dw / area
 
 
-@njit(cache=True)
+@kernel
 def pipe_inertance_kg_m4(diameter_m, length_m, density_kg_m3):
     """Fluid inertance ``rho L / A`` (not used by the lift-test circuit)."""
     return density_kg_m3 * length_m / pipe_area_m2(diameter_m)

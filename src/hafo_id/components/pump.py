@@ -16,10 +16,10 @@ displacement flow.
 
 from __future__ import annotations
 
-from numba import njit
+from hafo_id._jit import kernel
 
 
-@njit(cache=True)
+@kernel
 def hagen_poiseuille_coefficient(displacement_m3_rad, nominal_speed_rad_s, volumetric_efficiency,
                                  nominal_viscosity_m2_s, density_kg_m3, nominal_pressure_Pa):
     """Eq. (2.15): ``k_HP = D_p w_nom (1 - eta_vol) nu_nom rho / p_nom`` [m^3]."""
@@ -27,13 +27,13 @@ def hagen_poiseuille_coefficient(displacement_m3_rad, nominal_speed_rad_s, volum
             * nominal_viscosity_m2_s * density_kg_m3 / nominal_pressure_Pa)
 
 
-@njit(cache=True)
+@kernel
 def leakage_coefficient_m3_s_Pa(k_hp_m3, viscosity_m2_s, density_kg_m3):
     """Eq. (2.14): ``k_leak = k_HP / (nu rho)`` [m^3/(s Pa)]."""
     return k_hp_m3 / (viscosity_m2_s * density_kg_m3)
 
 
-@njit(cache=True)
+@kernel
 def pump_flow_m3_s(speed_rad_s, pressure_difference_Pa, displacement_m3_rad,
                    leakage_coefficient, speed_loss_fraction):
     """Eq. (2.13), plus the optional speed-proportional loss: ``D_p w (1-beta) - k_leak dp``.
@@ -44,7 +44,7 @@ def pump_flow_m3_s(speed_rad_s, pressure_difference_Pa, displacement_m3_rad,
     return g * speed_rad_s - leakage_coefficient * pressure_difference_Pa, g, -leakage_coefficient
 
 
-@njit(cache=True)
+@kernel
 def pump_torque_Nm(pressure_difference_Pa, displacement_m3_rad, mechanical_efficiency):
     """Eq. (2.16): shaft torque ``D_p dp / eta_mech``."""
     return displacement_m3_rad * pressure_difference_Pa / mechanical_efficiency

@@ -7,7 +7,7 @@ law used in the right-hand side must be at least C1.  The helpers here are the o
 regularisations in the model; each returns ``(value, derivative)``.
 
 They are written as plain scalar Python (``math`` only) decorated with
-``numba.njit(cache=True)``: the same source is the compiled model and, with
+``hafo_id._jit.kernel`` (numba njit, cached): the same source is the compiled model and, with
 ``NUMBA_DISABLE_JIT=1``, the plain-Python reference.
 """
 
@@ -15,10 +15,10 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
+from hafo_id._jit import kernel
 
 
-@njit(cache=True)
+@kernel
 def soft_ramp(u, width):
     """C1 ramp ``max(0, u)`` with a quadratic corner of ``width``.
 
@@ -33,7 +33,7 @@ def soft_ramp(u, width):
     return u - 0.5 * width, 1.0
 
 
-@njit(cache=True)
+@kernel
 def soft_unit_clip(s, width):
     """C1 clip of ``s`` to [0, 1]: ``soft_ramp(s) - soft_ramp(s - 1)``.
 
@@ -44,7 +44,7 @@ def soft_unit_clip(s, width):
     return a - b, da - db
 
 
-@njit(cache=True)
+@kernel
 def soft_saturation(u, lower, upper, width):
     """C1 saturation of ``u`` to [lower, upper] with quadratic corners of ``width``.
 
@@ -57,7 +57,7 @@ def soft_saturation(u, lower, upper, width):
     return u - a + b, 1.0 - da - db
 
 
-@njit(cache=True)
+@kernel
 def smoothstep(s):
     """C1 cubic step ``3 s^2 - 2 s^3`` on [0, 1], 0 below, 1 above. (value, derivative)."""
     if s <= 0.0:
@@ -67,14 +67,14 @@ def smoothstep(s):
     return s * s * (3.0 - 2.0 * s), 6.0 * s * (1.0 - s)
 
 
-@njit(cache=True)
+@kernel
 def smooth_abs(x, scale):
     """C-infinity ``|x|``: ``sqrt(x^2 + scale^2) - scale`` (zero at zero). (value, derivative)."""
     r = math.sqrt(x * x + scale * scale)
     return r - scale, x / r
 
 
-@njit(cache=True)
+@kernel
 def signed_sqrt(x, transition):
     """C-infinity ``sign(x) sqrt(|x|)``: ``x / (x^2 + transition^2)^(1/4)``.
 

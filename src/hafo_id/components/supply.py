@@ -10,16 +10,16 @@ supply is ``V_motor * i_motor / V_supply`` and the electrical input power is
 
 from __future__ import annotations
 
-from numba import njit
+from hafo_id._jit import kernel
 
 
-@njit(cache=True)
+@kernel
 def supply_current_A(motor_voltage_V, motor_current_A, supply_voltage_V):
     """Battery current of a lossless drive: power balance ``V_s i_s = V_m i_m``."""
     return motor_voltage_V * motor_current_A / supply_voltage_V
 
 
-@njit(cache=True)
+@kernel
 def electrical_power_W(motor_voltage_V, motor_current_A):
     """Electrical power delivered to the motor terminals (= drawn from the supply)."""
     return motor_voltage_V * motor_current_A

@@ -17,12 +17,11 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from hafo_id._jit import kernel
 from hafo_id.components.smoothing import signed_sqrt, soft_unit_clip
 
 
-@njit(cache=True)
+@kernel
 def orifice_flow_m3_s(pressure_difference_Pa, area_m2, discharge_coefficient, density_kg_m3,
                       transition_pressure_Pa):
     """Eq. (2.21), regularised.  Returns (Q, dQ/d dp, dQ/dA)."""
@@ -31,7 +30,7 @@ def orifice_flow_m3_s(pressure_difference_Pa, area_m2, discharge_coefficient, de
     return k * area_m2 * r, k * area_m2 * dr, k * r
 
 
-@njit(cache=True)
+@kernel
 def check_valve_area_m2(pressure_difference_Pa, cracking_pressure_Pa, opening_range_Pa,
                         area_max_m2, area_leak_m2, smoothing):
     """Opening area of a check valve.  Returns (A, dA/d dp)."""
@@ -39,7 +38,7 @@ def check_valve_area_m2(pressure_difference_Pa, cracking_pressure_Pa, opening_ra
     return area_leak_m2 + (area_max_m2 - area_leak_m2) * h, (area_max_m2 - area_leak_m2) * dh / opening_range_Pa
 
 
-@njit(cache=True)
+@kernel
 def check_valve_flow_m3_s(pressure_difference_Pa, cracking_pressure_Pa, opening_range_Pa,
                           area_max_m2, area_leak_m2, discharge_coefficient, density_kg_m3,
                           transition_pressure_Pa, smoothing):

@@ -6,7 +6,6 @@ call for them.  With every effect off the model is exactly the thesis's.
 20.0
 """
 
-from hafo_id import _numba_cache  # noqa: F401  (before any compiled module: cache keyed on source)
 from hafo_id.effects import (  # noqa: F401  (registration side effect)
     check_valve_cracking,
     entrained_air,

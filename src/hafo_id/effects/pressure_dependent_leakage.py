@@ -11,13 +11,12 @@ thesis suspects behind the faster pressure rise of the heavier loads (§4).
 
 from __future__ import annotations
 
-from numba import njit
-
+from hafo_id._jit import kernel
 from hafo_id.components.smoothing import soft_ramp
 from hafo_id.effects.registry import Effect, EffectParameter, register
 
 
-@njit(cache=True)
+@kernel
 def leak_area_m2(base_area_m2, pressure_rod_Pa, reference_pressure_Pa):
     """Returns (A_eff, dA_eff/dp_R)."""
     r, dr = soft_ramp(pressure_rod_Pa, 1000.0)

@@ -14,13 +14,12 @@ from __future__ import annotations
 
 import math
 
-from numba import njit
-
+from hafo_id._jit import kernel
 from hafo_id.components.smoothing import smooth_abs
 from hafo_id.effects.registry import Effect, EffectParameter, register
 
 
-@njit(cache=True)
+@kernel
 def seal_friction_force_N(velocity_m_s, pressure_rod_Pa, pressure_cap_Pa, coulomb_N, stribeck_N,
                           stribeck_speed_m_s, viscous_N_s_m, pressure_coefficient_m2,
                           smoothing_speed_m_s, pressure_smoothing_Pa):

@@ -3,14 +3,14 @@
 Hairer & Wanner, *Solving ODEs II* (2nd ed., 1996) §IV.7, coefficients of their code
 ``rodas.f`` (method 1), with its continuous output of order 3 and the Gustafsson
 predictive step-size controller.  Each step uses the exact (analytic) Jacobian,
-one LU of the 7x7 iteration matrix ``I/(h gamma) - J`` and six right-hand-side
-evaluations.  Stiff accuracy (the last two stages end on the solution) makes the
+one structured LU of the 7x7 iteration matrix ``I/(h gamma) - J``
+(:mod:`hafo_id.solvers.linalg`) and six right-hand-side evaluations.  Stiff accuracy (the last two stages end on the solution) makes the
 error estimate the last stage increment.
 
 The integration is split at the command's corners (segments), so that a step never
 straddles a discontinuity of the right-hand side's time derivative.  Output is by
 dense interpolation at the requested sample times.  Everything is
-``numba.njit(cache=True)``; a new process loads the machine code from the cache.
+``hafo_id._jit.kernel`` (numba njit, cached); a new process loads the machine code from the cache.
 """
 
 from __future__ import annotations
@@ -18,10 +18,12 @@ from __future__ import annotations
 import math
 
 import numpy as np
-from numba import njit, prange
+from numba import prange
 
+from hafo_id._jit import kernel, parallel_kernel
 from hafo_id.circuit.layout import N_STATES
 from hafo_id.circuit.rhs import evaluate
+from hafo_id.solvers.linalg import factor, solve
 
 # ---- RODAS4 coefficients (Hairer's rodas.f, RODAS method 1)
 GAMMA = 0.25
@@ -49,58 +51,7 @@ STEP_TOO_SMALL = 2
 NOT_FINITE = 3
 
 
-@njit(cache=True)
-def lu_factor(a, piv):
-    """In-place LU with partial pivoting (n small).  Returns False if singular."""
-    n = a.shape[0]
-    for k in range(n):
-        m = k
-        big = abs(a[k, k])
-        for r in range(k + 1, n):
-            if abs(a[r, k]) > big:
-                big = abs(a[r, k])
-                m = r
-        piv[k] = m
-        if big == 0.0:
-            return False
-        if m != k:
-            for c in range(n):
-                tmp = a[k, c]
-                a[k, c] = a[m, c]
-                a[m, c] = tmp
-        inv = 1.0 / a[k, k]
-        for r in range(k + 1, n):
-            a[r, k] *= inv
-            f = a[r, k]
-            if f != 0.0:
-                for c in range(k + 1, n):
-                    a[r, c] -= f * a[k, c]
-    return True
-
-
-@njit(cache=True)
-def lu_solve(a, piv, b):
-    """Solve in place with the factors of :func:`lu_factor`."""
-    n = a.shape[0]
-    for k in range(n):
-        m = piv[k]
-        if m != k:
-            tmp = b[k]
-            b[k] = b[m]
-            b[m] = tmp
-    for r in range(1, n):
-        s = b[r]
-        for c in range(r):
-            s -= a[r, c] * b[c]
-        b[r] = s
-    for r in range(n - 1, -1, -1):
-        s = b[r]
-        for c in range(r + 1, n):
-            s -= a[r, c] * b[c]
-        b[r] = s / a[r, r]
-
-
-@njit(cache=True)
+@kernel
 def integrate(p, y0, t_eval, breaks, rtol, atol, h_init, max_steps, out, info, fail_y):
     """Integrate the lift-test circuit from t = 0 to ``t_eval[-1]``.
 
@@ -121,9 +72,13 @@ def integrate(p, y0, t_eval, breaks, rtol, atol, h_init, max_steps, out, info, f
     k4 = np.empty(n)
     k5 = np.empty(n)
     k6 = np.empty(n)
+    d2 = np.empty(n)
+    d3 = np.empty(n)
     jac = np.empty((n, n))
     emat = np.empty((n, n))
-    piv = np.empty(n, dtype=np.int64)
+    core = np.empty((4, 4))
+    piv = np.empty(4, dtype=np.int64)
+    scratch = np.empty(4)
     ft = np.zeros(n)
     aux = np.empty(1)
     n_eval = t_eval.shape[0]
@@ -185,7 +140,7 @@ def integrate(p, y0, t_eval, breaks, rtol, atol, h_init, max_steps, out, info, f
                 for c in range(n):
                     emat[r, c] = -jac[r, c]
                 emat[r, r] += fac
-            ok = lu_factor(emat, piv)
+            ok = factor(emat, core, piv)
             finite = ok
             if ok:
                 hd1 = h * D1
@@ -195,38 +150,38 @@ def integrate(p, y0, t_eval, breaks, rtol, atol, h_init, max_steps, out, info, f
                 ih = 1.0 / h
                 for c in range(n):
                     k1[c] = f0[c] + hd1 * ft[c]
-                lu_solve(emat, piv, k1)
+                solve(emat, core, piv, k1, scratch)
                 for c in range(n):
                     ys[c] = y[c] + A21 * k1[c]
                 evaluate(t + C2 * h, t_region, ys, p, fs, jac, False, aux, False)
                 for c in range(n):
                     k2[c] = fs[c] + hd2 * ft[c] + CC21 * ih * k1[c]
-                lu_solve(emat, piv, k2)
+                solve(emat, core, piv, k2, scratch)
                 for c in range(n):
                     ys[c] = y[c] + A31 * k1[c] + A32 * k2[c]
                 evaluate(t + C3 * h, t_region, ys, p, fs, jac, False, aux, False)
                 for c in range(n):
                     k3[c] = fs[c] + hd3 * ft[c] + ih * (CC31 * k1[c] + CC32 * k2[c])
-                lu_solve(emat, piv, k3)
+                solve(emat, core, piv, k3, scratch)
                 for c in range(n):
                     ys[c] = y[c] + A41 * k1[c] + A42 * k2[c] + A43 * k3[c]
                 evaluate(t + C4 * h, t_region, ys, p, fs, jac, False, aux, False)
                 for c in range(n):
                     k4[c] = fs[c] + hd4 * ft[c] + ih * (CC41 * k1[c] + CC42 * k2[c] + CC43 * k3[c])
-                lu_solve(emat, piv, k4)
+                solve(emat, core, piv, k4, scratch)
                 for c in range(n):
                     ys[c] = y[c] + A51 * k1[c] + A52 * k2[c] + A53 * k3[c] + A54 * k4[c]
                 evaluate(t + h, t_region, ys, p, fs, jac, False, aux, False)
                 for c in range(n):
                     k5[c] = fs[c] + ih * (CC51 * k1[c] + CC52 * k2[c] + CC53 * k3[c] + CC54 * k4[c])
-                lu_solve(emat, piv, k5)
+                solve(emat, core, piv, k5, scratch)
                 for c in range(n):
                     ys[c] += k5[c]
                 evaluate(t + h, t_region, ys, p, fs, jac, False, aux, False)
                 for c in range(n):
                     k6[c] = fs[c] + ih * (CC61 * k1[c] + CC62 * k2[c] + CC63 * k3[c] + CC64 * k4[c]
                                           + CC65 * k5[c])
-                lu_solve(emat, piv, k6)
+                solve(emat, core, piv, k6, scratch)
                 nfev += 5
                 err = 0.0
                 for c in range(n):
@@ -253,17 +208,20 @@ def integrate(p, y0, t_eval, breaks, rtol, atol, h_init, max_steps, out, info, f
                 hacc = h
                 erracc = max(1e-2, err)
                 tnew = t + h
-                # dense output at samples in (t, tnew]
-                while kout < n_eval and t_eval[kout] <= tnew + 1e-13 * max(1.0, tnew):
-                    th = (t_eval[kout] - t) / h
-                    if th > 1.0:
-                        th = 1.0
-                    th1 = 1.0 - th
+                # dense output at samples in (t, tnew]; the interpolant's coefficients
+                # are formed once per step, only if a sample falls in it
+                t_last = tnew + 1e-13 * max(1.0, tnew)
+                if kout < n_eval and t_eval[kout] <= t_last:
                     for c in range(n):
-                        d2 = H21 * k1[c] + H22 * k2[c] + H23 * k3[c] + H24 * k4[c] + H25 * k5[c]
-                        d3 = H31 * k1[c] + H32 * k2[c] + H33 * k3[c] + H34 * k4[c] + H35 * k5[c]
-                        out[kout, c] = th1 * y[c] + th * (ynew[c] + th1 * (d2 + th * d3))
-                    kout += 1
+                        d2[c] = H21 * k1[c] + H22 * k2[c] + H23 * k3[c] + H24 * k4[c] + H25 * k5[c]
+                        d3[c] = H31 * k1[c] + H32 * k2[c] + H33 * k3[c] + H34 * k4[c] + H35 * k5[c]
+                    ih = 1.0 / h
+                    while kout < n_eval and t_eval[kout] <= t_last:
+                        th = min(1.0, (t_eval[kout] - t) * ih)
+                        th1 = 1.0 - th
+                        for c in range(n):
+                            out[kout, c] = th1 * y[c] + th * (ynew[c] + th1 * (d2[c] + th * d3[c]))
+                        kout += 1
                 for c in range(n):
                     y[c] = ynew[c]
                 t = tnew
@@ -285,7 +243,7 @@ def integrate(p, y0, t_eval, breaks, rtol, atol, h_init, max_steps, out, info, f
     return t
 
 
-@njit(cache=True, parallel=True)
+@parallel_kernel
 def integrate_batch(P, Y0, T, n_eval, B, n_breaks, rtol, ATOL, h_init, max_steps, OUT, INFO, FAIL_Y, T_FAIL):
     """:func:`integrate` for each row (parameter vector) in parallel threads."""
     m = P.shape[0]
@@ -294,7 +252,7 @@ def integrate_batch(P, Y0, T, n_eval, B, n_breaks, rtol, ATOL, h_init, max_steps
                               max_steps, OUT[j], INFO[j], FAIL_Y[j])
 
 
-@njit(cache=True)
+@kernel
 def derived_signals(t_eval, states, p, breaks, out_aux, out_dy):
     """Derived signals (flows, forces, powers) and state derivatives at the samples."""
     n = N_STATES
