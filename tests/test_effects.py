@@ -67,6 +67,29 @@ def test_entrained_air_slows_the_pressure_rise(base):
     assert steady(r, "bulk_modulus_rod_Pa") < P.fluid_bulk_modulus_Pa
 
 
+def test_entrained_air_by_load_trends_with_the_run_load():
+    """alpha(F) = alpha_ref exp(kappa (F/F_ref - 1)); kappa = 0 is entrained_air; both on is refused."""
+    v = {"alpha_ref": 0.002, "load_slope": -1.5, "reference_load_N": 356.0}
+    for load in (244.6, 356.0, 467.1):
+        exp = EXP.replace(load_N=load)
+        got = pack(P, exp, {"entrained_air_by_load": v})[L.P_GAS_FRACTION]
+        assert got == pytest.approx(0.002 * np.exp(-1.5 * (load / 356.0 - 1)), rel=1e-12)
+    flat = pack(P, EXP, {"entrained_air_by_load": {**v, "load_slope": 0.0}})
+    assert np.array_equal(flat, pack(P, EXP, {"entrained_air": {"alpha": 0.002}}))
+    with pytest.raises(ValueError, match="same physics"):
+        resolve_effects({"entrained_air": {}, "entrained_air_by_load": {}})
+    # the §4.3 signature: with more air in the light-load run it rises later than the
+    # heavy one, which with one gas content rises later
+    def t95(effects, load):
+        r = simulate(P, LiftExperiment.from_rpm(1400, load, duration_s=2.8), effects)
+        t, p = r["time_s"], r["pressure_rod_Pa"]
+        return t[np.argmax(p >= 0.95 * np.mean(p[t > 2.3]))]
+    const = {"entrained_air": {"alpha": 0.002}}
+    trend = {"entrained_air_by_load": {"alpha_ref": 0.002, "load_slope": -2.0}}
+    assert t95(const, 244.6) < t95(const, 467.1)
+    assert t95(trend, 244.6) > t95(trend, 467.1)
+
+
 def test_laminar_leakage_adds_leak_and_slows_the_piston(base):
     k = 2e-12
     r = simulate(P, EXP, {"laminar_leakage": {"coefficient_m3_s_Pa": k}})

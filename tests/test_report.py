@@ -54,7 +54,12 @@ BY_SPEED = {2000: 1.39e-7, 1400: 1.0e-7, 800: 6.0e-8}
 PROV = {"raw_sha256": {}, "package_version": "0.1.0", "config": {}}
 
 DIAGNOSIS = {
-    "baseline": {"effects": [], "metrics": {"velocity_nrmse": 0.3127, "pressure_nrmse": 0.2249}},
+    "baseline": {"effects": [], "metrics": {"velocity_nrmse": 0.3127, "pressure_nrmse": 0.2249},
+                 "per_run": [{"run": "s0800_l080", "split": "validation", "velocity_nrmse": 0.3371,
+                              "pressure_nrmse": 0.2283}]},
+    "steps": [{"step": 1, "added": "seal_friction",
+               "per_run_after": [{"run": "s0800_l080", "split": "validation", "velocity_nrmse": 0.0777,
+                                  "pressure_nrmse": 0.0444}]}],
     "residual_tests": {"whiteness_p": 1.2e-9, "signatures": {"load": 0.81, "velocity_sign": 0.12}},
     "candidates": [
         {"effect": "seal_friction", "parameters": {"F_coulomb_N": {"value": 25.3, "stderr": 3.1}},
@@ -280,6 +285,11 @@ def test_diagnosis_numbers_and_selected_effects(built):
         assert fmt_text(fmt(seal["delta_bic"])) in text  # −812
         assert fmt_text(fmt(100 * seal["validation_improvement"])) in text  # 74.0
         assert squash(DIAGNOSIS["unexplained"]["description"]) in text
+        # per-run error before and after every step
+        base_run, after_run = DIAGNOSIS["baseline"]["per_run"][0], DIAGNOSIS["steps"][0]["per_run_after"][0]
+        for row in (base_run, after_run):
+            assert fmt_text(fmt(row["velocity_nrmse"])) + "/" + fmt_text(fmt(row["pressure_nrmse"])) in text
+        assert "+seal_friction(step1)" in text
 
 
 @pytest.mark.slow

@@ -273,8 +273,9 @@ REFERENCE_LIFT_TRUTH = LiftTruth(
             "session went on: the loads were run in increasing order, so the light-load runs "
             "saw the most gas (alpha 0.3 %, 0.2 %, 0.12 % at 55, 80, 105 lbf). Lighter loads "
             "therefore reach their steady rod pressure later, the opposite of the nominal "
-            "model (§4.3). A model with one gas content cannot reproduce the run-to-run "
-            "change: it is left for the diagnosis to report as unexplained.",
+            "model (§4.3). One gas content for all runs cannot reproduce it; the registry's "
+            "entrained_air_by_load (a gas content trending exponentially with the run's load) "
+            "can, approximately: the truth's steps by load are not exactly its trend.",
         "pipe": "0.3 m of 2.4 mm tubing between pump and rod port (declared in dataset.yaml).",
     },
 )

@@ -52,15 +52,16 @@ def pack(params: Parameters, experiment: LiftExperiment, effects: EffectsSpec = 
     if not isinstance(params, Parameters):
         raise TypeError(f"params must be a hafo_id.parameters.Parameters, got {type(params).__name__}")
     s = base_slots(params)
-    for name, values in resolve_effects(effects).items():
-        get_effect(name).apply(s, values)
-    s["moving_mass_kg"] = params.piston_mass_kg + s.pop("load_mass_fraction") * experiment.load_N / params.gravity_m_s2
+    # the experiment first: an effect may depend on the test point (entrained_air_by_load)
     s["cap_mode"] = float(_CAP_MODES[experiment.cap_relief])
     s["load_N"] = experiment.load_N
     s["speed_command_rad_s"] = experiment.speed_command_rad_s
     s["command_start_s"] = experiment.command_start_s
     s["command_ramp_rate_rad_s2"] = experiment.command_ramp_rate_rad_s2 or 0.0
     s["duration_s"] = experiment.duration_s
+    for name, values in resolve_effects(effects).items():
+        get_effect(name).apply(s, values)
+    s["moving_mass_kg"] = params.piston_mass_kg + s.pop("load_mass_fraction") * experiment.load_N / params.gravity_m_s2
     if s.keys() != _SLOT_SET:
         missing = sorted(_SLOT_SET - s.keys())
         extra = sorted(s.keys() - _SLOT_SET)

@@ -23,6 +23,8 @@ def candidate_parameters() -> dict[str, tuple[FreeParameter, ...]]:
     return {
         "seal_friction": (_fp("seal_friction", "F_coulomb_N", 2.0, 0.05, 400.0),),
         "entrained_air": (_fp("entrained_air", "alpha", 1e-3, 1e-6, 0.1),),
+        "entrained_air_by_load": (_fp("entrained_air_by_load", "alpha_ref", 1e-3, 1e-6, 0.1),
+                                  _fp("entrained_air_by_load", "load_slope", 0.0, -5.0, 5.0, log=False)),
         "laminar_leakage": (_fp("laminar_leakage", "coefficient_m3_s_Pa", 1e-14, 1e-17, 1e-10),),
         "speed_dependent_seal_leakage": (
             _fp("speed_dependent_seal_leakage", "coefficient_m3_s_Pa_per_m_s", 1e-12, 1e-14, 5e-9),),
@@ -36,6 +38,13 @@ def candidate_parameters() -> dict[str, tuple[FreeParameter, ...]]:
     }
 
 
-#: effects whose presence the model must not double count: adding one of these
-#: when the other is in makes no physical sense.
-EXCLUSIVE: dict[str, set[str]] = {}
+def excluded_by(selected: list[str]) -> set[str]:
+    """Candidates that model the same physics as an effect already in the model (the
+    registry's ``excludes``, both ways): adding one would count it twice."""
+    out: set[str] = set()
+    for name in selected:
+        out |= set(get_effect(name).excludes)
+    for name in candidate_parameters():
+        if set(get_effect(name).excludes) & set(selected):
+            out.add(name)
+    return out

@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hafo_id.diagnose.candidates import candidate_parameters
+from hafo_id.diagnose.candidates import candidate_parameters, excluded_by
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
 from hafo_id.identify import IdentificationError
 from hafo_id.identify.transient import (
@@ -171,7 +171,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
                       if c.get("validation_improvement", 0.0) > 0.0}
             names = [n for n in names if n in helped]
         for name in names:
-            if name in selected:
+            if name in selected or name in excluded_by(selected):
                 continue
             say(f"step {len(steps) + 1}: candidate {name}")
             try:
@@ -196,6 +196,8 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
             })
         passing = [r for r in step_rows if r.get("passes")]
         best = max(passing, key=lambda r: r["validation_improvement"]) if passing else None
+        if best is not None:
+            best = _prefer_simpler(best, passing, s.max_delta_bic)
         for r in step_rows:
             r["accepted"] = r is best
         steps.append({"step": len(steps) + 1, "before": cur_summary,
@@ -207,6 +209,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         cur_summary = best["metrics"]
         steps[-1]["added"] = best["effect"]
         steps[-1]["after"] = cur_summary
+        steps[-1]["per_run_after"] = _per_run(current.spec, train, valid, s.n_jobs)
         say(f"added {best['effect']}: held-out error {100 * best['validation_improvement']:.1f} % lower, "
             f"ΔBIC {best['delta_bic']:.1f}")
     for st in steps:
@@ -248,6 +251,10 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         "settings": {"min_improvement": s.min_improvement, "max_delta_bic": s.max_delta_bic,
                      "force_in": list(s.force_in), "force_out": list(s.force_out)},
         "baseline": {"effects": [], "metrics": base_summary,
+                     "per_run": [{"run": r.name, "split": sp, "velocity_nrmse": row["velocity_nrmse"],
+                                  "pressure_nrmse": row["pressure_nrmse"]}
+                                 for sp, rr, rows in (("train", train, base_rows_t), ("validation", valid, base_rows_v))
+                                 for r, row in zip(rr, rows, strict=True)],
                      "parameters": baseline_fit.parameters_doc(), "fit": baseline_fit.fit_doc(),
                      "flags": baseline_fit.flags},
         "residual_tests": {"whiteness_p": white_base["whiteness_p"],
@@ -282,6 +289,35 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         "elapsed_s": time.perf_counter() - t0,
     }
     return doc
+
+
+def _prefer_simpler(best: dict, passing: list[dict], max_delta_bic: float) -> dict:
+    """Parsimony between candidates that model the same physics (the registry's
+    ``excludes``; e.g. ``entrained_air_by_load`` nests ``entrained_air`` at zero
+    slope): the richer one is kept only if the training data support its extra
+    parameters strongly (ΔBIC of richer against simpler <= ``max_delta_bic``);
+    otherwise the simpler one, which also passed, is added."""
+    from hafo_id.effects import get_effect
+
+    rivals = [r for r in passing if r is not best and r["effect"] in get_effect(best["effect"]).excludes
+              and len(r["parameters"]) < len(best["parameters"])]
+    for r in sorted(rivals, key=lambda r: -r["validation_improvement"]):
+        d = delta_bic_common(r["_fit"], best["_fit"])
+        if d > max_delta_bic:
+            best["parsimony"] = (f"not added: {r['effect']} passes too and the extra parameters of "
+                                 f"{best['effect']} are not supported (ΔBIC {d:.1f} against it)")
+            r["parsimony"] = f"added in place of {best['effect']} (simpler; ΔBIC of the richer {d:.1f})"
+            return r
+        best["parsimony"] = f"preferred to {r['effect']} (ΔBIC {d:.1f} against it)"
+    return best
+
+
+def _per_run(spec: ModelSpec, train: list[RunData], valid: list[RunData], n_jobs: int) -> list[dict]:
+    """Per-run NRMSE of velocity and pressure of a model, on every run (train and validation)."""
+    _, rows = _metrics(spec, train + valid, n_jobs)
+    return [{"run": r.name, "split": "train" if k < len(train) else "validation",
+             "velocity_nrmse": row["velocity_nrmse"], "pressure_nrmse": row["pressure_nrmse"]}
+            for k, (r, row) in enumerate(zip(train + valid, rows, strict=True))]
 
 
 def _closest_words(closest: dict | None) -> str:

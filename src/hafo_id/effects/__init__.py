@@ -9,6 +9,7 @@ call for them.  With every effect off the model is exactly the thesis's.
 from hafo_id.effects import (  # noqa: F401  (registration side effect)
     check_valve_cracking,
     entrained_air,
+    entrained_air_by_load,
     laminar_leakage,
     load_inertia,
     motor_torque_limit,

@@ -28,4 +28,5 @@ EFFECT = register(Effect(
         EffectParameter("polytropic_index", "1", 1.4, 1.0, 1.4, "gas polytropic index n"),
     ),
     apply=_apply,
+    excludes=("entrained_air_by_load",),
 ))

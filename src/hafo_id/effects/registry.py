@@ -40,6 +40,8 @@ class Effect:
     physics: str
     parameters: tuple[EffectParameter, ...]
     apply: Callable[[dict, dict], None] = field(repr=False)
+    #: effects that model the same physics and must not be on together
+    excludes: tuple[str, ...] = ()
 
     def defaults(self) -> dict[str, float]:
         return {p.name: p.default for p in self.parameters}
@@ -100,4 +102,8 @@ def resolve_effects(effects: EffectsSpec) -> dict[str, dict[str, float]]:
     else:
         for name in effects:
             out[name] = get_effect(name).resolve(None)
+    for name in out:
+        clash = [other for other in get_effect(name).excludes if other in out]
+        if clash:
+            raise ValueError(f"effects {name} and {clash[0]} model the same physics; switch on one of them")
     return out

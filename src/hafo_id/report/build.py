@@ -794,7 +794,7 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
                 ptxt.append(f"{k} = {fmt_text(fmt(p.get('value')))}"
                             + (f" ± {fmt_text(fmt(p.get('stderr')))}" if p.get("stderr") is not None else ""))
         cm = c.get("metrics") or {}
-        crow.append([_code(c.get("effect", "?")),
+        crow.append([str(c.get("step", "—")), _code(c.get("effect", "?")),
                      _n(_pct(c.get("validation_improvement")), "%"),
                      _n(c.get("delta_bic")),
                      _n(cm.get("velocity_nrmse")), _n(cm.get("pressure_nrmse")),
@@ -841,16 +841,41 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
         "candidates_intro": ["Each candidate effect of the library was added to the baseline and fitted on the "
                              "training runs; it is judged on the held-out runs (relative improvement of the "
                              "error) and by ΔBIC (negative favours the effect)."],
-        "candidates_table": {"header": ["effect", "held-out improvement", "ΔBIC", "velocity NRMSE",
+        "candidates_table": {"header": ["step", "effect", "held-out improvement", "ΔBIC", "velocity NRMSE",
                                         "pressure NRMSE", "accepted", "parameters"],
-                             "rows": crow, "align": ["left", "right", "right", "right", "right", "center", "left"],
+                             "rows": crow,
+                             "align": ["center", "left", "right", "right", "right", "right", "center", "left"],
                              "caption": "Candidate effects (diagnosis.json)."},
         "selected": sel,
         "before_after_table": {"header": ["metric (held-out mean)", "before (baseline)", "after (final)", "change"],
                                "rows": ba_rows, "caption": "Error before and after the selected effects."},
         "unexplained": unexplained,
         "selected_effects": selected,
+        "steps_table": _steps_table(doc),
     }
+
+
+def _steps_table(doc: dict) -> dict | None:
+    """Per-run error (velocity / pressure NRMSE) of the baseline and after every step."""
+    steps = [st for st in doc.get("steps") or [] if st.get("per_run_after")]
+    base = {r["run"]: r for r in (doc.get("baseline") or {}).get("per_run") or []}
+    if not steps or not base:
+        return None
+    cols = [{r["run"]: r for r in st["per_run_after"]} for st in steps]
+    rows = []
+    for st_row in steps[0]["per_run_after"]:
+        run = st_row["run"]
+        b = base.get(run, {})
+        cells = [_code(run), st_row["split"],
+                 [_n(b.get("velocity_nrmse")), " / ", _n(b.get("pressure_nrmse"))]]
+        for col in cols:
+            r = col.get(run, {})
+            cells.append([_n(r.get("velocity_nrmse")), " / ", _n(r.get("pressure_nrmse"))])
+        rows.append(cells)
+    header = ["run", "split", "baseline", *[f"+ {st['added']} (step {st['step']})" for st in steps]]
+    return {"header": header, "rows": rows, "align": ["left", "center", *["right"] * (len(steps) + 1)],
+            "caption": "Per-run error (velocity NRMSE / pressure NRMSE) before and after every step "
+                       "of the forward selection; validation runs were held out of every fit."}
 
 
 def _sentence(s: Any) -> str:

@@ -202,6 +202,7 @@
   == Selected effects and the error they removed
   #for s in g.selected { par(para(s)) }
   #tbl(g.before_after_table)
+  #if g.steps_table != none { tbl(g.steps_table) }
   == What stays unexplained
   #for s in g.unexplained { par(para(s)) }
 ]
