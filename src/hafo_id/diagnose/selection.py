@@ -267,6 +267,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         "steps": steps,
         "selected_effects": selected,
         "final": {"effects": selected, "metrics": cur_summary,
+                  "effect_notes": _effect_notes(current, selected, train + valid),
                   "parameters": current.parameters_doc(), "fit": current.fit_doc(),
                   "flags": current.flags},
         "noise_floor": {"metrics": floor, "final_to_noise": ratio, "stopped_at_noise": stopped_at_noise,
@@ -310,6 +311,21 @@ def _prefer_simpler(best: dict, passing: list[dict], max_delta_bic: float) -> di
             return r
         best["parsimony"] = f"preferred to {r['effect']} (ΔBIC {d:.1f} against it)"
     return best
+
+
+def _effect_notes(result, selected: list[str], runs: list[RunData]) -> dict[str, str]:
+    """What the fitted values of run-dependent effects mean for the runs (registry hook)."""
+    from hafo_id.effects import get_effect
+
+    out = {}
+    for name in selected:
+        eff = get_effect(name)
+        if eff.describe_runs is None:
+            continue
+        values = {fp.name: result.values[fp.key] for fp in result.spec.free if fp.effect == name}
+        values = {**eff.defaults(), **result.spec.effects.get(name, {}), **values}
+        out[name] = eff.describe_runs(values, [r.load_N for r in runs])
+    return out
 
 
 def _per_run(spec: ModelSpec, train: list[RunData], valid: list[RunData], n_jobs: int) -> list[dict]:

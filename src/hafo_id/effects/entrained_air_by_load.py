@@ -24,6 +24,7 @@ from __future__ import annotations
 import math
 
 from hafo_id.effects.registry import Effect, EffectParameter, register
+from hafo_id.io.units import LBF_N
 
 
 def gas_fraction(alpha_ref: float, load_slope: float, load_N: float, reference_load_N: float) -> float:
@@ -35,6 +36,13 @@ def _apply(slots: dict, v: dict) -> None:
     a = gas_fraction(v["alpha_ref"], v["load_slope"], slots["load_N"], v["reference_load_N"])
     slots["gas_fraction"] = min(a, 0.3)
     slots["polytropic_index"] = v["polytropic_index"]
+
+
+def _describe(values: dict, loads_N: list[float]) -> str:
+    v = {"reference_load_N": 356.0, **values}
+    parts = [f"{100 * gas_fraction(v['alpha_ref'], v['load_slope'], f, v['reference_load_N']):.3g} % at "
+             f"{f / LBF_N:.0f} lbf" for f in sorted(set(loads_N))]
+    return "gas content of the runs " + ", ".join(parts)
 
 
 EFFECT = register(Effect(
@@ -49,4 +57,5 @@ EFFECT = register(Effect(
     ),
     apply=_apply,
     excludes=("entrained_air",),
+    describe_runs=_describe,
 ))

@@ -42,6 +42,9 @@ class Effect:
     apply: Callable[[dict, dict], None] = field(repr=False)
     #: effects that model the same physics and must not be on together
     excludes: tuple[str, ...] = ()
+    #: optional ``(values, loads_N) -> sentence``: what the fitted values mean for the
+    #: runs (for effects whose value differs from run to run)
+    describe_runs: Callable[[dict, list[float]], str] | None = field(default=None, repr=False)
 
     def defaults(self) -> dict[str, float]:
         return {p.name: p.default for p in self.parameters}

@@ -809,9 +809,11 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
             words.append(f"{e}: {summ}" if summ else e)
         sel.append(["Selected effects: ", {"b": ", ".join(selected)}, " — ", "; ".join(words) + "."])
         for c in cands:
-            if c.get("effect") in selected:
+            if c.get("effect") in selected and c.get("accepted"):
                 sel.append([{"code": c["effect"]}, ": held-out improvement ",
                             _n(_pct(c.get("validation_improvement")), "%"), ", ΔBIC ", _n(c.get("delta_bic")), "."])
+        for e, words in (doc.get("final") or {}).get("effect_notes", {}).items():
+            sel.append([{"code": e}, ": ", _sentence(words)])
     else:
         sel.append(["No candidate effect improved the held-out error significantly, so none was added: "
                     "the final model is the baseline."])
@@ -866,12 +868,10 @@ def _steps_table(doc: dict) -> dict | None:
     for st_row in steps[0]["per_run_after"]:
         run = st_row["run"]
         b = base.get(run, {})
-        cells = [_code(run), st_row["split"],
-                 [_n(b.get("velocity_nrmse")), " / ", _n(b.get("pressure_nrmse"))]]
-        for col in cols:
-            r = col.get(run, {})
-            cells.append([_n(r.get("velocity_nrmse")), " / ", _n(r.get("pressure_nrmse"))])
-        rows.append(cells)
+        def pair(r: dict) -> str:
+            return f"{fmt_text(fmt(r.get('velocity_nrmse')))} / {fmt_text(fmt(r.get('pressure_nrmse')))}"
+
+        rows.append([_code(run), st_row["split"], pair(b), *[pair(col.get(run, {})) for col in cols]])
     header = ["run", "split", "baseline", *[f"+ {st['added']} (step {st['step']})" for st in steps]]
     return {"header": header, "rows": rows, "align": ["left", "center", *["right"] * (len(steps) + 1)],
             "caption": "Per-run error (velocity NRMSE / pressure NRMSE) before and after every step "
