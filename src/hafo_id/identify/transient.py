@@ -29,8 +29,8 @@ import math
 import time
 from dataclasses import dataclass, field
 
+import lmfit
 import numpy as np
-from scipy.optimize import least_squares
 
 from hafo_id.identify import IdentificationError
 from hafo_id.identify.plateaus import integrated_autocorr_time
@@ -267,12 +267,23 @@ class FitResult:
 
     def fit_doc(self) -> dict:
         k = len(self.values)
-        return {"method": "least_squares (trf) on scaled velocity and pressure residuals; "
+        return {"method": "lmfit least_squares (trust region reflective) on scaled velocity and pressure residuals; "
                           "covariance scaled by the residuals' integrated autocorrelation time",
                 "success": self.success, "nfev": self.nfev, "chisqr": self.chisqr,
                 "redchi": self.chisqr / max(self.n_data - k, 1), "aic": self.aic, "bic": self.bic,
                 "n_data": self.n_data, "n_eff": self.n_eff, "tau_int": self.tau_int,
                 "message": self.message, "elapsed_s": self.elapsed_s}
+
+
+@dataclass
+class _FitOutcome:
+    """Best point of the least-squares run: coordinates, residuals, Jacobian, status."""
+
+    x: np.ndarray
+    fun: np.ndarray
+    jac: np.ndarray
+    success: bool
+    message: str
 
 
 def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 2,
@@ -309,8 +320,31 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
             progress(counter["n"], float(f0 @ f0))
         return J
 
-    res = least_squares(fun, u0, jac=jac, bounds=(lo, hi), method="trf", x_scale="jac",
-                        max_nfev=max_nfev, xtol=1e-6, ftol=1e-8, gtol=1e-8)
+    # lmfit drives scipy's trust-region reflective least squares; the parameters are
+    # the fitted coordinates u (log of positive quantities), named u0, u1, ... because
+    # the model's keys contain dots.  lmfit's budget counts residual evaluations and
+    # ends the fit by aborting: the best point evaluated (for trf, the last accepted
+    # iterate) is then taken, with its Jacobian.
+    names = [f"u{j}" for j in range(u0.size)]
+    params = lmfit.Parameters()
+    for name, x0, a, b in zip(names, u0, lo, hi, strict=True):
+        params.add(name, value=float(x0), min=float(a), max=float(b))
+
+    def as_u(p) -> np.ndarray:
+        return np.array([p[name].value for name in names])
+
+    mini = lmfit.Minimizer(lambda p: fun(as_u(p)), params, max_nfev=max_nfev, calc_covar=False)
+    out = mini.minimize(method="least_squares", Dfun=lambda p: jac(as_u(p)), x_scale="jac",
+                        xtol=1e-6, ftol=1e-8, gtol=1e-8)
+    best_key = min(cache, key=lambda k: float(cache[k] @ cache[k]))
+    u_best = np.frombuffer(best_key, dtype=float).copy()
+    aborted = bool(getattr(out, "aborted", False))
+    J_final = getattr(out, "jac", None)
+    x_out = np.atleast_1d(getattr(out, "x", u_best))
+    if aborted or J_final is None or not np.array_equal(x_out, u_best):
+        J_final = jac(u_best)
+    res = _FitOutcome(u_best, cache[best_key], J_final, bool(out.success) and not aborted,
+                      f"evaluation budget ({max_nfev}) used up" if aborted else str(out.message))
     r = res.fun
     n = r.size
     chisqr = float(r @ r)
@@ -332,23 +366,25 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     J = res.jac
     dof = max(n - k, 1)
     s2 = chisqr / dof
-    jtj = J.T @ J
     flat = [fp.key for fp, col in zip(spec.free, J.T, strict=True) if not np.any(np.abs(col) > 1e-12)]
     for key in flat:
         flags.append(f"{key}: flat profile (the data do not depend on it); not identifiable")
+    # the covariance of the parameters the data do depend on (a flat column would make
+    # J^T J singular and take every other standard error with it)
+    live = [j for j, fp in enumerate(spec.free) if fp.key not in flat]
     try:
-        cov_u = np.linalg.inv(jtj) * s2 * tau
+        Jl = J[:, live]
+        cov_u = np.linalg.inv(Jl.T @ Jl) * s2 * tau
         if not np.all(np.isfinite(cov_u)) or np.any(np.diag(cov_u) < 0):
             raise np.linalg.LinAlgError("non-finite covariance")
         sd_u = np.sqrt(np.diag(cov_u))
-        for fp, x, sdu in zip(spec.free, res.x, sd_u, strict=True):
-            if fp.key in flat:
-                continue
+        for j, sdu in zip(live, sd_u, strict=True):
+            fp, x = spec.free[j], res.x[j]
             stderr[fp.key] = float(fp.from_u(x) * sdu) if fp.log else float(sdu)
         cn = cov_u / np.outer(sd_u, sd_u)
-        keys = [fp.key for fp in spec.free]
-        for i in range(k):
-            for j in range(i + 1, k):
+        keys = [spec.free[j].key for j in live]
+        for i in range(len(live)):
+            for j in range(i + 1, len(live)):
                 c = float(cn[i, j])
                 corr[f"{keys[i]}~{keys[j]}"] = c
                 if abs(c) > 0.95:

@@ -1,0 +1,64 @@
+"""The transient fit (lmfit on simulated lift runs) recovers the parameters that made
+the data, within its stated uncertainty; a parameter the data cannot see is flagged (flat profile)."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hafo_id.circuit import LiftExperiment
+from hafo_id.identify.transient import FreeParameter, ModelSpec, RunData, fit
+from hafo_id.io.ingest import differentiate
+from hafo_id.parameters import load_parameters
+from hafo_id.solvers import simulate
+
+TRUTH = {"cylinder_leak_area_m2": 8e-8, "fluid_bulk_modulus_Pa": 1.2e9}
+NOISE_PA = 3e3        # pressure noise (std)
+NOISE_M = 2e-6        # position noise (std)
+WINDOW_S = 0.25
+
+
+def _runs(seed: int) -> list[RunData]:
+    p = load_parameters("prototype", {"cylinder_stroke_m": 0.0508, **TRUTH})
+    rng = np.random.default_rng(seed)
+    out = []
+    for rpm, lbf in ((800, 55), (1400, 105), (2000, 80)):
+        exp = LiftExperiment.from_test_point(rpm, lbf, duration_s=1.6, sample_rate_Hz=100.0)
+        r = simulate(p, exp)
+        t = r.time_s
+        x = r["position_m"] + rng.normal(0, NOISE_M, t.size)
+        pr = r["pressure_rod_Pa"] + rng.normal(0, NOISE_PA, t.size)
+        keep = t >= exp.command_start_s - 0.1
+        out.append(RunData("synthetic", f"s{rpm}_l{lbf}", exp, t[keep], differentiate(t, x, WINDOW_S)[keep],
+                           pr[keep], float(rpm), exp.load_N, WINDOW_S, NOISE_M, t))
+    return out
+
+
+def _spec(extra: tuple = ()) -> ModelSpec:
+    free = (FreeParameter("cylinder_leak_area_m2", 1.5e-7, 1e-10, 2e-6, "m2"),
+            FreeParameter("fluid_bulk_modulus_Pa", 0.7e9, 5e7, 2.5e9, "Pa"), *extra)
+    return ModelSpec(load_parameters("prototype", {"cylinder_stroke_m": 0.0508}), {}, free)
+
+
+@pytest.mark.parametrize("seed", [1, 2])
+def test_fit_recovers_the_truth_within_its_stated_uncertainty(seed):
+    res = fit(_spec(), _runs(seed), max_nfev=40)
+    assert res.success, res.message
+    for key, truth in TRUTH.items():
+        got, sd = res.values[key], res.stderr[key]
+        assert sd is not None and 0 < sd < 0.2 * truth
+        assert abs(got - truth) <= 3 * sd, (key, got, sd, truth)
+    assert "cylinder_leak_area_m2~fluid_bulk_modulus_Pa" in res.correlations
+    assert res.tau_int >= 1.0 and res.n_eff <= res.n_data
+    assert "lmfit" in res.fit_doc()["method"]
+
+
+def test_a_parameter_the_data_cannot_see_is_flagged():
+    # the drive's set-value scale is informational: the simulated lift does not depend
+    # on it, so its profile is flat, it gets no standard error, and the others still do
+    blind = FreeParameter("motor_setpoint_scale_rad_s_V", 60.0, 1.0, 1e3, "rad/s/V")
+    res = fit(_spec((blind,)), _runs(3), max_nfev=20)
+    assert any(f.startswith("motor_setpoint_scale_rad_s_V: flat profile") for f in res.flags), res.flags
+    assert res.stderr["motor_setpoint_scale_rad_s_V"] is None
+    for key, truth in TRUTH.items():
+        assert abs(res.values[key] - truth) <= 3 * res.stderr[key]
