@@ -38,6 +38,16 @@ def candidate_parameters() -> dict[str, tuple[FreeParameter, ...]]:
     }
 
 
+def fixed_parameters(effect: str, runs) -> dict[str, float]:
+    """Effect parameters that are not fitted but set from the runs: the reference load
+    of ``entrained_air_by_load`` is the mean load of the training runs (its
+    ``alpha_ref`` is then the gas content of a typical run, and nearly uncorrelated
+    with the slope)."""
+    if effect == "entrained_air_by_load":
+        return {"reference_load_N": sum(r.load_N for r in runs) / len(runs)}
+    return {}
+
+
 def excluded_by(selected: list[str]) -> set[str]:
     """Candidates that model the same physics as an effect already in the model (the
     registry's ``excludes``, both ways): adding one would count it twice."""

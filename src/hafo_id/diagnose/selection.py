@@ -31,7 +31,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hafo_id.diagnose.candidates import candidate_parameters, excluded_by
+from hafo_id.diagnose.candidates import candidate_parameters, excluded_by, fixed_parameters
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
 from hafo_id.identify import IdentificationError
 from hafo_id.identify.transient import (
@@ -106,17 +106,28 @@ def _score(summary: dict) -> float:
     return 0.5 * (v + p)
 
 
-def _extend(spec: ModelSpec, effect: str, values: dict) -> ModelSpec:
+def _extend(spec: ModelSpec, effect: str, values: dict, runs: list[RunData]) -> ModelSpec:
     free = tuple(spec.with_values(values).free) + candidate_parameters()[effect]
-    return ModelSpec(spec.base, spec.effects, free)
+    effects = {k: dict(v) for k, v in spec.effects.items()}
+    fixed = fixed_parameters(effect, runs)
+    if fixed:
+        effects[effect] = {**effects.get(effect, {}), **fixed}
+    return ModelSpec(spec.base, effects, free)
 
 
 def _param_doc(result, effect: str) -> dict:
+    """The candidate's fitted parameters, and those set from the runs (``fixed``)."""
+    from hafo_id.effects import get_effect
+
     out = {}
     for fp in result.spec.free:
         if fp.effect == effect:
             out[fp.name] = {"value": result.values[fp.key], "stderr": result.stderr.get(fp.key),
                             "unit": fp.unit}
+    units = {q.name: q.unit for q in get_effect(effect).parameters}
+    for name, value in result.spec.effects.get(effect, {}).items():
+        if name not in out:
+            out[name] = {"value": float(value), "stderr": None, "unit": units.get(name, ""), "fixed": True}
     return out
 
 
@@ -149,7 +160,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
             raise IdentificationError(f"force_in names {forced!r}, which is not a candidate effect; "
                                       f"candidates: {sorted(candidate_parameters())}")
         say(f"forced in: {forced}")
-        current = fit(_extend(current.spec, forced, current.values), train, s.max_nfev, s.n_jobs)
+        current = fit(_extend(current.spec, forced, current.values, train), train, s.max_nfev, s.n_jobs)
         n_fits += 1
         selected.append(forced)
     cur_summary = _summary(_metrics(current.spec, valid, s.n_jobs)[1])
@@ -175,7 +186,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
                 continue
             say(f"step {len(steps) + 1}: candidate {name}")
             try:
-                res = fit(_extend(current.spec, name, current.values), train, s.max_nfev, s.n_jobs)
+                res = fit(_extend(current.spec, name, current.values, train), train, s.max_nfev, s.n_jobs)
             except Exception as exc:  # a candidate whose fit fails is reported, not fatal
                 step_rows.append({"effect": name, "error": str(exc)[:500], "accepted": False})
                 continue
@@ -292,6 +303,10 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
     return doc
 
 
+def _n_fitted(row: dict) -> int:
+    return sum(1 for p in row["parameters"].values() if not p.get("fixed"))
+
+
 def _prefer_simpler(best: dict, passing: list[dict], max_delta_bic: float) -> dict:
     """Parsimony between candidates that model the same physics (the registry's
     ``excludes``; e.g. ``entrained_air_by_load`` nests ``entrained_air`` at zero
@@ -301,7 +316,7 @@ def _prefer_simpler(best: dict, passing: list[dict], max_delta_bic: float) -> di
     from hafo_id.effects import get_effect
 
     rivals = [r for r in passing if r is not best and r["effect"] in get_effect(best["effect"]).excludes
-              and len(r["parameters"]) < len(best["parameters"])]
+              and _n_fitted(r) < _n_fitted(best)]
     for r in sorted(rivals, key=lambda r: -r["validation_improvement"]):
         d = delta_bic_common(r["_fit"], best["_fit"])
         if d > max_delta_bic:
