@@ -13,7 +13,7 @@
    default 10 %), and (b) ΔBIC <= ``max_delta_bic`` (default -10, "very strong"
    evidence on Kass & Raftery's scale).  Refit, repeat until no candidate passes;
    a later step tries only the candidates that lowered the held-out error in the
-   step before (an effect that did not help alone is not retried).
+   step before (an effect that did not help at all is not retried).
    An effect is never added because it lowers the training error alone: (a) is a
    held-out criterion.  Nothing is added once the held-out error is within
    ``EXPLAINED_FACTOR`` of the measurement noise floor (there is nothing left to
@@ -50,6 +50,12 @@ from hafo_id.identify.transient import (
 #: leave); the factor allows for what is not white noise but no model defect either:
 #: calibration gain errors, zero drift and quantisation of the transducers.
 EXPLAINED_FACTOR = 2.0
+
+#: a later forward step retries a candidate only if it lowered the held-out error at
+#: all in the step before.  Not more strictly: effects mask each other (with entrained
+#: air unmodelled, a seal friction lowers the held-out error by well under 1 %, and is
+#: found once the air is in; a 1 % screen lost it to its near-twin, the cracking pressure)
+SCREEN_MIN_IMPROVEMENT = 0.0
 
 log = logging.getLogger(__name__)
 
@@ -171,6 +177,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         return all(summary[k] is not None and summary[k] <= EXPLAINED_FACTOR * floor[k] for k in floor)
 
     stopped_at_noise = False
+    screened_out = False
     while len(selected) < s.max_effects:
         if at_noise_floor(cur_summary):
             stopped_at_noise = True
@@ -179,8 +186,12 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         step_rows = []
         if steps:  # screening: only what lowered the held-out error in the last step
             helped = {c["effect"] for c in steps[-1]["candidates"]
-                      if c.get("validation_improvement", 0.0) > 0.0}
+                      if c.get("validation_improvement", 0.0) > SCREEN_MIN_IMPROVEMENT}
             names = [n for n in names if n in helped]
+        if not [n for n in names if n not in selected and n not in excluded_by(selected)]:
+            say("no candidate left that helped in the step before")
+            screened_out = True
+            break
         for name in names:
             if name in selected or name in excluded_by(selected):
                 continue
@@ -242,7 +253,9 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
              for k in floor}
     remaining = any(r is not None and r > EXPLAINED_FACTOR for r in ratio.values())
     closest = None
-    if remaining and steps:
+    # the closest candidate is one tried against the final model (a last step that
+    # added an effect tried its rivals against the model before it)
+    if remaining and steps and not steps[-1].get("added"):
         last = [c for c in steps[-1]["candidates"] if not c.get("accepted") and "validation_improvement" in c]
         if last:
             best_c = max(last, key=lambda c: c["validation_improvement"])
@@ -288,7 +301,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
                         "whiteness_p": white_final["whiteness_p"],
                         "fraction_outside_band": white_final["fraction_outside_band"],
                         "signatures": {k: v for k, v in sig_final.items() if k != "detail"},
-                        "description": (describe(sig_final, white_final) + _closest_words(closest)
+                        "description": (describe(sig_final, white_final) + _closest_words(closest, screened_out)
                                         if remaining else
                                         "the held-out error is at the measurement noise floor "
                                         f"(velocity {ratio['velocity_nrmse']:.2f}x, pressure "
@@ -351,7 +364,10 @@ def _per_run(spec: ModelSpec, train: list[RunData], valid: list[RunData], n_jobs
             for k, (r, row) in enumerate(zip(train + valid, rows, strict=True))]
 
 
-def _closest_words(closest: dict | None) -> str:
+def _closest_words(closest: dict | None, screened_out: bool = False) -> str:
+    if not closest and screened_out:
+        return ("; every candidate that helped in the step before is now in the model or a rival of one "
+                "in it, and the others (no improvement then) were not retried")
     if not closest:
         return "; no candidate effect of the registry lowers the held-out error"
     return (f"; the closest candidate, {closest['effect']}, lowers the held-out error by "
