@@ -275,10 +275,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         "settings": {"min_improvement": s.min_improvement, "max_delta_bic": s.max_delta_bic,
                      "force_in": list(s.force_in), "force_out": list(s.force_out)},
         "baseline": {"effects": [], "metrics": base_summary,
-                     "per_run": [{"run": r.name, "split": sp, "velocity_nrmse": row["velocity_nrmse"],
-                                  "pressure_nrmse": row["pressure_nrmse"]}
-                                 for sp, rr, rows in (("train", train, base_rows_t), ("validation", valid, base_rows_v))
-                                 for r, row in zip(rr, rows, strict=True)],
+                     "per_run": _run_rows(train, base_rows_t, valid, base_rows_v),
                      "parameters": baseline_fit.parameters_doc(), "fit": baseline_fit.fit_doc(),
                      "flags": baseline_fit.flags},
         "residual_tests": {"whiteness_p": white_base["whiteness_p"],
@@ -356,12 +353,18 @@ def _effect_notes(result, selected: list[str], runs: list[RunData]) -> dict[str,
     return out
 
 
+def _run_rows(train: list[RunData], rows_t: list[dict], valid: list[RunData], rows_v: list[dict]) -> list[dict]:
+    """Per-run NRMSE of velocity and pressure, with the run's split."""
+    return [{"run": r.name, "split": split, "velocity_nrmse": row["velocity_nrmse"],
+             "pressure_nrmse": row["pressure_nrmse"]}
+            for split, runs, rows in (("train", train, rows_t), ("validation", valid, rows_v))
+            for r, row in zip(runs, rows, strict=True)]
+
+
 def _per_run(spec: ModelSpec, train: list[RunData], valid: list[RunData], n_jobs: int) -> list[dict]:
-    """Per-run NRMSE of velocity and pressure of a model, on every run (train and validation)."""
+    """Per-run NRMSE of a model on every run (train and validation)."""
     _, rows = _metrics(spec, train + valid, n_jobs)
-    return [{"run": r.name, "split": "train" if k < len(train) else "validation",
-             "velocity_nrmse": row["velocity_nrmse"], "pressure_nrmse": row["pressure_nrmse"]}
-            for k, (r, row) in enumerate(zip(train + valid, rows, strict=True))]
+    return _run_rows(train, rows[:len(train)], valid, rows[len(train):])
 
 
 def _closest_words(closest: dict | None, screened_out: bool = False) -> str:
