@@ -130,16 +130,12 @@ def test_power_is_conserved_with_ideal_components(synthetic, r):
         np.testing.assert_allclose(f[col], p, rtol=1e-12, atol=1e-9)
 
 
+#: a design with losses at every stage (and the thesis's motor constants)
+LOSSY = dict(eta_f1=0.9, eta_v1=0.95, eta_f2=0.7, eta_v2=0.99, eta_m=0.8, K_M_Nm_A=30 / (math.pi * 268), K_N_rpm_V=268)
+
+
 def test_efficiencies_divide_power_stage_by_stage(synthetic):
-    d = inv.TransmissionDesign(
-        eta_f1=0.9,
-        eta_v1=0.95,
-        eta_f2=0.7,
-        eta_v2=0.99,
-        eta_m=0.8,
-        K_M_Nm_A=30 / (math.pi * 268),
-        K_N_rpm_V=268,
-    )
+    d = inv.TransmissionDesign(**LOSSY)
     f = inv.requirements(synthetic, d)
     np.testing.assert_allclose(f["piston_power_W"], f["ankle_power_W"], rtol=1e-12)
     np.testing.assert_allclose(f["pump_power_W"], f["piston_power_W"] / (0.9 * 0.95), rtol=1e-12)
@@ -151,16 +147,7 @@ def test_efficiencies_divide_power_stage_by_stage(synthetic):
 
 
 def test_power_flow_mode_never_creates_energy(synthetic):
-    d = inv.TransmissionDesign(
-        eta_f1=0.9,
-        eta_v1=0.95,
-        eta_f2=0.7,
-        eta_v2=0.99,
-        eta_m=0.8,
-        K_M_Nm_A=30 / (math.pi * 268),
-        K_N_rpm_V=268,
-        efficiency_mode="power_flow",
-    )
+    d = inv.TransmissionDesign(**LOSSY, efficiency_mode="power_flow")
     f = inv.requirements(synthetic, d)
     p_ankle = f["ankle_power_W"].to_numpy()
     p_batt = f["battery_power_W"].to_numpy()

@@ -33,6 +33,7 @@ import numpy as np
 
 from hafo_id.diagnose.candidates import candidate_parameters, excluded_by, fixed_parameters
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
+from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError
 from hafo_id.identify.transient import (
     SIMULATION_COUNT,
@@ -123,8 +124,6 @@ def _extend(spec: ModelSpec, effect: str, values: dict, runs: list[RunData]) -> 
 
 def _param_doc(result, effect: str) -> dict:
     """The candidate's fitted parameters, and those set from the runs (``fixed``)."""
-    from hafo_id.effects import get_effect
-
     out = {}
     for fp in result.spec.free:
         if fp.effect == effect:
@@ -323,8 +322,6 @@ def _prefer_simpler(best: dict, passing: list[dict], max_delta_bic: float) -> di
     slope): the richer one is kept only if the training data support its extra
     parameters strongly (ΔBIC of richer against simpler <= ``max_delta_bic``);
     otherwise the simpler one, which also passed, is added."""
-    from hafo_id.effects import get_effect
-
     rivals = [r for r in passing if r is not best and r["effect"] in get_effect(best["effect"]).excludes
               and _n_fitted(r) < _n_fitted(best)]
     for r in sorted(rivals, key=lambda r: -r["validation_improvement"]):
@@ -340,8 +337,6 @@ def _prefer_simpler(best: dict, passing: list[dict], max_delta_bic: float) -> di
 
 def _effect_notes(result, selected: list[str], runs: list[RunData]) -> dict[str, str]:
     """What the fitted values of run-dependent effects mean for the runs (registry hook)."""
-    from hafo_id.effects import get_effect
-
     out = {}
     for name in selected:
         eff = get_effect(name)

@@ -35,6 +35,25 @@ def _value(doc: dict | None, name: str):
     return entry.get("value") if isinstance(entry, dict) else None
 
 
+#: lift-test metadata (``dataset.yaml``, in SI) -> model parameter
+_LIFT_METADATA = (
+    ("cylinder", "area_cap_m2", "cylinder_area_cap_m2"),
+    ("cylinder", "area_rod_m2", "cylinder_area_rod_m2"),
+    ("cylinder", "stroke_m", "cylinder_stroke_m"),
+    ("cylinder", "piston_mass_kg", "piston_mass_kg"),
+    ("dead_volume_m3", "cap", "cylinder_dead_volume_cap_m3"),
+    ("dead_volume_m3", "rod", "cylinder_dead_volume_rod_m3"),
+    ("pipe", "inner_diameter_m", "pipe_diameter_m"),
+    ("pipe", "length_m", "pipe_length_m"),
+    ("check_valve", "cap_cracking_Pa", "check_valve_cap_cracking_Pa"),
+    ("check_valve", "rod_cracking_Pa", "check_valve_rod_cracking_Pa"),
+    ("fluid", "density_kg_m3", "fluid_density_kg_m3"),
+    ("fluid", "viscosity_m2_s", "fluid_viscosity_m2_s"),
+    ("fluid", "bulk_modulus_Pa", "fluid_bulk_modulus_Pa"),
+    ("motor", "supply_voltage_V", "supply_voltage_V"),
+)
+
+
 def lift_parameters(meta_si: dict, pump_doc: dict | None = None, motor_doc: dict | None = None):
     """The prototype parameter set specialised to a lift rig and its identified parts.
 
@@ -45,33 +64,9 @@ def lift_parameters(meta_si: dict, pump_doc: dict | None = None, motor_doc: dict
     from hafo_id.parameters import load_parameters
 
     o: dict[str, float] = {}
-    cyl = meta_si.get("cylinder", {})
-    for src, dst in (("area_cap_m2", "cylinder_area_cap_m2"), ("area_rod_m2", "cylinder_area_rod_m2"),
-                     ("stroke_m", "cylinder_stroke_m"), ("piston_mass_kg", "piston_mass_kg")):
-        if src in cyl:
-            o[dst] = cyl[src]
-    dead = meta_si.get("dead_volume_m3", {})
-    if "cap" in dead:
-        o["cylinder_dead_volume_cap_m3"] = dead["cap"]
-    if "rod" in dead:
-        o["cylinder_dead_volume_rod_m3"] = dead["rod"]
-    pipe = meta_si.get("pipe", {})
-    if "inner_diameter_m" in pipe:
-        o["pipe_diameter_m"] = pipe["inner_diameter_m"]
-    if "length_m" in pipe:
-        o["pipe_length_m"] = pipe["length_m"]
-    cv = meta_si.get("check_valve", {})
-    if "cap_cracking_Pa" in cv:
-        o["check_valve_cap_cracking_Pa"] = cv["cap_cracking_Pa"]
-    if "rod_cracking_Pa" in cv:
-        o["check_valve_rod_cracking_Pa"] = cv["rod_cracking_Pa"]
-    fl = meta_si.get("fluid", {})
-    for src, dst in (("density_kg_m3", "fluid_density_kg_m3"), ("viscosity_m2_s", "fluid_viscosity_m2_s"),
-                     ("bulk_modulus_Pa", "fluid_bulk_modulus_Pa")):
-        if src in fl:
-            o[dst] = fl[src]
-    if "supply_voltage_V" in meta_si.get("motor", {}):
-        o["supply_voltage_V"] = meta_si["motor"]["supply_voltage_V"]
+    for section, key, dst in _LIFT_METADATA:
+        if key in meta_si.get(section, {}):
+            o[dst] = meta_si[section][key]
     disp = meta_si.get("pump", {}).get("displacement_m3_rev")
     if disp:
         o["pump_displacement_m3_rad"] = disp / (2 * 3.141592653589793)
