@@ -12,7 +12,7 @@ $(VENV)/.installed: pyproject.toml
 setup: $(VENV)/.installed
 
 reproduce: setup
-	$(VENV)/bin/snakemake --cores $(CORES) reproduce_all
+	$(VENV)/bin/snakemake --cores $(CORES) reproduce-all
 
 test: setup
 	$(VENV)/bin/python -m pytest

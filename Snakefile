@@ -1,6 +1,7 @@
 # hafo-id: identification and validation of the HAFO hydraulic power transmission.
 # This file is a table of contents; the rules are in workflow/rules/, the science
-# in src/hafo_id/.  Default target: reproduce_all.
+# in src/hafo_id/.  Default target: reproduce_all; `snakemake reproduce-all` also
+# writes the summary file reproduce-all (workflow/rules/summary.smk).
 from snakemake.utils import min_version, validate
 
 min_version("9.0")
@@ -36,3 +37,4 @@ include: "workflow/rules/diagnose.smk"
 include: "workflow/rules/figures.smk"
 include: "workflow/rules/report.smk"
 include: "workflow/rules/design.smk"
+include: "workflow/rules/summary.smk"

@@ -665,12 +665,79 @@ def _checked(value: float | None, unit: str, limit: float | None) -> dict:
     return cell
 
 
+#: what the metrics section says when tables/validation_metrics.csv does not exist.
+METRICS_NOT_RUN = ("The transient validation has not run: tables/validation_metrics.csv "
+                   "does not exist, so there are no metrics to check.")
+
+
+def _mean_abs(rows: list[dict[str, str]], metric: str) -> float | None:
+    vals = [abs(v) for v in (_float(r.get(metric)) for r in rows) if v is not None]
+    return sum(vals) / len(vals) if vals else None
+
+
+def metrics_verdict(rows: list[dict[str, str]], thresholds: dict[str, float]) -> list:
+    """The verdict sentence of the validation metrics, as rich text (strings and
+    ``{"b": ...}``): how many of the final model's mean metrics on the held-out
+    (validation) runs are within their thresholds.  ``rows`` are those of
+    ``tables/validation_metrics.csv``; the validation report prints this sentence
+    and :mod:`hafo_id.report.summary` repeats it (:func:`plain_text`)."""
+    held_out = [r for r in rows if (r.get("model", ""), r.get("split", "")) == ("final", "validation")]
+    if not held_out:
+        return ["No validation-split rows of the final model in tables/validation_metrics.csv."]
+    passed = total = 0
+    for m in METRICS:
+        if m not in rows[0] or m not in thresholds:
+            continue
+        mean = _mean_abs(held_out, m)
+        if mean is not None:
+            total += 1
+            passed += mean <= thresholds[m]
+    if not total:
+        return ["No threshold is set in the configuration (report.thresholds), so no pass or fail is given."]
+    return ["Final model on the held-out (validation) runs: ", {"b": f"{passed} of {total}"},
+            " mean metrics within their thresholds."]
+
+
+def validation_verdict(reports_dir: str | Path, config: dict) -> list:
+    """The verdict line of the validation report (``<reports_dir>/validation-report.pdf``)
+    from the table it is built from: :func:`metrics_verdict` of
+    ``tables/validation_metrics.csv`` against ``report.thresholds`` of ``config``, or
+    the report's one line saying the validation has not run."""
+    rows = _read_csv(Path(reports_dir) / "tables" / "validation_metrics.csv")
+    if rows is None:
+        return [METRICS_NOT_RUN]
+    return metrics_verdict(rows, _thresholds(config))
+
+
+def plain_text(segments: Iterable[Any]) -> str:
+    """Rich text as the reports' data files hold it (strings, ``{"b"}``, ``{"em"}``,
+    ``{"code"}`` and number cells) as one plain string."""
+    out = []
+    for s in segments:
+        if isinstance(s, str):
+            out.append(s)
+        elif isinstance(s, dict):
+            for key in ("b", "em", "code"):
+                if key in s:
+                    out.append(str(s[key]))
+                    break
+            else:
+                cell = s.get("num") or "—"
+                if s.get("pm"):
+                    cell += f" ± {s['pm']}"
+                if s.get("unit"):
+                    cell += f" {s['unit']}"
+                out.append(cell)
+        elif s is not None:
+            out.append(str(s))
+    return "".join(out)
+
+
 def _metrics_section(res: Results, config: dict, ds_filter: str | None) -> dict:
     rows = res.table("validation_metrics.csv")
     th = _thresholds(config)
     if rows is None:
-        return {"ran": False, "not_run": ["The transient validation has not run: tables/validation_metrics.csv "
-                                          "does not exist, so there are no metrics to check."]}
+        return {"ran": False, "not_run": [METRICS_NOT_RUN]}
     if ds_filter is not None:
         rows = [r for r in rows if r.get("dataset") == ds_filter]
         if not rows:
@@ -683,16 +750,10 @@ def _metrics_section(res: Results, config: dict, ds_filter: str | None) -> dict:
         groups.setdefault((r.get("model", ""), r.get("split", "")), []).append(r)
     order = sorted(groups, key=lambda k: (k[0] != "baseline", k[0], k[1] != "train", k[1]))
     summary = []
-    verdict_pass = verdict_total = 0
     for key in order:
         cells: list = [key[0], key[1], fmt_int(len(groups[key]))]
         for m in metrics:
-            vals = [abs(v) for v in (_float(r.get(m)) for r in groups[key]) if v is not None]
-            mean = sum(vals) / len(vals) if vals else None
-            cells.append(_checked(mean, METRICS[m][1], th.get(m)))
-            if key == ("final", "validation") and m in th and mean is not None:
-                verdict_total += 1
-                verdict_pass += abs(mean) <= th[m]
+            cells.append(_checked(_mean_abs(groups[key], m), METRICS[m][1], th.get(m)))
         summary.append(cells)
     hdr = ["model", "split", "runs"] + [METRIC_SHORT.get(m, m) for m in metrics]
     run_rows = []
@@ -703,13 +764,7 @@ def _metrics_section(res: Results, config: dict, ds_filter: str | None) -> dict:
             cells.append(_checked(v, METRICS[m][1], th.get(m)))
         run_rows.append(cells)
     rhdr = ["run", "model", "split"] + [METRIC_SHORT.get(m, m) for m in metrics]
-    if verdict_total:
-        verdict = ["Final model on the held-out (validation) runs: ", {"b": f"{verdict_pass} of {verdict_total}"},
-                   " mean metrics within their thresholds."]
-    elif ("final", "validation") in groups:
-        verdict = ["No threshold is set in the configuration (report.thresholds), so no pass or fail is given."]
-    else:
-        verdict = ["No validation-split rows of the final model in tables/validation_metrics.csv."]
+    verdict = metrics_verdict(rows, th)
     return {
         "ran": True,
         "intro": ["Metrics of every lift run and model from tables/validation_metrics.csv. NRMSE is "
