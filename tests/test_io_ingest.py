@@ -3,10 +3,13 @@
 from __future__ import annotations
 
 import json
+import shutil
+from pathlib import Path
 
 import numpy as np
 import pandas as pd
 import pytest
+import yaml
 
 from hafo_id.io.dataset import load_processed
 from hafo_id.io.ingest import differentiate, ingest
@@ -96,3 +99,120 @@ def test_interrupted_write_leaves_previous_output_intact(raw_examples, tmp_path,
         ingest(raw_examples / "pump-example", out)
     assert (out / "ingest.json").read_text() == before
     assert sorted(p.name for p in (tmp_path / "p").iterdir()) == ["pump-example"]
+
+
+# --------------------------------------------------------------------------- optional channels
+
+BUNDLED = Path(__file__).resolve().parents[1] / "data" / "raw"
+
+ALL_OPTIONAL_KEYS = {
+    "generator": {"name": "a lab's rig emulator", "version": "2.1", "source_sha256": "0" * 64},
+    "calibration": {
+        "position": {"volts_at_zero": 0.0, "mm_per_volt": 10.16, "accuracy_rel": 0.004},
+        "pressure": {"volts_at_zero": 0.5, "psi_per_volt": 125.0, "accuracy_rel": 0.006},
+        "pressure_cap": {"volts_at_zero": 0.4, "psi_per_volt": 100.0, "accuracy_rel": 0.007},
+        "motor_speed": {"accuracy_rel": 0.003},
+        "current": {"accuracy_rel": 0.02},
+    },
+    "check_valve": {"cap_cracking_psi": 125, "rod_cracking_psi": 1, "cracking_tolerance_rel": 0.05},
+    "fluid": {"name": "mineral oil", "density_kg_m3": 870, "viscosity_cSt": 40,
+              "bulk_modulus_Pa": 1.8e9, "reference_temperature_degC": 38.0,
+              "viscosity_temperature_coeff_per_K": 0.025},
+}
+
+
+def _bundled_copy(tmp_path: Path) -> Path:
+    raw = tmp_path / "raw"
+    for ds in ("dyno-maxon-370426-bench", "pump-tfh040-bench", "lift-hafo-bench"):
+        shutil.copytree(BUNDLED / ds, raw / ds)
+    return raw
+
+
+def _all_channels_lift(tmp_path: Path) -> Path:
+    """The bundled lift test with every optional channel and key of the contract."""
+    raw = _bundled_copy(tmp_path)
+    lift = raw / "lift-hafo-bench"
+    meta = yaml.safe_load((lift / "dataset.yaml").read_text())
+    meta.update(ALL_OPTIONAL_KEYS)
+    (lift / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    for run in meta["runs"]:
+        f = pd.read_csv(lift / run["file"], comment="#")
+        f["pressure_cap_V"] = 0.4 + 0.001 * np.arange(len(f))
+        f["motor_speed_rpm"] = run["speed_command_rpm"] * (f["time_s"] > 0.5)
+        f["current_A"] = 1.5
+        f["temperature_degC"] = 35.0 + 0.1 * f["time_s"]
+        f.to_csv(lift / run["file"], index=False)
+    return lift
+
+
+def test_lift_test_with_every_optional_channel_and_key(tmp_path, capsys):
+    from hafo_id.cli import main
+
+    lift = _all_channels_lift(tmp_path)
+    assert main(["validate", str(lift.parent)]) == 0, capsys.readouterr().out
+    out = tmp_path / "p" / "lift-hafo-bench"
+    ds = ingest(lift, out)
+    raw = pd.read_csv(lift / "s0800_l055.csv")
+    f = ds.run("s0800_l055").frame
+    np.testing.assert_allclose(f["pressure_cap_Pa"], (raw["pressure_cap_V"] - 0.4) * 100.0 * PSI_PA)
+    np.testing.assert_allclose(f["pressure_cap_V"], raw["pressure_cap_V"])
+    np.testing.assert_allclose(f["motor_speed_rad_s"], raw["motor_speed_rpm"] * np.pi / 30)
+    np.testing.assert_allclose(f["current_A"], 1.5)
+    np.testing.assert_allclose(f["temperature_degC"], raw["temperature_degC"])
+    info = json.loads((out / "ingest.json").read_text())
+    channels = ["position", "pressure_rod", "pressure_cap", "motor_speed", "current", "temperature"]
+    assert info["channels"] == channels
+    assert all(r["channels"] == channels for r in info["runs"])
+    assert info["fallbacks"] == {}, "every value is stated: nothing falls back"
+    assert info["metadata"]["generator"]["source_sha256"] == "0" * 64
+    assert load_processed(out).runs[0].channels == channels
+
+
+def test_lift_test_without_pipe_lists_its_fallbacks(tmp_path, capsys):
+    from hafo_id.cli import main
+    from hafo_id.parameters import load_parameters
+
+    raw = _bundled_copy(tmp_path)
+    lift = raw / "lift-hafo-bench"
+    meta = yaml.safe_load((lift / "dataset.yaml").read_text())
+    del meta["pipe"]
+    del meta["dead_volume_mL"]
+    (lift / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
+    assert main(["validate", str(lift)]) == 0, capsys.readouterr().out
+    out = tmp_path / "p" / "lift-hafo-bench"
+    ingest(lift, out)
+    fallbacks = json.loads((out / "ingest.json").read_text())["fallbacks"]
+    proto = load_parameters("prototype")
+    assert sorted(fallbacks) == sorted([
+        "pipe_diameter_m", "pipe_length_m", "cylinder_dead_volume_cap_m3",
+        "cylinder_dead_volume_rod_m3", "calibration.position.accuracy_rel",
+        "calibration.pressure.accuracy_rel", "check_valve.cracking_tolerance_rel"])
+    assert fallbacks["pipe_length_m"]["value"] == proto.pipe_length_m == 2.0
+    assert fallbacks["pipe_length_m"]["unit"] == "m"
+    assert "Table 2.3 pipe length" in fallbacks["pipe_length_m"]["source"]
+    assert fallbacks["pipe_diameter_m"]["key"] == "pipe.inner_diameter_<unit>"
+    assert fallbacks["cylinder_dead_volume_cap_m3"]["key"] == "dead_volume_<unit>.cap"
+    assert fallbacks["check_valve.cracking_tolerance_rel"] == {
+        "value": 0.1, "unit": "1", "key": "check_valve.cracking_tolerance_rel",
+        "source": "hafo-id's instrument-class default (docs/raw-data-format.md)"}
+
+
+def test_non_lift_datasets_have_no_fallbacks_and_list_channels(raw_examples, tmp_path):
+    out = tmp_path / "p" / "pump-example"
+    ingest(raw_examples / "pump-example", out)
+    info = json.loads((out / "ingest.json").read_text())
+    assert info["fallbacks"] == {}
+    assert info["channels"] == ["speed", "torque", "flow", "pressure", "temperature"]
+
+
+def test_spreadsheet_exports_are_ingested_and_the_warning_recorded(raw_examples, tmp_path):
+    csv = raw_examples / "pump-example" / "speed_0459.csv"
+    reference = ingest(raw_examples / "pump-example", tmp_path / "a").runs[0].frame
+    lines = csv.read_text().splitlines()
+    text = "\n".join(ln.replace(",", ";").replace(".", ",") for ln in lines) + "\n"
+    csv.write_bytes(b"\xef\xbb\xbf" + text.encode())
+    ingest(raw_examples / "pump-example", tmp_path / "b")
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "b" / "speed_0459.parquet"), reference)
+    warnings = json.loads((tmp_path / "b" / "ingest.json").read_text())["warnings"]
+    assert [w.split(": ", 1)[1][:40] for w in warnings] == [
+        "the file starts with a UTF-8 byte-order ", "the file uses ';' as separator and ',' a"]

@@ -5,6 +5,7 @@ from __future__ import annotations
 import hashlib
 from pathlib import Path
 
+import numpy as np
 import pytest
 
 from hafo_id.cli import main
@@ -91,3 +92,122 @@ def test_cli_validate_exit_status_and_listing(raw_examples, capsys):
     assert "dyno-example: 3 problems" in out
     assert "'n/a' is not a number" in out and "direction must be cw or ccw" in out
     assert main(["validate", str(raw_examples / "nowhere")]) == 2
+
+
+# --------------------------------------------------------------------------- strict metadata
+
+
+def _lift_yaml(raw_examples):
+    return raw_examples / "lift-example" / "dataset.yaml"
+
+
+def test_cli_names_misspelled_key_path_line_and_closest_key(raw_examples, capsys):
+    y = _lift_yaml(raw_examples)
+    y.write_text(y.read_text().replace("length_m: 2.0", "lenght_m: 2.0"))
+    assert main(["validate", str(raw_examples / "lift-example")]) == 1
+    out = capsys.readouterr().out
+    assert ("dataset lift-example, file dataset.yaml, line 14: dataset.yaml key pipe.lenght_m is "
+            "not in the raw-data contract; did you mean length_m?") in out
+
+
+def test_section_that_is_not_a_mapping_and_twice_stated_quantity(raw_examples):
+    y = _lift_yaml(raw_examples)
+    text = y.read_text().replace("pipe: {inner_diameter_mm: 2.4, length_m: 2.0}", "pipe: 2.4")
+    text = text.replace("stroke_mm: 50.8", "stroke_mm: 50.8\n  stroke_in: 2.0")
+    y.write_text(text)
+    problems = [str(p) for p in check_dataset(raw_examples / "lift-example").problems]
+    assert problems == [
+        "dataset lift-example, file dataset.yaml, line 12: dataset.yaml keys cylinder.stroke_mm "
+        "and cylinder.stroke_in state the same quantity twice; keep one",
+        "dataset lift-example, file dataset.yaml, line 15: dataset.yaml key pipe is 2.4, but it "
+        "must be a mapping of keys (inner_diameter_<m|mm|in>, length_<m|mm|in>)",
+    ]
+
+
+def test_every_key_the_contract_documents_is_accepted(raw_examples):
+    """A lift test with every optional key of the contract, and a generator, is valid."""
+    y = _lift_yaml(raw_examples)
+    text = y.read_text()
+    for old, new in (
+        ("mm_per_volt: 10.16}", "mm_per_volt: 10.16, accuracy_rel: 0.004, range_V: [-0.1, 5.1]}"),
+        ("psi_per_volt: 125.0}", "psi_per_volt: 125.0, accuracy_rel: 0.006}\n"
+         "  pressure_cap: {volts_at_zero: 0.5, psi_per_volt: 125.0, accuracy_rel: 0.005}\n"
+         "  motor_speed: {accuracy_rel: 0.002}\n  current: {accuracy_rel: 0.01}"),
+        ("rod_cracking_psi: 1}", "rod_cracking_psi: 1, cracking_tolerance_rel: 0.1}"),
+        ("bulk_modulus_Pa: 1.8e9}\ncalibration", "bulk_modulus_Pa: 1.8e9, "
+         "reference_temperature_degC: 40, viscosity_temperature_coeff_per_K: 0.03}\ncalibration"),
+        ("date: 2012-07-02\n", "date: 2012-07-02\nsource: the lab\ngenerator: {name: rig-x, "
+         f"version: '1.2', source_sha256: {'ab' * 32}}}\n"),
+    ):
+        assert old in text, old
+        text = text.replace(old, new)
+    y.write_text(text)
+    checked = check_dataset(raw_examples / "lift-example")
+    assert checked.ok, [str(p) for p in checked.problems]
+
+
+def test_optional_value_reads_the_dataset_or_the_documented_default():
+    from hafo_id.io.contract import LIFT_OPTIONAL, lift_option
+
+    meta = {"calibration": {"position": {"accuracy_rel": 0.02}}}
+    assert lift_option(meta, "calibration.position.accuracy_rel") == 0.02
+    assert lift_option(meta, "calibration.pressure.accuracy_rel") == 0.005
+    assert lift_option(meta, "fluid.viscosity_temperature_coeff_per_K") == 0.03
+    assert {o.key: o.default for o in LIFT_OPTIONAL} == {
+        "calibration.position.accuracy_rel": 0.005,
+        "calibration.pressure.accuracy_rel": 0.005,
+        "calibration.pressure_cap.accuracy_rel": 0.005,
+        "calibration.motor_speed.accuracy_rel": 0.002,
+        "calibration.current.accuracy_rel": 0.01,
+        "check_valve.cracking_tolerance_rel": 0.10,
+        "fluid.reference_temperature_degC": 40.0,
+        "fluid.viscosity_temperature_coeff_per_K": 0.03,
+    }
+
+
+def test_bundled_datasets_meet_the_strict_contract(capsys):
+    raw = Path(__file__).resolve().parents[1] / "data" / "raw"
+    assert main(["validate", str(raw)]) == 0
+    assert "4 of 4 dataset(s) meet the raw-data contract" in capsys.readouterr().out
+
+
+# --------------------------------------------------------------------------- spreadsheet CSVs
+
+
+def test_byte_order_mark_is_read_with_a_warning(raw_examples, capsys):
+    csv = raw_examples / "pump-example" / "speed_0459.csv"
+    csv.write_bytes(b"\xef\xbb\xbf" + csv.read_bytes())
+    checked = check_dataset(raw_examples / "pump-example")
+    assert checked.ok, [str(p) for p in checked.problems]
+    assert checked.tables["speed_0459.csv"].header[0] == "time_s"
+    assert checked.warnings == ["speed_0459.csv: the file starts with a UTF-8 byte-order mark (as "
+                                "spreadsheets write it); it was ignored"]
+    assert main(["validate", str(raw_examples / "pump-example")]) == 0
+    assert "warning: speed_0459.csv: the file starts with a UTF-8 byte-order mark" in (
+        capsys.readouterr().out)
+
+
+def test_semicolons_and_decimal_commas_are_read_with_a_warning(raw_examples):
+    csv = raw_examples / "pump-example" / "speed_0459.csv"
+    plain = check_dataset(raw_examples / "pump-example").tables["speed_0459.csv"]
+    lines = csv.read_text().splitlines()
+    csv.write_text("\n".join(ln.replace(",", ";").replace(".", ",") for ln in lines) + "\n")
+    checked = check_dataset(raw_examples / "pump-example")
+    assert checked.ok, [str(p) for p in checked.problems]
+    table = checked.tables["speed_0459.csv"]
+    assert table.header == plain.header
+    np.testing.assert_array_equal(table.values, plain.values)
+    assert checked.warnings == [
+        "speed_0459.csv: the file uses ';' as separator and ',' as decimal mark (a spreadsheet "
+        "export in a European locale); it was read as such (the contract asks for ',' separators "
+        "and '.' decimals)"]
+
+
+def test_tab_separated_file_is_refused_with_one_message(raw_examples):
+    csv = raw_examples / "pump-example" / "speed_0459.csv"
+    csv.write_text(csv.read_text().replace(",", "\t"))
+    problems = [str(p) for p in check_dataset(raw_examples / "pump-example").problems]
+    assert problems == [
+        "dataset pump-example, file speed_0459.csv, line 1: the file is separated by tabs; the "
+        "contract's CSV files are separated by ',' (re-export it as comma-separated values with "
+        "'.' as decimal mark)"]

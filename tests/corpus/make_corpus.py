@@ -260,6 +260,107 @@ def _(raw):
     (d / "cw_0900.csv").write_text("\n".join(lines) + "\n")
 
 
+@case("unknown_keys", "lift-example",
+      "dataset lift-example, file dataset.yaml, line 13: dataset.yaml key dead_volume_ml is not in the raw-data contract; did you mean dead_volume_mL?",
+      "dataset lift-example, file dataset.yaml, line 14: dataset.yaml key pipe.lenght_m is not in the raw-data contract; did you mean length_m?",
+      "dataset lift-example, file dataset.yaml, line 15: dataset.yaml key check_valve.rod_cracking_ps is not in the raw-data contract; did you mean rod_cracking_psi?")
+def _(raw):
+    _support(raw)
+    d = write_dataset(raw, "lift_test")
+    _edit(d / "dataset.yaml", "dead_volume_mL", "dead_volume_ml")
+    _edit(d / "dataset.yaml", "length_m", "lenght_m")
+    _edit(d / "dataset.yaml", "rod_cracking_psi", "rod_cracking_ps")
+
+
+@case("unknown_key_and_unit", "dyno-example",
+      "dataset dyno-example, file dataset.yaml, line 5: dataset.yaml key operator is not in the raw-data contract; the top-level keys in a dynamometer dataset are id, kind, description, date, source, generator, motor, supply_voltage_<V>, torque_program_<Nm|mNm|ozin|lbfin>, dwell_<s>, sample_rate_<Hz>, runs",
+      "dataset dyno-example, file dataset.yaml, line 7: dataset.yaml key supply_voltage_A: A is not a unit of supply_voltage (it takes V)")
+def _(raw):
+    d = write_dataset(raw, "dynamometer")
+    _edit(d / "dataset.yaml", "date: 2012-06-01\n", "date: 2012-06-01\noperator: J. Smith\n")
+    _edit(d / "dataset.yaml", "supply_voltage_V", "supply_voltage_A")
+
+
+@case("physically_impossible_values", "lift-example",
+      "dataset lift-example, file dataset.yaml, line 13: dataset.yaml key dead_volume_mL: -100 is not physically possible (it must be positive)",
+      "dataset lift-example, file dataset.yaml, line 23: dataset.yaml key runs[0].speed_command_rpm: -800 is not physically possible (it must be positive)",
+      "dataset lift-example, file dataset.yaml, line 24: dataset.yaml key runs[0].load_lbf: 0 is not physically possible (it must be positive)",
+      "dataset lift-example, file dataset.yaml, line 25: runs[0] (s0800_l105.csv) command_start_s: 5 s is at or after the end of the record (2.99 s), so the motor is never commanded in it")
+def _(raw):
+    _support(raw)
+    d = write_dataset(raw, "lift_test")
+    _edit(d / "dataset.yaml", "{cap: 100, rod: 100}", "{cap: -100, rod: 100}")
+    _edit(d / "dataset.yaml", "speed_command_rpm: 800", "speed_command_rpm: -800")
+    _edit(d / "dataset.yaml", "load_lbf: 105", "load_lbf: 0")
+    _edit(d / "dataset.yaml", "command_start_s: 0.5", "command_start_s: 5")
+
+
+@case("stroke_shorter_than_travel", "lift-example",
+      "dataset lift-example, file s0800_l105.csv, column position_V: the piston travels 34.4 mm in this record (position 0.0 to 34.4 mm after calibration), more than the cylinder's stroke of 33.5 mm (cylinder.stroke_mm in dataset.yaml): the stroke or the position calibration is wrong")
+def _(raw):
+    _support(raw)
+    d = write_dataset(raw, "lift_test")
+    _edit(d / "dataset.yaml", "stroke_mm: 50.8", "stroke_mm: 33.5")
+
+
+@case("cap_pressure_without_calibration", "lift-example",
+      "dataset lift-example, file s0800_l105.csv, column pressure_cap_V: the file has a cap-side pressure column pressure_cap_V but dataset.yaml has no calibration.pressure_cap (volts_at_zero and psi_per_volt) to turn its voltage into pressure")
+def _(raw):
+    _support(raw)
+    d = write_dataset(raw, "lift_test")
+    lines = (d / "s0800_l105.csv").read_text().splitlines()
+    lines = [lines[0] + ",pressure_cap_V"] + [ln + ",0.52000" for ln in lines[1:]]
+    (d / "s0800_l105.csv").write_text("\n".join(lines) + "\n")
+
+
+@case("optional_values_out_of_range", "lift-example",
+      "dataset lift-example, file dataset.yaml, line 18: dataset.yaml key calibration.position.accuracy_rel: 0.7 is not possible: the relative accuracy (one standard deviation) of the position calibration (potentiometer) must satisfy 0 < accuracy_rel < 0.5",
+      "dataset lift-example, file dataset.yaml, line 15: dataset.yaml key check_valve.cracking_tolerance_rel: 1.5 is not possible: the relative tolerance (one standard deviation) of the stated cracking pressures must satisfy 0 <= cracking_tolerance_rel < 1",
+      "dataset lift-example, file dataset.yaml, line 16: dataset.yaml key fluid.reference_temperature_degC: 200 is not possible: the temperature T_ref at which the stated viscosity holds must satisfy -40 <= reference_temperature_degC <= 150",
+      "dataset lift-example, file dataset.yaml, line 16: dataset.yaml key fluid.viscosity_temperature_coeff_per_K: -0.01 is not possible: the coefficient c of nu(T) = nu_ref exp(-c (T - T_ref)) must satisfy 0 <= viscosity_temperature_coeff_per_K < 0.2")
+def _(raw):
+    _support(raw)
+    d = write_dataset(raw, "lift_test")
+    _edit(d / "dataset.yaml", "mm_per_volt: 10.16}", "mm_per_volt: 10.16, accuracy_rel: 0.7}")
+    _edit(d / "dataset.yaml", "rod_cracking_psi: 1}", "rod_cracking_psi: 1, cracking_tolerance_rel: 1.5}")
+    _edit(d / "dataset.yaml", "bulk_modulus_Pa: 1.8e9}\ncalibration",
+          "bulk_modulus_Pa: 1.8e9, reference_temperature_degC: 200, "
+          "viscosity_temperature_coeff_per_K: -0.01}\ncalibration")
+
+
+@case("generator_malformed", "pump-example",
+      "dataset pump-example, file dataset.yaml, line 5: generator.version must be text, not 0.3 (put it in quotes)",
+      "dataset pump-example, file dataset.yaml, line 5: generator.source_sha256 'abc123' is not a SHA-256 (64 lowercase hexadecimal digits)")
+def _(raw):
+    d = write_dataset(raw, "pump_stand")
+    _edit(d / "dataset.yaml", "date: 2012-05-14\n",
+          "date: 2012-05-14\ngenerator: {name: my-rig-emulator, version: 0.3, source_sha256: abc123}\n")
+
+
+def _spreadsheet(text: str) -> str:
+    """The example CSV as a spreadsheet in a European locale saves it: ';' and ','."""
+    return "\n".join(ln.replace(",", ";").replace(".", ",") for ln in text.splitlines()) + "\n"
+
+
+@case("spreadsheet_ambiguous_decimal_mark", "pump-example",
+      "dataset pump-example, file speed_0459.csv, line 2: the file uses ';' as separator and both ',' (line 2) and '.' (line 5) in its numbers, so its decimal mark is ambiguous (a spreadsheet export that groups thousands?); re-export it with ',' separators and '.' decimals")
+def _(raw):
+    d = write_dataset(raw, "pump_stand")
+    lines = _spreadsheet((d / "speed_0459.csv").read_text()).splitlines()
+    assert "182,8" in lines[4]
+    lines[4] = lines[4].replace("182,8", "1.182,8", 1)  # a thousands separator
+    (d / "speed_0459.csv").write_text("\n".join(lines) + "\n")
+
+
+@case("spreadsheet_decimal_comma", "dyno-example",
+      "dataset dyno-example, file cw_0900.csv, line 1: no data line has as many values as the header has columns (5; line 2 has 6): if the numbers use ',' as decimal mark (a spreadsheet export in a European locale), re-export the file with '.' as decimal mark")
+def _(raw):
+    d = write_dataset(raw, "dynamometer")
+    text = (d / "cw_0900.csv").read_text().splitlines()
+    rows = [text[0]] + [ln.replace(".", ",") for ln in text[1:]]
+    (d / "cw_0900.csv").write_text("\n".join(rows) + "\n")
+
+
 def main() -> None:
     for name, (target, expected, fn) in CASES.items():
         root = HERE / name

@@ -22,6 +22,7 @@ import pandas as pd
 from hafo_id import __version__
 from hafo_id.identify.stages import finite_json, provenance, write_csv, write_json
 from hafo_id.io.atomic import atomic_path
+from hafo_id.io.contract import LIFT_PARAMETERS
 from hafo_id.io.dataset import load_processed
 
 log = logging.getLogger(__name__)
@@ -35,25 +36,6 @@ def _value(doc: dict | None, name: str):
     return entry.get("value") if isinstance(entry, dict) else None
 
 
-#: lift-test metadata (``dataset.yaml``, in SI) -> model parameter
-_LIFT_METADATA = (
-    ("cylinder", "area_cap_m2", "cylinder_area_cap_m2"),
-    ("cylinder", "area_rod_m2", "cylinder_area_rod_m2"),
-    ("cylinder", "stroke_m", "cylinder_stroke_m"),
-    ("cylinder", "piston_mass_kg", "piston_mass_kg"),
-    ("dead_volume_m3", "cap", "cylinder_dead_volume_cap_m3"),
-    ("dead_volume_m3", "rod", "cylinder_dead_volume_rod_m3"),
-    ("pipe", "inner_diameter_m", "pipe_diameter_m"),
-    ("pipe", "length_m", "pipe_length_m"),
-    ("check_valve", "cap_cracking_Pa", "check_valve_cap_cracking_Pa"),
-    ("check_valve", "rod_cracking_Pa", "check_valve_rod_cracking_Pa"),
-    ("fluid", "density_kg_m3", "fluid_density_kg_m3"),
-    ("fluid", "viscosity_m2_s", "fluid_viscosity_m2_s"),
-    ("fluid", "bulk_modulus_Pa", "fluid_bulk_modulus_Pa"),
-    ("motor", "supply_voltage_V", "supply_voltage_V"),
-)
-
-
 def lift_parameters(meta_si: dict, pump_doc: dict | None = None, motor_doc: dict | None = None):
     """The prototype parameter set specialised to a lift rig and its identified parts.
 
@@ -64,12 +46,9 @@ def lift_parameters(meta_si: dict, pump_doc: dict | None = None, motor_doc: dict
     from hafo_id.parameters import load_parameters
 
     o: dict[str, float] = {}
-    for section, key, dst in _LIFT_METADATA:
+    for section, key, dst, factor in LIFT_PARAMETERS:  # ingest.json "fallbacks" lists the rest
         if key in meta_si.get(section, {}):
-            o[dst] = meta_si[section][key]
-    disp = meta_si.get("pump", {}).get("displacement_m3_rev")
-    if disp:
-        o["pump_displacement_m3_rad"] = disp / (2 * 3.141592653589793)
+            o[dst] = meta_si[section][key] * factor
     eta_vol, eta_mech = _value(pump_doc, "eta_vol"), _value(pump_doc, "eta_mech")
     if eta_vol is not None:
         o["pump_volumetric_efficiency"] = eta_vol

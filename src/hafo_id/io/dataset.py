@@ -100,7 +100,8 @@ class Run:
 
     ``name`` is the file stem; ``meta`` the run's entry in ``dataset.yaml`` as
     written; ``meta_si`` the same converted by ``metadata_to_si``; ``frame`` the
-    calibrated time series with SI column names (``time_s``, ``torque_Nm``, ...).
+    calibrated time series with SI column names (``time_s``, ``torque_Nm``, ...);
+    ``channels`` the contract's channels (required and optional) the file has.
     """
 
     name: str
@@ -108,6 +109,8 @@ class Run:
     meta: dict[str, Any]
     frame: pd.DataFrame
     meta_si: dict[str, Any] = field(default_factory=dict)
+    #: the contract's channels the record has (``position``, ``pressure_rod``, ...).
+    channels: list[str] = field(default_factory=list)
 
     def __post_init__(self) -> None:
         if not self.meta_si:
@@ -125,6 +128,8 @@ class Dataset:
     metadata_si: dict[str, Any] = field(default_factory=dict)
     raw_sha256: dict[str, str] = field(default_factory=dict)
     warnings: list[str] = field(default_factory=list)
+    #: model parameters the dataset does not state: name -> {value, unit, source, key}
+    fallbacks: dict[str, dict[str, Any]] = field(default_factory=dict)
 
     def __post_init__(self) -> None:
         if not self.metadata_si:
@@ -147,6 +152,7 @@ def load_processed(dataset_dir: str | Path) -> Dataset:
             file=r["file"],
             meta=r["meta"],
             frame=pd.read_parquet(dataset_dir / r["parquet"]),
+            channels=list(r.get("channels", [])),
         )
         for r in info["runs"]
     ]
@@ -157,6 +163,7 @@ def load_processed(dataset_dir: str | Path) -> Dataset:
         runs=runs,
         raw_sha256=info.get("raw_sha256", {}),
         warnings=info.get("warnings", []),
+        fallbacks=info.get("fallbacks", {}),
     )
 
 

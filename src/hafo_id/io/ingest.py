@@ -2,8 +2,9 @@
 
 Per run, ``<run>.parquet`` holds the calibrated time series with SI column names
 (``time_s``, ``speed_rad_s``, ``torque_Nm``, ``position_m``, ``pressure_rod_Pa``,
-``velocity_m_s`` ...); ``ingest.json`` lists the runs, the raw files' sha256, the
-metadata and the warnings.  Everything is written to a temporary folder beside
+``pressure_cap_Pa``, ``velocity_m_s`` ...); ``ingest.json`` lists the runs and the
+channels each has, the raw files' sha256, the metadata, the warnings and the
+``fallbacks`` (model values the dataset does not state).  Everything is written to a temporary folder beside
 the target and moved into place, ``ingest.json`` last, so an interrupted run
 never leaves a half-written dataset that looks complete.
 """
@@ -74,7 +75,8 @@ def _frame(checked: Checked, run: dict, table: Table, settings: dict) -> pd.Data
             stride = 2.0 / meta_si["cadence_steps_s"]
         data["time_s"] = pct / 100.0 * stride
         data["gait_percent"] = pct
-    lift_special = {cols.get("position"), cols.get("pressure")} if kind == "lift_test" else set()
+    lift_special = ({cols.get(q) for q in ("position", "pressure", "pressure_cap")} - {None}
+                    if kind == "lift_test" else set())
     for name in table.header:
         if name in lift_special:
             continue
@@ -94,8 +96,14 @@ def _frame(checked: Checked, run: dict, table: Table, settings: dict) -> pd.Data
         data["pressure_rod_Pa"] = (pr - cal["pressure"]["volts_at_zero"]) * calibration_slope(
             cal["pressure"], "pressure"
         )
+        if "pressure_cap" in cols:
+            pc = table.column(cols["pressure_cap"])
+            data["pressure_cap_Pa"] = (pc - cal["pressure_cap"]["volts_at_zero"]) * (
+                calibration_slope(cal["pressure_cap"], "pressure"))
         data["position_V"] = pv
         data["pressure_V"] = pr
+        if "pressure_cap" in cols:
+            data["pressure_cap_V"] = pc
         data["velocity_m_s"] = differentiate(
             data["time_s"], data["position_m"], settings.get("velocity_window_s", VELOCITY_WINDOW_S)
         )
@@ -104,6 +112,69 @@ def _frame(checked: Checked, run: dict, table: Table, settings: dict) -> pd.Data
             data["angular_velocity_rad_s"] = np.gradient(data["angle_rad"], data["time_s"])
     frame = pd.DataFrame(data)
     return frame
+
+
+def channels_of(kind: str, columns: dict[str, str]) -> list[str]:
+    """The contract's channels a file has (``checked.columns[file]``), in the contract's order."""
+    return [contract.channel_name(kind, spec.quantity) for spec in contract.COLUMNS.get(kind, ())
+            if spec.quantity in columns]
+
+
+def dataset_channels(dataset: Dataset) -> list[str]:
+    """The channels any run of the dataset has, in the contract's order."""
+    order = [contract.channel_name(dataset.kind, s.quantity)
+             for s in contract.COLUMNS.get(dataset.kind, ())]
+    present = {c for r in dataset.runs for c in r.channels}
+    return [c for c in order if c in present]
+
+
+#: where a fallback value of ``LIFT_OPTIONAL`` comes from.
+INSTRUMENT_CLASS_SOURCE = "hafo-id's instrument-class default (docs/raw-data-format.md)"
+
+
+def _yaml_key(section: str, si_key: str) -> str:
+    """``("pipe", "length_m")`` -> ``pipe.length_<unit>``: the dataset.yaml key that states it."""
+    from hafo_id.io.dataset import split_metadata_key
+
+    def unitless(key):
+        parts = split_metadata_key(key)
+        return f"{parts[0]}_<unit>" if parts else key
+
+    return f"{unitless(section)}.{unitless(si_key)}"
+
+
+def lift_fallbacks(metadata: dict, channels: list[str]) -> dict[str, dict]:
+    """Every value a lift test's model uses that ``dataset.yaml`` does not state.
+
+    The model parameters of ``contract.LIFT_PARAMETERS`` (the same table the transient
+    stage reads the metadata through) that the dataset leaves out keep their prototype
+    value; the optional instrument values of ``contract.LIFT_OPTIONAL`` take their
+    documented default (those of a channel only when a run has that channel).
+    Returns ``{name: {"value", "unit", "source", "key"}}``; empty when nothing is missing.
+    """
+    from hafo_id.parameters import load_parameters
+
+    meta_si = metadata_to_si(metadata)
+    prototype = load_parameters("prototype")
+    out: dict[str, dict] = {}
+    for section, key, name, _factor in contract.LIFT_PARAMETERS:
+        node = meta_si.get(section)
+        if isinstance(node, dict) and key in node:
+            continue
+        out[name] = {"value": float(getattr(prototype, name)), "unit": prototype.unit(name),
+                     "source": "prototype parameter set (hafo_id/parameters/prototype.yaml): "
+                               + str(prototype.sources.get(name, "prototype")),
+                     "key": _yaml_key(section, key)}
+    for spec in contract.LIFT_OPTIONAL:
+        if spec.channel is not None and spec.channel not in channels:
+            continue
+        node = metadata
+        for part in spec.path:
+            node = node.get(part) if isinstance(node, dict) else None
+        if node is None:
+            out[spec.key] = {"value": spec.default, "unit": spec.unit,
+                             "source": INSTRUMENT_CLASS_SOURCE, "key": spec.key}
+    return out
 
 
 def build_dataset(checked: Checked, settings: dict | None = None) -> Dataset:
@@ -120,19 +191,23 @@ def build_dataset(checked: Checked, settings: dict | None = None) -> Dataset:
                 file=run["file"],
                 meta=to_plain(run),
                 frame=_frame(checked, run, table, settings),
+                channels=channels_of(meta["kind"], checked.columns.get(run["file"], {})),
             )
         )
     folder = checked.folder
     hashes = {"dataset.yaml": sha256_of(folder / "dataset.yaml")}
     for run in meta["runs"]:
         hashes[run["file"]] = sha256_of(folder / run["file"])
+    channels = list(dict.fromkeys(c for r in runs for c in r.channels))
+    plain = to_plain(meta)
     return Dataset(
         id=meta["id"],
         kind=meta["kind"],
-        metadata=to_plain(meta),
+        metadata=plain,
         runs=runs,
         raw_sha256=hashes,
         warnings=list(checked.warnings),
+        fallbacks=lift_fallbacks(plain, channels) if meta["kind"] == "lift_test" else {},
     )
 
 
@@ -153,6 +228,7 @@ def write_processed(dataset: Dataset, out_dir: str | Path, extra: dict | None = 
                     "parquet": parquet,
                     "n_samples": len(run.frame),
                     "columns": list(run.frame.columns),
+                    "channels": list(run.channels),
                     "meta": run.meta,
                 }
             )
@@ -162,6 +238,8 @@ def write_processed(dataset: Dataset, out_dir: str | Path, extra: dict | None = 
             "runs": runs,
             "raw_sha256": dataset.raw_sha256,
             "warnings": dataset.warnings,
+            "channels": dataset_channels(dataset),
+            "fallbacks": dataset.fallbacks,
             "metadata": dataset.metadata,
             "package_version": __version__,
         }

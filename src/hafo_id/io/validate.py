@@ -11,7 +11,9 @@ Nothing here writes anything; raw data are only ever read.
 from __future__ import annotations
 
 import datetime as _dt
+import difflib
 import math
+import re
 from collections import defaultdict
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -20,12 +22,16 @@ from typing import Any
 import numpy as np
 
 from hafo_id.io import contract
-from hafo_id.io.dataset import split_metadata_key
+from hafo_id.io.dataset import METADATA_UNITS, split_metadata_key
 from hafo_id.io.units import ATM_PA, PSI_PA, UNITS, split_name
 from hafo_id.io.yamlio import LineDict, YamlError, load_yaml
 
 #: at most this many problems of one sort are listed per file; the rest are counted.
 MAX_REPEATS = 10
+#: the recorded travel may exceed the stated stroke by this fraction (noise, calibration).
+TRAVEL_TOLERANCE = 0.01
+#: oil temperatures a lift test can see (degC); the same range bounds T_ref.
+OIL_TEMPERATURE_DEGC = (-40.0, 150.0)
 
 
 @dataclass(frozen=True)
@@ -178,12 +184,20 @@ def read_table(
         line = path.read_bytes()[: exc.start].count(b"\n") + 1
         rep.add(f"the file is not UTF-8 text (byte {exc.start} cannot be decoded)", name, line)
         return None
+    if text.startswith("\ufeff"):
+        # spreadsheets write a byte-order mark; it is not part of the first column's name
+        text = text[1:]
+        rep.checked.warnings.append(
+            f"{name}: the file starts with a UTF-8 byte-order mark (as spreadsheets write "
+            "it); it was ignored"
+        )
     lines = text.split("\n")
     ends_with_newline = text.endswith("\n")
     if ends_with_newline:
         lines.pop()
     header: list[str] | None = None
     header_line = 0
+    sep = ","
     rows: list[list[str]] = []
     row_lines: list[int] = []
     for i, raw in enumerate(lines, start=1):
@@ -191,13 +205,24 @@ def read_table(
         if not s or s.startswith("#"):
             continue
         if header is None:
-            header = [c.strip() for c in s.split(",")]
+            sep = _separator(s)
+            if sep == "\t":
+                rep.add(
+                    "the file is separated by tabs; the contract's CSV files are separated by "
+                    "',' (re-export it as comma-separated values with '.' as decimal mark)",
+                    name,
+                    i,
+                )
+                return None
+            header = [c.strip() for c in s.split(sep)]
             header_line = i
             continue
-        rows.append(s.split(","))
+        rows.append(s.split(sep))
         row_lines.append(i)
     if header is None:
         rep.add("the file has no header row (only comments or blank lines)", name)
+        return None
+    if sep == ";" and not _semicolon_rows(rows, row_lines, name, rep):
         return None
     seen: set[str] = set()
     for col in header:
@@ -210,6 +235,16 @@ def read_table(
         rep.add("the file has a header but no data rows", name, header_line)
         return None
     ncol = len(header)
+    if sep == "," and all(len(cells) > ncol for cells in rows):
+        rep.add(
+            f"no data line has as many values as the header has columns ({ncol}; line "
+            f"{row_lines[0]} has {len(rows[0])}): if the numbers use ',' as decimal mark "
+            "(a spreadsheet export in a European locale), re-export the file with '.' as "
+            "decimal mark",
+            name,
+            header_line,
+        )
+        return None
     values = np.full((len(rows), ncol), np.nan)
     keep = np.ones(len(rows), dtype=bool)
     last = len(rows) - 1
@@ -254,6 +289,50 @@ def read_table(
                 rep.add("the value is infinite", name, line, col, sort="infinite")
             values[r, c] = v
     return Table(name, header, values[keep], np.asarray(row_lines)[keep])
+
+
+def _separator(header: str) -> str:
+    """The separator a header line uses: ',' (the contract), or ';' / tab (spreadsheets)."""
+    if "," in header:
+        return ","
+    if ";" in header:
+        return ";"
+    if "\t" in header:
+        return "\t"
+    return ","
+
+
+_EUROPEAN = "';' as separator and ',' as decimal mark (a spreadsheet export in a European locale)"
+
+
+def _semicolon_rows(rows: list[list[str]], row_lines: list[int], name: str, rep: _Reporter) -> bool:
+    """Read a ';'-separated file in place: decimal commas become points where that is
+    unambiguous.  Returns False (after one clear problem) where it is not."""
+    comma = next((k for k, cells in enumerate(rows) if any("," in c for c in cells)), None)
+    point = next((k for k, cells in enumerate(rows) if any("." in c for c in cells)), None)
+    if comma is not None and point is not None:
+        rep.add(
+            f"the file uses ';' as separator and both ',' (line {row_lines[comma]}) and '.' "
+            f"(line {row_lines[point]}) in its numbers, so its decimal mark is ambiguous "
+            "(a spreadsheet export that groups thousands?); re-export it with ',' separators "
+            "and '.' decimals",
+            name,
+            row_lines[comma],
+        )
+        return False
+    if comma is not None:
+        for cells in rows:
+            cells[:] = [c.replace(",", ".") for c in cells]
+        rep.checked.warnings.append(
+            f"{name}: the file uses {_EUROPEAN}; it was read as such (the contract asks for "
+            "',' separators and '.' decimals)"
+        )
+    else:
+        rep.checked.warnings.append(
+            f"{name}: the file uses ';' as separator (a spreadsheet export); it was read as "
+            "such (the contract asks for ',' separators)"
+        )
+    return True
 
 
 def _check_time(table: Table, rep: _Reporter, first: str) -> None:
@@ -312,7 +391,10 @@ def _check_numbers(node, path: str, rep: _Reporter, parent=None, key=None) -> No
 
 
 _POSITIVE = ("area", "displacement", "density", "viscosity", "bulk_modulus", "volume",
-             "stroke", "mass", "diameter", "length", "sample_rate", "stride_time", "cadence")
+             "stroke", "mass", "diameter", "length", "sample_rate", "stride_time", "cadence",
+             "speed_command", "load", "supply_voltage", "nominal_voltage", "dwell")
+#: quantities that may be zero but not negative.
+_NON_NEGATIVE = ("cracking", "command_start")
 
 
 def _check_quantity(value, path, quantity, rep, line) -> None:
@@ -327,9 +409,20 @@ def _check_quantity(value, path, quantity, rep, line) -> None:
             rep.add(f"dataset.yaml key {path}: {v!r} is not a finite number", "dataset.yaml", line)
             return
         leaf = quantity.rsplit(".", 1)[-1]
-        if any(leaf.startswith(p) or leaf.endswith(p) or f"_{p}" in leaf for p in _POSITIVE) and v <= 0:
+
+        def named(words, leaf=leaf):
+            return any(leaf.startswith(p) or leaf.endswith(p) or f"_{p}" in leaf for p in words)
+
+        if named(_POSITIVE) and v <= 0:
             rep.add(
                 f"dataset.yaml key {path}: {v:g} is not physically possible (it must be positive)",
+                "dataset.yaml",
+                line,
+            )
+        elif named(_NON_NEGATIVE) and v < 0:
+            rep.add(
+                f"dataset.yaml key {path}: {v:g} is not physically possible (it must be zero or "
+                "positive)",
                 "dataset.yaml",
                 line,
             )
@@ -361,6 +454,108 @@ def _find_key(node, prefix: str, category: str | None = None):
         if mparts and mparts[0] == prefix and category is None:
             return k, v, mparts[2]
     return None
+
+
+def _schema_entry(schema: dict, key) -> tuple[Any, Any] | None:
+    """The (schema key, sub-schema) that a ``dataset.yaml`` key matches, or ``None``."""
+    if isinstance(key, str) and key in schema:
+        return key, schema[key]
+    if isinstance(key, str):
+        for sk, sub in schema.items():
+            if isinstance(sk, contract.UnitKey | contract.SlopeKey) and key in sk.names():
+                return sk, sub
+    return None
+
+
+def _key_names(schema: dict) -> list[str]:
+    return [n for sk in schema for n in (sk.names() if not isinstance(sk, str) else [sk])]
+
+
+def _keys_text(schema: dict) -> str:
+    return ", ".join(sk if isinstance(sk, str) else sk.text() for sk in schema)
+
+
+def _unknown_key(key, path: str, parent: str, schema: dict, kind: str) -> str:
+    text = str(key)
+    for sk in schema:
+        if isinstance(sk, contract.UnitKey) and text.startswith(sk.prefix + "_"):
+            unit = text[len(sk.prefix) + 1 :]
+            if unit in UNITS or unit in METADATA_UNITS:
+                return (f"dataset.yaml key {path}: {unit} is not a unit of {sk.prefix} "
+                        f"(it takes {', '.join(sk.units)})")
+    close = difflib.get_close_matches(text, _key_names(schema), n=1, cutoff=0.75)
+    head = f"dataset.yaml key {path} is not in the raw-data contract"
+    if close:
+        return f"{head}; did you mean {close[0]}?"
+    where = f"the keys of {parent}" if parent else "the top-level keys"
+    return f"{head}; {where} in a {kind} dataset are {_keys_text(schema)}"
+
+
+def _check_keys(node: dict, schema: dict, path: str, rep: _Reporter, kind: str) -> None:
+    """Every key of ``node`` must be one of ``schema`` (contract.SCHEMA), recursively."""
+    seen: dict[Any, str] = {}
+    for key, value in node.items():
+        sub_path = f"{path}.{key}" if path else str(key)
+        line = _line(node, key)
+        entry = _schema_entry(schema, key)
+        if entry is None:
+            rep.add(_unknown_key(key, sub_path, path, schema, kind), "dataset.yaml", line)
+            continue
+        sk, sub = entry
+        if sk in seen:
+            rep.add(f"dataset.yaml keys {seen[sk]} and {sub_path} state the same quantity "
+                    "twice; keep one", "dataset.yaml", line)
+        seen[sk] = sub_path
+        if sub is contract.LEAF:
+            continue
+        if isinstance(sub, list):
+            if isinstance(value, list):  # the runs; other shapes are reported with the runs
+                for i, item in enumerate(value):
+                    if isinstance(item, dict):
+                        _check_keys(item, sub[0], f"{sub_path}[{i}]", rep, kind)
+            continue
+        if not isinstance(value, dict):
+            what = "is empty" if value is None else f"is {value!r}"
+            rep.add(f"dataset.yaml key {sub_path} {what}, but it must be a mapping of keys "
+                    f"({_keys_text(sub)})", "dataset.yaml", line)
+            continue
+        _check_keys(value, sub, sub_path, rep, kind)
+
+
+def _check_generator(meta, rep: _Reporter) -> None:
+    gen = meta.get("generator")
+    if not isinstance(gen, dict):
+        return
+    for key in ("name", "version", "source_sha256"):
+        if key not in gen:
+            rep.add(f"generator has no {key} (generator: {{name, version, source_sha256}} "
+                    "records the program that wrote the dataset)", "dataset.yaml", _line(gen))
+        elif not isinstance(gen[key], str):
+            rep.add(f"generator.{key} must be text, not {gen[key]!r} (put it in quotes)",
+                    "dataset.yaml", _line(gen, key))
+    sha = gen.get("source_sha256")
+    if isinstance(sha, str) and not re.fullmatch(r"[0-9a-f]{64}", sha):
+        rep.add(f"generator.source_sha256 {sha!r} is not a SHA-256 (64 lowercase hexadecimal "
+                "digits)", "dataset.yaml", _line(gen, "source_sha256"))
+
+
+def _check_optional_values(meta, rep: _Reporter) -> None:
+    """The optional lift-test numbers of contract.LIFT_OPTIONAL: numbers in their range."""
+    for spec in contract.LIFT_OPTIONAL:
+        parent = meta
+        for part in spec.path[:-1]:
+            parent = parent.get(part) if isinstance(parent, dict) else None
+        if not isinstance(parent, dict) or spec.path[-1] not in parent:
+            continue
+        v = parent[spec.path[-1]]
+        line = _line(parent, spec.path[-1])
+        if not _number(v) or not math.isfinite(v):
+            if split_metadata_key(spec.path[-1]) is None:  # else _check_numbers says it
+                rep.add(f"dataset.yaml key {spec.key}: {v!r} is not a number", "dataset.yaml",
+                        line)
+        elif not spec.possible(v):
+            rep.add(f"dataset.yaml key {spec.key}: {v:g} is not possible: {spec.description} "
+                    f"must satisfy {spec.range_text()}", "dataset.yaml", line)
 
 
 def _check_metadata(meta, folder: Path, rep: _Reporter, known: dict[str, str | None]) -> None:
@@ -397,6 +592,9 @@ def _check_metadata(meta, folder: Path, rep: _Reporter, known: dict[str, str | N
             "dataset.yaml",
             _line(meta, "kind"),
         )
+    if kind in contract.SCHEMA:
+        _check_keys(meta, contract.SCHEMA[kind], "", rep, kind)
+    _check_generator(meta, rep)
     _check_numbers(meta, "", rep)
     runs = meta.get("runs")
     if runs is not None:
@@ -449,7 +647,12 @@ def _example_unit(category: str) -> str:
     return {"speed": "rpm", "force": "lbf", "time": "s"}.get(category, "SI")
 
 
+#: the lift test's voltage channels: calibration entry, quantity it turns the voltage into.
+_VOLTAGE_SENSORS = (("position", "position"), ("pressure", "pressure"), ("pressure_cap", "pressure"))
+
+
 def _check_lift_metadata(meta, rep, known, own_id) -> None:
+    _check_optional_values(meta, rep)
     cyl = _require(meta, "cylinder", "", rep, " (areas and stroke of the cylinder)")
     if isinstance(cyl, dict):
         for key in ("area_cap", "area_rod", "stroke"):
@@ -474,8 +677,10 @@ def _check_lift_metadata(meta, rep, known, own_id) -> None:
             _line(meta, "calibration") if "calibration" in meta else _line(meta),
         )
     else:
-        for sensor, qty in (("position", "position"), ("pressure", "pressure")):
+        for sensor, qty in _VOLTAGE_SENSORS:
             c = cal.get(sensor)
+            if sensor == "pressure_cap" and c is None:
+                continue  # optional: needed only by a file with a pressure_cap_V column
             if not isinstance(c, dict):
                 rep.add(f"dataset.yaml has no calibration.{sensor}", "dataset.yaml", _line(cal))
                 continue
@@ -556,7 +761,8 @@ def _match_columns(table: Table, kind: str, rep: _Reporter) -> dict[str, str]:
         parts = split_name(col)
         if parts is None:
             base = col.split("_")[0]
-            known_q = next((q for q in contract.QUANTITY_CATEGORY if col.startswith(q + "_")), None)
+            known_q = max((q for q in contract.QUANTITY_CATEGORY if col.startswith(q + "_")),
+                          key=len, default=None)
             if known_q is not None or base in contract.QUANTITY_CATEGORY:
                 q = known_q or base
                 cat = contract.QUANTITY_CATEGORY[q]
@@ -631,7 +837,7 @@ def _check_values(table: Table, kind: str, cols: dict[str, str], meta: dict, rep
     if kind == "lift_test":
         cal = meta.get("calibration") if isinstance(meta.get("calibration"), dict) else {}
         cyl = meta.get("cylinder") if isinstance(meta.get("cylinder"), dict) else {}
-        pos_cal, pres_cal = cal.get("position"), cal.get("pressure")
+        pos_cal = cal.get("position")
         stroke = _find_key(cyl, "stroke")
         if "position" in cols and isinstance(pos_cal, dict) and stroke and _number(stroke[1]):
             slope = calibration_slope(pos_cal, "position")
@@ -644,34 +850,75 @@ def _check_values(table: Table, kind: str, cols: dict[str, str], meta: dict, rep
                 margin = 0.05 * stroke_m
                 lo_v = v0 + min(-margin / slope, (stroke_m + margin) / slope)
                 hi_v = v0 + max(-margin / slope, (stroke_m + margin) / slope)
+                outside = (x < -margin) | (x > stroke_m + margin)
                 each(
-                    (x < -margin) | (x > stroke_m + margin),
+                    outside,
                     lambda k: f"potentiometer voltage {v[k]:g} V is outside its calibrated range "
                     f"({lo_v:.3g} to {hi_v:.3g} V covers the {stroke_m * 1e3:g} mm stroke): "
                     "check the calibration or the wiring",
                     col,
                     "position voltage out of range",
                 )
-        if "pressure" in cols and isinstance(pres_cal, dict):
-            slope = calibration_slope(pres_cal, "pressure")
-            v0 = pres_cal.get("volts_at_zero")
+                xs = x[np.isfinite(x)]
+                travel = float(xs.max() - xs.min()) if xs.size else 0.0
+                # (samples beyond the stroke are listed above; this catches the rest)
+                if not outside.any() and travel > (1.0 + TRAVEL_TOLERANCE) * stroke_m:
+                    rep.add(
+                        f"the piston travels {travel * 1e3:.1f} mm in this record (position "
+                        f"{xs.min() * 1e3:.1f} to {xs.max() * 1e3:.1f} mm after calibration), "
+                        f"more than the cylinder's stroke of {stroke_m * 1e3:g} mm "
+                        f"(cylinder.{stroke[0]} in dataset.yaml): the stroke or the position "
+                        "calibration is wrong",
+                        table.file,
+                        None,
+                        col,
+                    )
+        for sensor, what in (("pressure", "pressure-transducer"),
+                             ("pressure_cap", "cap-side pressure-transducer")):
+            p_cal = cal.get(sensor)
+            if sensor in cols and not isinstance(p_cal, dict):
+                if sensor == "pressure_cap":
+                    rep.add(
+                        f"the file has a cap-side pressure column {cols[sensor]} but dataset.yaml "
+                        "has no calibration.pressure_cap (volts_at_zero and psi_per_volt) to turn "
+                        "its voltage into pressure",
+                        table.file,
+                        None,
+                        cols[sensor],
+                    )
+                continue
+            if sensor not in cols:
+                continue
+            slope = calibration_slope(p_cal, "pressure")
+            v0 = p_cal.get("volts_at_zero")
             if slope and _number(v0):
-                col = cols["pressure"]
+                col = cols[sensor]
                 v = table.column(col)
                 p = (v - v0) * slope
                 each(
                     p < -ATM_PA,
-                    lambda k: f"pressure-transducer voltage {v[k]:g} V gives "
+                    lambda k, v=v, p=p, v0=v0, what=what: f"{what} voltage {v[k]:g} V gives "
                     f"{p[k] / PSI_PA:.1f} psi gauge, below -1 atm: outside the transducer's "
                     f"calibrated range (volts_at_zero {v0:g} V); check the calibration",
                     col,
-                    "pressure voltage out of range",
+                    f"{sensor} voltage out of range",
                 )
-        for sensor, qty in (("position", "position"), ("pressure", "pressure")):
+        if "temperature" in cols:
+            col = cols["temperature"]
+            temp = table.column(col)
+            each(
+                (temp < OIL_TEMPERATURE_DEGC[0]) | (temp > OIL_TEMPERATURE_DEGC[1]),
+                lambda k: f"oil temperature {temp[k]:g} degC is outside what a hydraulic test "
+                f"can see ({OIL_TEMPERATURE_DEGC[0]:g} to {OIL_TEMPERATURE_DEGC[1]:g} degC): "
+                "a thermocouple fault?",
+                col,
+                "temperature out of range",
+            )
+        for sensor, _qty in _VOLTAGE_SENSORS:
             c = cal.get(sensor)
             rng = c.get("range_V") if isinstance(c, dict) else None
-            if qty in cols and isinstance(rng, list) and len(rng) == 2 and all(map(_number, rng)):
-                col = cols[qty]
+            if sensor in cols and isinstance(rng, list) and len(rng) == 2 and all(map(_number, rng)):
+                col = cols[sensor]
                 v = table.column(col)
                 each(
                     (v < rng[0]) | (v > rng[1]),
@@ -695,6 +942,24 @@ def _check_values(table: Table, kind: str, cols: dict[str, str], meta: dict, rep
                     None,
                     "time_s",
                 )
+
+
+def _check_command_start(run: dict, i: int, table: Table, rep: _Reporter) -> None:
+    """The motor must be commanded inside the record."""
+    found = _find_key(run, "command_start", "time")
+    t = table.column("time_s")
+    t = t[np.isfinite(t)]
+    if found is None or not _number(found[1]) or not t.size:
+        return
+    key, value, factor = found
+    start_s, end_s = float(value) * factor, float(t.max())
+    if start_s >= end_s:
+        rep.add(
+            f"runs[{i}] ({run['file']}) {key}: {value:g} s is at or after the end of the record "
+            f"({end_s:g} s), so the motor is never commanded in it",
+            "dataset.yaml",
+            _line(run, key),
+        )
 
 
 # --------------------------------------------------------------------------- entry
@@ -740,7 +1005,7 @@ def check_dataset(
     _check_metadata(meta, folder, rep, known)
     kind = meta.get("kind")
     runs = meta.get("runs") if isinstance(meta.get("runs"), list) else []
-    for run in runs:
+    for i, run in enumerate(runs):
         if not isinstance(run, dict) or not isinstance(run.get("file"), str):
             continue
         fname = run["file"]
@@ -765,6 +1030,8 @@ def check_dataset(
             )
         else:
             _check_time(table, rep, first)
+            if kind == "lift_test":
+                _check_command_start(run, i, table, rep)
             if first == "gait_percent" and not (
                 _find_key(meta, "stride_time") or _find_key(meta, "cadence")
             ):
