@@ -367,3 +367,12 @@ def test_design_section_reads_the_design_tables(tmp_path):
     words = " ".join(str(w) for para in sec["paragraphs"] for w in para)
     assert "17" in words and "exceeds the pressure rating by 27 %" in words
     assert sec["tables"][0]["rows"][0][0] == "moment arm"
+
+
+@pytest.mark.slow
+def test_dataset_report_lists_values_not_stated_by_the_dataset(built):
+    # the example lift test states its geometry but no instrument accuracies (ingest.json fallbacks)
+    lift = squash(pdf_text(built["lift"]))
+    assert "Valuesnotstatedbythedatasetlift-example" in lift
+    assert "check_valve.cracking_tolerance_rel" in lift and "calibration.position.accuracy_rel" in lift
+    assert "Valuesnotstated" not in squash(pdf_text(built["dyno"]))

@@ -483,9 +483,25 @@ def _dataset_section(res: Results, ds: str, info: dict, build_dir: Path) -> dict
         "channels_table": {"header": ["channel", "column", "minimum", "maximum"], "rows": chan_rows,
                            "caption": f"Ranges of the main channels of {ds} over all runs (SI)."},
         "warnings": [str(w) for w in info.get("warnings", [])],
+        "fallbacks_table": _fallbacks_table(info, ds),
         "figure": figure,
         "figure_note": "No overview figure.",
     }
+
+
+def _fallbacks_table(info: dict, ds: str) -> dict | None:
+    """The table "Values not stated by the dataset" from ingest.json ``fallbacks`` (None if empty)."""
+    fallbacks = info.get("fallbacks") or {}
+    rows = [[_code(name), _n(f.get("value"), f.get("unit") if f.get("unit") != "1" else None),
+             str(f.get("source", "")) + (f"; dataset.yaml key {f['key']} states it"
+                                         if f.get("key") and f["key"] != name else "")]
+            for name, f in fallbacks.items() if isinstance(f, dict)]
+    if not rows:
+        return None
+    return {"header": ["parameter", "value used", "source"], "rows": rows,
+            "align": ["left", "right", "left"],
+            "caption": f"Values not stated by the dataset {ds}: the pipeline used these prototype "
+                       "or instrument-class values (ingest.json fallbacks)."}
 
 
 def _overview_caption(info: dict, res: Results, ds: str) -> str:

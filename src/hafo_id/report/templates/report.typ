@@ -144,6 +144,7 @@
   #para(ds.summary)
   #tbl(ds.runs_table)
   #tbl(ds.channels_table)
+  #if ds.at("fallbacks_table", default: none) != none { tbl(ds.fallbacks_table) }
   #for w in ds.warnings [- _Ingestion warning:_ #w]
   #if ds.figure != none { fig(ds.figure) } else { note(ds.figure_note) }
 ]
