@@ -11,7 +11,11 @@ class IdentificationError(ValueError):
     """A dataset cannot support an identification stage (says what is missing)."""
 
 
-__all__ = ["IdentificationError", "gain_source", "offset_source", "correlations", "fit_entry", "fit_flags", "param_entry", "systematic_covariance"]
+class NonPhysicalEstimate(IdentificationError):
+    """An estimate outside its physical range by more than noise explains."""
+
+
+__all__ = ["IdentificationError", "NonPhysicalEstimate", "DEFAULT_GAIN_ACCURACY", "physical_entry", "gain_source", "offset_source", "correlations", "fit_entry", "fit_flags", "param_entry", "systematic_covariance"]
 
 
 def _num(x):
@@ -32,6 +36,47 @@ def param_entry(value, stderr, unit: str, **extra) -> dict:
     out = {"value": _num(value), "stderr": _num(stderr), "unit": unit}
     out.update(extra)
     return out
+
+
+#: accuracy of an instrument's gain (bound of its calibration error, fraction of the
+#: reading) where no better number is known: +-0.5 %, the documented default
+#: (docs/identification-components.md, "Estimates outside their physical range").
+DEFAULT_GAIN_ACCURACY = 0.005
+
+
+def physical_entry(entry: dict, spec, *, name: str, stage: str, dataset: str,
+                   allowance: float = 0.0, allowance_note: str = "", check: str = "",
+                   flags: list[str] | None = None) -> dict:
+    """Judge a stage's parameter entry against its physical range, in place.
+
+    ``spec`` is a :class:`~hafo_id.parameters.spec.ParameterSpec` or the name of one
+    (the lift model's vocabulary of physical ranges).  Inside the range nothing
+    changes.  Outside it by no more than ``max(3 stderr, allowance)`` (``allowance``:
+    how far the instruments' calibration accuracy can move the estimate, in its unit;
+    ``allowance_note`` says which instruments) the entry keeps the estimate as
+    ``raw_value``, its ``value`` becomes the bound (what downstream models use),
+    ``clipped`` is true and the flag goes into the entry's ``flags`` and ``flags``
+    (the document's list, as for a parameter on its bound).  Farther out, the
+    estimate is one no noise explains: ``NonPhysicalEstimate`` (an
+    ``IdentificationError``) naming the stage, the
+    dataset, the value with its uncertainty, and ``check`` (what to look at).
+    """
+    from hafo_id.parameters.spec import clip_message, clip_to_range, outside_message
+
+    value, stderr = entry.get("value"), entry.get("stderr")
+    if value is None:
+        return entry
+    c = clip_to_range(spec, value, stderr, allowance)
+    if not c.explained:
+        msg = f"{stage} stage, dataset {dataset}: " + outside_message(name, spec, c, stderr, allowance_note)
+        raise NonPhysicalEstimate(msg + (f"; check {check}" if check else ""))
+    if c.clipped:
+        msg = clip_message(name, spec, c, stderr, allowance_note)
+        entry.update(value=c.value, raw_value=c.raw_value, clipped=True, noise_tolerance=c.tolerance)
+        entry.setdefault("flags", []).append(msg)
+        if flags is not None:
+            flags.append(msg)
+    return entry
 
 
 def fit_entry(result, method: str) -> dict:
@@ -64,8 +109,11 @@ def fit_flags(result, rel: float = 1e-6) -> list[str]:
         if not p.vary:
             continue
         span = max(abs(p.value), 1e-12)
+        # a bound of 0 has no relative scale: within 1 % of the standard error is on it too
+        se = p.stderr if p.stderr is not None and math.isfinite(p.stderr) else 0.0
         for bound, label in ((p.min, "lower"), (p.max, "upper")):
-            if bound is not None and math.isfinite(bound) and abs(p.value - bound) <= rel * max(span, abs(bound)):
+            tol = max(rel * max(span, abs(bound)), 0.01 * se) if bound is not None else 0.0
+            if bound is not None and math.isfinite(bound) and abs(p.value - bound) <= tol:
                 flags.append(f"parameter {name} on its {label} bound ({bound})")
     return flags
 

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import dataclasses
 import json
+import math
 from collections.abc import Mapping
 from importlib import resources
 from pathlib import Path
@@ -11,7 +12,14 @@ from typing import Any
 
 import yaml
 
-from hafo_id.parameters.spec import NAMES, SPEC_BY_NAME, check_value
+from hafo_id.parameters.spec import (
+    NAMES,
+    SPEC_BY_NAME,
+    check_value,
+    clip_message,
+    clip_to_range,
+    outside_message,
+)
 
 _PACKAGE_SETS = {"prototype": "prototype.yaml"}
 
@@ -26,7 +34,8 @@ def _post_init(self) -> None:
     if self.pump_total_efficiency > self.pump_volumetric_efficiency:
         raise ValueError(
             "non-physical pump: total efficiency exceeds volumetric efficiency "
-            "(mechanical efficiency eta_total/eta_vol would exceed 1)")
+            f"({self.pump_total_efficiency!r} > {self.pump_volumetric_efficiency!r}: mechanical "
+            "efficiency eta_total/eta_vol would exceed 1, eqs 2.15-2.16)")
     if self.pipe_reynolds_turbulent <= self.pipe_reynolds_laminar:
         raise ValueError("pipe_reynolds_turbulent must exceed pipe_reynolds_laminar")
 
@@ -39,7 +48,10 @@ def _replace(self, **changes: float) -> Parameters:
     new_sources = dict(self.sources)
     for k in changes:
         new_sources[k] = "override"
-    return dataclasses.replace(self, **{k: float(v) for k, v in changes.items()}, sources=new_sources)
+    # a flag about a value that is replaced no longer applies
+    flags = tuple(f for f in self.flags if not any(k in f for k in changes))
+    return dataclasses.replace(self, **{k: float(v) for k, v in changes.items()}, sources=new_sources,
+                               flags=flags)
 
 
 def _to_dict(self) -> dict[str, float]:
@@ -54,7 +66,8 @@ def _unit(self, name: str) -> str:
 Parameters = dataclasses.make_dataclass(
     "Parameters",
     [(n, float) for n in NAMES]
-    + [("sources", dict, dataclasses.field(default_factory=dict, compare=False, repr=False, hash=False))],
+    + [("sources", dict, dataclasses.field(default_factory=dict, compare=False, repr=False, hash=False)),
+       ("flags", tuple, dataclasses.field(default=(), compare=False, repr=False, hash=False))],
     frozen=True,
     namespace={
         "__post_init__": _post_init,
@@ -64,7 +77,8 @@ Parameters = dataclasses.make_dataclass(
         "__doc__": (
             "A validated, immutable set of the model's SI parameters (names in "
             ":data:`hafo_id.parameters.spec.NAMES`, each carrying its unit).  ``sources`` "
-            "maps a name to where its value comes from.  Use :meth:`replace` to vary."
+            "maps a name to where its value comes from; ``flags`` holds what loading "
+            "flagged (an estimate clipped to its physical range).  Use :meth:`replace` to vary."
         ),
     },
 )
@@ -89,13 +103,17 @@ def _read(path_or_name: str | Path) -> dict[str, Any]:
     return _read_file(path)
 
 
-def _entries(doc: Mapping[str, Any], origin: str) -> dict[str, tuple[float, str]]:
+#: an entry's value, source, and what noise can explain: (stderr, allowance, flags)
+_Entry = tuple[float, str, tuple[float | None, float, tuple[str, ...]]]
+
+
+def _entries(doc: Mapping[str, Any], origin: str) -> dict[str, _Entry]:
     if not isinstance(doc, Mapping):
         raise ValueError(f"{origin}: a parameter file must be a mapping")
     block = doc.get("parameters", doc if "base" not in doc else {})
     if not isinstance(block, Mapping):
         raise ValueError(f"{origin}: 'parameters' must be a mapping")
-    out: dict[str, tuple[float, str]] = {}
+    out: dict[str, _Entry] = {}
     for key, entry in block.items():
         if key in ("name", "description", "base", "ratings"):
             continue
@@ -109,10 +127,50 @@ def _entries(doc: Mapping[str, Any], origin: str) -> dict[str, tuple[float, str]
                 raise ValueError(
                     f"{origin}: parameter {key} is given in {unit!r}; it must be SI "
                     f"({SPEC_BY_NAME[key].unit!r})")
-            out[key] = (float(entry["value"]), str(entry.get("source", origin)))
+            se = entry.get("stderr")
+            noise = (float(se) if se is not None else None, float(entry.get("allowance") or 0.0),
+                     tuple(str(f) for f in entry.get("flags") or ()))
+            out[key] = (float(entry["value"]), str(entry.get("source", origin)), noise)
         else:
-            out[key] = (float(entry), origin)
+            out[key] = (float(entry), origin, (None, 0.0, ()))
     return out
+
+
+def _judge(values: dict[str, _Entry]) -> tuple[dict[str, _Entry], list[str]]:
+    """Clip estimates outside their physical range when their noise explains it.
+
+    An entry that states its uncertainty (``stderr``, and ``allowance``: how far its
+    instruments' calibration can move it) and lies outside its range by no more than
+    ``max(3 stderr, allowance)`` is clipped to the bound and flagged; the pump's
+    total efficiency above its volumetric efficiency (eqs 2.15-2.16) likewise.
+    Anything farther out raises ``ValueError`` naming the value's source.
+    """
+    out, flags = dict(values), []
+    for name, (v, src, (se, allow, fl)) in values.items():
+        flags += [f"{name} (from {src}): {f}" for f in fl]
+        c = clip_to_range(name, v, se, allow)
+        if not c.explained:
+            if se is None and not allow:
+                check_value(name, v)  # the plain message: nothing said what noise allows
+            note = "calibration allowance" if allow else ""
+            raise ValueError(f"non-physical parameter {outside_message(name, name, c, se, note)}; "
+                             f"it comes from {src}")
+        if c.clipped:
+            out[name] = (c.value, src, (se, allow, fl))
+            note = "calibration allowance" if allow else ""
+            flags.append(f"{clip_message(name, name, c, se, note)}; it comes from {src}")
+    vol, tot = "pump_volumetric_efficiency", "pump_total_efficiency"
+    if vol in out and tot in out and out[tot][0] > out[vol][0]:
+        (v_v, _, (se_v, al_v, _)), (v_t, src_t, (se_t, al_t, fl_t)) = out[vol], out[tot]
+        se = math.hypot(se_v, se_t) if se_v is not None and se_t is not None else (se_v if se_t is None else se_t)
+        excess, tol = v_t - v_v, max(3.0 * se if se is not None else 0.0, al_v + al_t)
+        if excess <= tol and (se is not None or al_v + al_t > 0):
+            out[tot] = (v_v, src_t, (se_t, al_t, fl_t))
+            pm = f" ± {se:.2g}" if se is not None else ""
+            flags.append(f"parameter {tot} clipped to {vol} (eqs 2.15-2.16: the mechanical efficiency "
+                         f"cannot exceed 1): raw {v_t:.6g} exceeds {v_v:.6g} by {excess:.2g}{pm}; used "
+                         f"{v_v:.6g} (within what noise can produce: {tol:.2g}); it comes from {src_t}")
+    return out, flags
 
 
 def load_parameters(path_or_name: str | Path = "prototype",
@@ -122,22 +180,30 @@ def load_parameters(path_or_name: str | Path = "prototype",
     ``path_or_name`` is ``"prototype"`` (the package's Table 2.3 set) or a YAML/JSON
     file.  A file either lists every parameter (``parameters: {name: {value, unit,
     source}}``) or names a ``base`` set and overrides some (``base: prototype``,
-    ``parameters: {name: value}``).  Non-physical values are refused with a message.
+    ``parameters: {name: value}``).  An entry may state what noise explains
+    (``{value, stderr, allowance, flags, source}``; ``allowance`` in the value's unit,
+    from the instruments' calibration accuracy): outside its physical range by no
+    more than ``max(3 stderr, allowance)`` it is clipped to the bound and flagged in
+    ``Parameters.flags``.  Other non-physical values are refused with a message.
     """
     doc = _read(path_or_name)
     origin = str(path_or_name)
-    values: dict[str, tuple[float, str]] = {}
+    values: dict[str, _Entry] = {}
     base = doc.get("base") if isinstance(doc, Mapping) else None
+    base_flags: tuple[str, ...] = ()
     if base is not None:
         base_set = load_parameters(base)
-        values = {n: (getattr(base_set, n), base_set.sources.get(n, str(base))) for n in NAMES}
+        values = {n: (getattr(base_set, n), base_set.sources.get(n, str(base)), (None, 0.0, ())) for n in NAMES}
+        base_flags = base_set.flags
     values.update(_entries(doc, origin))
     if overrides:
         values.update(_entries({"parameters": dict(overrides)}, "override"))
     missing = [n for n in NAMES if n not in values]
     if missing:
         raise KeyError(f"{origin}: parameter set lacks {missing} (give them or use 'base: prototype')")
-    return Parameters(**{n: values[n][0] for n in NAMES}, sources={n: values[n][1] for n in NAMES})
+    values, flags = _judge(values)
+    return Parameters(**{n: values[n][0] for n in NAMES}, sources={n: values[n][1] for n in NAMES},
+                      flags=base_flags + tuple(flags))
 
 
 def load_ratings() -> dict[str, float]:

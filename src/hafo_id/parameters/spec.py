@@ -6,6 +6,7 @@ prototype values and their sources live in ``prototype.yaml``.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 INF = float("inf")
@@ -106,3 +107,99 @@ def check_value(name: str, value: float) -> None:
         raise ValueError(
             f"non-physical parameter {name} = {v!r} [{spec.unit}]: {spec.description} "
             f"must be {rel} {spec.lower:g}{hi}")
+
+
+# ------------------------------------------------------------ estimates near a bound
+def spec_like(name: str, like: str, unit: str | None = None, description: str | None = None) -> ParameterSpec:
+    """The physical range of the parameter ``like`` for a quantity of another name.
+
+    For a stage's estimate that is not itself a parameter of the model but is bounded
+    like one (any efficiency like ``pump_total_efficiency``; a leakage coefficient,
+    never negative, like ``cylinder_leak_area_m2``), so that there is one vocabulary
+    of physical ranges.
+    """
+    base = SPEC_BY_NAME[like]
+    return ParameterSpec(name, unit or base.unit, description or f"bounded like {like}",
+                         base.lower, base.upper, base.lower_inclusive)
+
+
+def range_text(spec: ParameterSpec) -> str:
+    """The physical range as an interval, e.g. ``(0, 1]`` or ``[0, inf)``."""
+    lo = "(-inf" if spec.lower == -INF else ("[" if spec.lower_inclusive else "(") + f"{spec.lower:g}"
+    hi = "inf)" if spec.upper == INF else f"{spec.upper:g}]"
+    return f"{lo}, {hi}"
+
+
+@dataclass(frozen=True)
+class Clip:
+    """An estimate judged against its physical range (see :func:`clip_to_range`)."""
+
+    raw_value: float
+    #: the value to use: the raw value, or the bound it was clipped to
+    value: float
+    clipped: bool
+    #: distance outside the range (0 inside)
+    excess: float
+    #: what noise can produce: max(3 stderr, allowance)
+    tolerance: float
+    #: inside the range, or outside by no more than the tolerance and clipped
+    explained: bool
+    #: why not explained (empty when explained)
+    reason: str = ""
+
+
+def clip_to_range(spec: ParameterSpec | str, value: float, stderr: float | None = None,
+                  allowance: float = 0.0) -> Clip:
+    """Judge an estimate against its physical range and clip it when noise explains it.
+
+    The rule: an estimate outside the range of ``spec`` by no more than
+    ``max(3 stderr, allowance)`` -- its own stated uncertainty, or ``allowance``, how
+    far the instruments' calibration accuracy can move it (absolute, in the
+    estimate's unit) -- is clipped to the bound it crossed.  Farther out, or NaN, or
+    below an exclusive lower bound (no value on the bound may be used: a resistance
+    must be > 0), it is not explained; the caller raises with its own context.
+    """
+    spec = SPEC_BY_NAME[spec] if isinstance(spec, str) else spec
+    v = float(value)
+    tol = max(3.0 * float(stderr) if stderr is not None and math.isfinite(stderr) else 0.0,
+              float(allowance or 0.0))
+    if not math.isfinite(v):
+        return Clip(v, v, False, INF, tol, False, "it is not a finite number")
+    if v > spec.upper:
+        excess = v - spec.upper
+        ok = excess <= tol
+        return Clip(v, spec.upper if ok else v, ok, excess, tol, ok,
+                    "" if ok else "more than noise can produce")
+    below = v < spec.lower or (v == spec.lower and not spec.lower_inclusive)
+    if below:
+        excess = spec.lower - v
+        if not spec.lower_inclusive:
+            return Clip(v, v, False, excess, tol, False,
+                        f"it must be > {spec.lower:g}, so no value on the bound can be used"
+                        + (" (the data do not determine it)" if excess <= tol else ""))
+        ok = excess <= tol
+        return Clip(v, spec.lower if ok else v, ok, excess, tol, ok,
+                    "" if ok else "more than noise can produce")
+    return Clip(v, v, False, 0.0, tol, True)
+
+
+def clip_message(name: str, spec: ParameterSpec | str, c: Clip, stderr: float | None = None,
+                 allowance_note: str = "") -> str:
+    """The flag of a clipped estimate (names the parameter, raw value, bound, tolerance)."""
+    spec = SPEC_BY_NAME[spec] if isinstance(spec, str) else spec
+    pm = f" ± {stderr:.2g}" if stderr is not None else " (no stderr)"
+    side = "exceeds" if c.raw_value > c.value else "is below"
+    why = f"max(3 σ, {allowance_note})" if allowance_note else "3 σ"
+    return (f"parameter {name} clipped to its physical range {range_text(spec)}: raw "
+            f"{c.raw_value:.6g}{pm} {side} {c.value:g} by {c.excess:.2g}; used {c.value:g} "
+            f"(within what noise can produce: {why} = {c.tolerance:.2g})")
+
+
+def outside_message(name: str, spec: ParameterSpec | str, c: Clip, stderr: float | None = None,
+                    allowance_note: str = "") -> str:
+    """Why an estimate outside its physical range is not explained by noise."""
+    spec = SPEC_BY_NAME[spec] if isinstance(spec, str) else spec
+    pm = f" ± {stderr:.2g}" if stderr is not None else " (no stderr)"
+    why = f"max(3 σ, {allowance_note})" if allowance_note else "3 σ"
+    return (f"{name} = {c.raw_value:.6g}{pm} [{spec.unit}] is outside its physical range "
+            f"{range_text(spec)} by {c.excess:.3g}: {c.reason} ({why} = {c.tolerance:.2g})")
