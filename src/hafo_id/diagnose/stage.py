@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import logging
+import math
 import sys
 import time
 from pathlib import Path
@@ -31,11 +32,6 @@ METRIC_COLUMNS = ["dataset", "run", "model", "split", "velocity_nrmse", "pressur
                   "velocity_ss_error_rel", "pressure_ss_error_rel", "pressure_rise_time_error_s"]
 
 
-def _value(doc: dict | None, name: str):
-    entry = (doc or {}).get("parameters", {}).get(name)
-    return entry.get("value") if isinstance(entry, dict) else None
-
-
 def lift_parameters(meta_si: dict, pump_doc: dict | None = None, motor_doc: dict | None = None):
     """The prototype parameter set specialised to a lift rig and its identified parts.
 
@@ -49,12 +45,53 @@ def lift_parameters(meta_si: dict, pump_doc: dict | None = None, motor_doc: dict
     for section, key, dst, factor in LIFT_PARAMETERS:  # ingest.json "fallbacks" lists the rest
         if key in meta_si.get(section, {}):
             o[dst] = meta_si[section][key] * factor
-    eta_vol, eta_mech = _value(pump_doc, "eta_vol"), _value(pump_doc, "eta_mech")
-    if eta_vol is not None:
-        o["pump_volumetric_efficiency"] = eta_vol
-    if eta_vol is not None and eta_mech is not None:
-        o["pump_total_efficiency"] = eta_vol * eta_mech
+    o.update(_pump_efficiencies(pump_doc))
     return load_parameters("prototype", o)
+
+
+def _pump_efficiencies(pump_doc: dict | None) -> dict[str, dict]:
+    """The lift model's pump efficiencies from the pump stage, as loader entries that
+    say what noise explains (stderr; allowance from the stand's calibration accuracy)
+    and carry the pump stage's flags (a value it clipped to its physical range)."""
+    params = (pump_doc or {}).get("parameters", {})
+    vol, mech = params.get("eta_vol"), params.get("eta_mech")
+    if not isinstance(vol, dict) or vol.get("value") is None:
+        return {}
+    from hafo_id.identify import DEFAULT_GAIN_ACCURACY
+
+    # the pump stage records its instruments' accuracy; an older document does not
+    acc = (pump_doc or {}).get("instrument_accuracy_rel") or {}
+    acc = {k: acc.get(k, DEFAULT_GAIN_ACCURACY) for k in ("eta_vol", "eta_total")}
+    src = f"the pump stage (dataset {', '.join(pump_doc.get('datasets') or []) or 'unknown'})"
+
+    def entry(value, stderr, rel, flags):
+        return {"value": value, "stderr": stderr, "allowance": abs(value) * float(rel),
+                "flags": list(flags or []), "source": src}
+
+    out = {"pump_volumetric_efficiency": entry(vol["value"], vol.get("stderr"), acc.get("eta_vol"),
+                                               vol.get("flags"))}
+    if isinstance(mech, dict) and mech.get("value") is not None:
+        v, m = vol["value"], mech["value"]
+        se_v, se_m = vol.get("stderr"), mech.get("stderr")
+        se = (abs(v * m) * math.hypot(se_v / v, se_m / m)
+              if se_v is not None and se_m is not None and v and m else None)
+        out["pump_total_efficiency"] = entry(v * m, se, acc.get("eta_total"), mech.get("flags"))
+    return out
+
+
+def flagged_inputs(params) -> dict[str, dict]:
+    """The lift model's parameters that loading flagged (clipped to their physical
+    range): the value the model used, its source and the flags, for the reports."""
+    from hafo_id.parameters import NAMES
+
+    out = {}
+    for name in NAMES:
+        mine = [f for f in params.flags if f.startswith((f"{name} (from ", f"parameter {name} "))]
+        if mine:
+            out[name] = {"value": getattr(params, name), "unit": params.unit(name),
+                         "source": params.sources.get(name, ""), "clipped": any("clipped" in f for f in mine),
+                         "flags": mine}
+    return out
 
 
 def baseline_spec(params, leakage_doc: dict | None):
@@ -66,7 +103,8 @@ def baseline_spec(params, leakage_doc: dict | None):
     areas = [v["value"] for k, v in (leakage_doc or {}).get("parameters", {}).items()
              if k.startswith("orifice_area_") and k.endswith("rpm_m2") and v.get("value")]
     if areas:
-        a0 = sum(areas) / len(areas)
+        # a starting value: inside the fit's bounds (an area the leakage stage clipped to 0 is no start)
+        a0 = min(max(sum(areas) / len(areas), free[0].lower), free[0].upper)
         free[0] = FreeParameter(free[0].name, a0, free[0].lower, free[0].upper, free[0].unit)
     bulk = params.fluid_bulk_modulus_Pa
     free[1] = FreeParameter(free[1].name, min(bulk, free[1].upper), free[1].lower, free[1].upper, free[1].unit)
@@ -97,14 +135,15 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
     traces = doc.pop("traces")
     metrics = per_run.reindex(columns=METRIC_COLUMNS + [c for c in per_run.columns if c not in METRIC_COLUMNS])
     prov = provenance([ds], cfg)
-    diagnosis = {"dataset": ds.id, **doc, "provenance": prov}
+    diagnosis = {"dataset": ds.id, **doc, "input_flags": list(params.flags), "provenance": prov}
     transient = {
         "stage": "transient",
         "datasets": [ds.id],
         "effects": doc["final"]["effects"],
         "parameters": doc["final"]["parameters"],
         "fit": doc["final"]["fit"],
-        "flags": doc["final"]["flags"],
+        "flags": list(doc["final"]["flags"]) + [f"lift model input: {f}" for f in params.flags],
+        "inputs": flagged_inputs(params),
         "baseline": {"parameters": doc["baseline"]["parameters"], "fit": doc["baseline"]["fit"]},
         "split": doc["split"],
         "provenance": prov,

@@ -28,12 +28,18 @@ magnitude is used.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 import numpy as np
 import pandas as pd
 
-from hafo_id.identify import IdentificationError, param_entry
+from hafo_id.identify import (
+    DEFAULT_GAIN_ACCURACY,
+    IdentificationError,
+    NonPhysicalEstimate,
+    param_entry,
+    physical_entry,
+)
 from hafo_id.identify.plateaus import find_plateaus
 from hafo_id.io.dataset import Dataset, Run
 from hafo_id.io.units import LBF_N, RPM_RAD_S
@@ -62,11 +68,36 @@ class PumpFlowModel:
     speed_loss_stderr: float | None = None
     compression_loss_1_Pa: float = 0.0
     compression_loss_stderr: float | None = None
+    #: the pump stand's calibration accuracy of eta_vol (relative): what a model
+    #: efficiency above 1 may exceed it by and still be noise (flow-meter gain error)
+    eta_vol_accuracy_rel: float = DEFAULT_GAIN_ACCURACY
 
-    def flow_m3_s(self, omega_rad_s: float, dp_Pa: float) -> float:
+    def model_flow_m3_s(self, omega_rad_s: float, dp_Pa: float) -> float:
+        """The identified model's delivery (it may exceed D ω where the pump stand's
+        flow meter read high)."""
         d_w = self.displacement_m3_rad * omega_rad_s
         return (d_w * (self.eta_vol - self.speed_loss - self.compression_loss_1_Pa * dp_Pa)
                 - self.k_leak_m3_s_Pa * dp_Pa)
+
+    def volumetric_efficiency(self, omega_rad_s: float, dp_Pa: float, dataset: str = "") -> dict:
+        """The model's volumetric efficiency at an operating point, judged against its
+        physical range (0, 1] (``value`` the one to use; ``clipped`` and ``flags`` when
+        noise explains an excess, eq. 2.13: a pump delivers at most what it displaces)."""
+        d_w = self.displacement_m3_rad * omega_rad_s
+        eta = self.model_flow_m3_s(omega_rad_s, dp_Pa) / d_w
+        se = math.sqrt(self.flow_variance(omega_rad_s, dp_Pa)) / d_w
+        return physical_entry(
+            param_entry(eta, se if se > 0 else None, "1"), "pump_volumetric_efficiency",
+            name=f"the pump model's volumetric efficiency at {omega_rad_s / RPM_RAD_S:.0f} rpm, {dp_Pa:.4g} Pa",
+            stage="leakage", dataset=dataset or "(not named)",
+            allowance=self.eta_vol_accuracy_rel * abs(eta),
+            allowance_note=f"flow-meter gain accuracy ±{100 * self.eta_vol_accuracy_rel:.2g} %",
+            check="the pump identification: the flow meter's calibration and the displacement")
+
+    def flow_m3_s(self, omega_rad_s: float, dp_Pa: float) -> float:
+        """Delivered flow, at most D ω (the model's volumetric efficiency clipped to 1)."""
+        eta = self.volumetric_efficiency(omega_rad_s, dp_Pa)["value"]
+        return self.displacement_m3_rad * omega_rad_s * eta
 
     def flow_variance(self, omega_rad_s: float, dp_Pa: float) -> float:
         """Variance of the delivered flow from the pump parameters' standard errors
@@ -91,21 +122,22 @@ class PumpFlowModel:
 
         d = (params.get("displacement_m3_rev", {}).get("value")
              or params.get("displacement", {}).get("value") or displacement_m3_rev)
+        acc = (doc.get("instrument_accuracy_rel") or {}).get("eta_vol", DEFAULT_GAIN_ACCURACY)
         k, k_se = get("leak_coefficient")
         if k is not None:  # the pump stage's joint model (identify/pump.py)
             s_, s_se = get("speed_loss")
             c_, c_se = get("compression_loss")
-            return cls(d / (2 * math.pi), 1.0, k, None, k_se, s_ or 0.0, s_se, c_ or 0.0, c_se)
+            return cls(d / (2 * math.pi), 1.0, k, None, k_se, s_ or 0.0, s_se, c_ or 0.0, c_se, acc)
         k, k_se = get("k_leak_m3_s_Pa")
         if k is not None:
-            return cls(d / (2 * math.pi), 1.0, k, None, k_se)
+            return cls(d / (2 * math.pi), 1.0, k, None, k_se, eta_vol_accuracy_rel=acc)
         eta, eta_se = get("eta_vol")
         if eta is None:
             raise IdentificationError(
                 "the pump identification gives neither k_leak_m3_s_Pa nor eta_vol; "
                 "the leakage stage needs one of them"
             )
-        return cls(d / (2 * math.pi), eta, 0.0, eta_se, None)
+        return cls(d / (2 * math.pi), eta, 0.0, eta_se, None, eta_vol_accuracy_rel=acc)
 
 
 @dataclass
@@ -128,6 +160,8 @@ class LeakagePoint:
     orifice_area_stderr_m2: float | None
     #: the part of the variance common to every run of the dataset (calibration, pump)
     orifice_area_common_var: float = 0.0
+    #: flags of the pump model at this run's operating point (efficiency clipped to 1)
+    pump_flags: list[str] = field(default_factory=list)
 
 
 def steady_window(run: Run, min_dwell_s: float = 0.4):
@@ -153,7 +187,7 @@ def steady_window(run: Run, min_dwell_s: float = 0.4):
 
 
 def leakage_point(run: Run, meta_si: dict, pump: PumpFlowModel, c_d: float = C_D,
-                  calibration_rel: float = 0.005) -> LeakagePoint:
+                  calibration_rel: float = 0.005, dataset: str = "") -> LeakagePoint:
     """Orifice area of one lift run (eqs 2.19, 2.24).
 
     The standard error combines the noise of the steady means (autocorrelation
@@ -174,7 +208,8 @@ def leakage_point(run: Run, meta_si: dict, pump: PumpFlowModel, c_d: float = C_D
     dp = abs(pr - crack)
     if dp <= 0:
         raise IdentificationError(f"run {run.name}: the rod pressure equals the cracking pressure")
-    q_pump = pump.flow_m3_s(omega, dp)
+    eta = pump.volumetric_efficiency(omega, dp, f"{dataset}/{run.name}" if dataset else run.name)
+    q_pump = pump.displacement_m3_rad * omega * eta["value"]
     q_leak = q_pump - area_rod * v
     denom = c_d * math.sqrt(2.0 * dp / rho)
     area = q_leak / denom
@@ -205,6 +240,7 @@ def leakage_point(run: Run, meta_si: dict, pump: PumpFlowModel, c_d: float = C_D
         orifice_area_m2=area,
         orifice_area_stderr_m2=stderr,
         orifice_area_common_var=common,
+        pump_flags=list(eta.get("flags", [])),
     )
 
 
@@ -224,18 +260,26 @@ def identify_leakage(datasets: list[Dataset], pump_docs: dict[str, dict],
         meta = ds.metadata_si
         disp = meta.get("pump", {}).get("displacement_m3_rev")
         pump = PumpFlowModel.from_identified(pump_docs[ds.id], disp)
+        pump_flags: list[str] = []
         for run in ds.runs:
             try:
-                pt = leakage_point(run, meta, pump, c_d, calibration_rel)
+                pt = leakage_point(run, meta, pump, c_d, calibration_rel, ds.id)
+            except NonPhysicalEstimate:
+                raise
             except IdentificationError as exc:
                 flags.append(f"{ds.id}: {exc}")
                 continue
             if pt.motor_speed_source == "commanded":
                 flags.append(f"{ds.id}/{run.name}: motor speed not recorded; commanded speed used")
+            pump_flags += [f"{run.name}: {f}" for f in pt.pump_flags]
             if pt.q_leak_m3_s <= 0:
                 flags.append(f"{ds.id}/{run.name}: the piston moved faster than the pump delivers "
                              "(negative leakage); check the pump identification")
-            rows.append({"dataset": ds.id, **pt.__dict__})
+            rows.append({"dataset": ds.id, **{k: v for k, v in pt.__dict__.items() if k != "pump_flags"},
+                         "pump_flow_clipped": bool(pt.pump_flags)})
+        if pump_flags:  # one flag per dataset: the first run's, and how many runs
+            flags.append(f"{ds.id}/{pump_flags[0]} (the delivered flow used is D ω; so at "
+                         f"{len(pump_flags)} of {len(ds.runs)} runs, column pump_flow_clipped)")
     if not rows:
         raise IdentificationError(
             "no lift run has a steady window, so no leakage area can be computed:\n  "
@@ -253,11 +297,17 @@ def identify_leakage(datasets: list[Dataset], pump_docs: dict[str, dict],
     by_speed["orifice_area_stderr_m2"] = np.sqrt(
         by_speed["orifice_area_std_m2"].fillna(0.0) ** 2 / by_speed["n_runs"] + by_speed["common_var"])
     params = {}
+    where = ", ".join(sorted({ds.id for ds in datasets}))
     for _, r in by_speed.iterrows():
         se = r["orifice_area_stderr_m2"]
-        params[f"orifice_area_{int(round(r['speed_command_rpm'])):04d}rpm_m2"] = param_entry(
-            r["orifice_area_m2"], se, "m2", speed_command_rpm=float(r["speed_command_rpm"]),
-            n_runs=int(r["n_runs"]))
+        name = f"orifice_area_{int(round(r['speed_command_rpm'])):04d}rpm_m2"
+        # the per-run areas' stderr already holds the calibration gains (common part)
+        params[name] = physical_entry(
+            param_entry(r["orifice_area_m2"], se, "m2", speed_command_rpm=float(r["speed_command_rpm"]),
+                        n_runs=int(r["n_runs"])), "cylinder_leak_area_m2", name=name, stage="leakage",
+            dataset=where, flags=flags,
+            check="the pump identification the leakage stage used (its displacement and volumetric "
+                  "efficiency), and the cylinder's rod area and the potentiometer calibration in dataset.yaml")
     slope, intercept, slope_se = _area_speed_trend(by_speed)
     if slope is not None:
         params["orifice_area_slope_m2_per_rpm"] = param_entry(slope, slope_se, "m2/rpm")
@@ -279,7 +329,7 @@ def identify_leakage(datasets: list[Dataset], pump_docs: dict[str, dict],
         ["dataset", "run", "speed_command_rpm", "load_lbf", "orifice_area_m2",
          "orifice_area_stderr_m2", "velocity_m_s", "pressure_rod_Pa", "delta_p_Pa",
          "motor_speed_rad_s", "motor_speed_source", "q_pump_m3_s", "q_leak_m3_s",
-         "window_start_s", "window_end_s"]
+         "window_start_s", "window_end_s", "pump_flow_clipped"]
     ]
     return doc, per_run, by_speed[["speed_command_rpm", "orifice_area_m2", "n_runs",
                                    "orifice_area_stderr_m2"]]

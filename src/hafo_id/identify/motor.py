@@ -42,16 +42,27 @@ from hafo_id.identify import (
     gain_source,
     offset_source,
     param_entry,
+    physical_entry,
     systematic_covariance,
 )
 from hafo_id.identify.plateaus import find_plateaus
 from hafo_id.io.dataset import Dataset
 from hafo_id.io.units import OZIN_NM, RPM_RAD_S
+from hafo_id.parameters.spec import spec_like
 
 #: maxon EC 45 flat 50 W 370426 datasheet torque constant, N m/A.
 DATASHEET_TORQUE_CONSTANT = 0.0357
 #: a plateau whose speed is within this fraction of the command is "held".
 HOLD_TOL = 0.015
+
+#: the physical range of the stage's estimates: the lift model's ParameterSpec each is
+#: (or, for the efficiency, is bounded like)
+PHYSICAL_RANGE = {
+    "torque_constant": "motor_torque_constant_Nm_A",
+    "resistance": "motor_resistance_ohm",
+    "friction_coulomb": "motor_friction_torque_Nm",
+    "efficiency_max": "pump_total_efficiency",
+}
 
 POINT_COLUMNS = ["dataset", "run", "direction", "speed_command_rpm", "speed_rpm", "torque_Nm", "voltage_V", "current_A", "power_out_W", "efficiency"]
 
@@ -427,6 +438,19 @@ def identify_motor(
             params[f"max_speed_{d}"] = param_entry(e["max_speed_rpm"] * RPM_RAD_S, e["max_speed_sem_rpm"] * RPM_RAD_S, "rad/s")
             params[f"max_speed_{d}_rpm"] = param_entry(e["max_speed_rpm"], e["max_speed_sem_rpm"], "rpm")
     params["efficiency_max"] = param_entry(float(pts.efficiency.max()), None, "1")
+    # estimates outside their physical range: clipped and flagged when noise explains it
+    # (a fitted friction of 0 is on its bound, not outside: friction >= 0)
+    cal = DEFAULT_CALIBRATION if calibration is None else calibration
+    eff_acc = 3.0 * math.sqrt(sum(cal.get(f"{c}_gain", 0.0) ** 2 for c in ("speed", "torque", "voltage", "current")))
+    checks = {"efficiency_max": "the calibration of the torque, speed, voltage and current channels",
+              "resistance": "the current and voltage channels and the torque constant",
+              "friction_coulomb": "the torque sensor's zero offset", "torque_constant": "the datasheet value"}
+    for name, like in PHYSICAL_RANGE.items():
+        allowance = eff_acc * abs(params[name]["value"] or 0.0) if name == "efficiency_max" else 0.0
+        physical_entry(params[name], spec_like(name, like, params[name]["unit"]), name=name, stage="motor",
+                       dataset=", ".join(d.id for d in datasets), flags=flags, allowance=allowance,
+                       allowance_note=f"speed, torque, voltage and current gain accuracy ±{100 * eff_acc:.2g} %"
+                       if allowance else "", check=checks[name])
     knees = {f"{int(round(c))}rpm": float(max_continuous_torque(pv, c * RPM_RAD_S)) for c in sorted(pts.speed_command_rpm.unique())}
     doc = {
         "stage": "motor",

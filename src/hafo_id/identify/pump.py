@@ -31,6 +31,7 @@ import numpy as np
 import pandas as pd
 
 from hafo_id.identify import (
+    DEFAULT_GAIN_ACCURACY,
     IdentificationError,
     correlations,
     fit_entry,
@@ -38,11 +39,13 @@ from hafo_id.identify import (
     gain_source,
     offset_source,
     param_entry,
+    physical_entry,
     systematic_covariance,
 )
 from hafo_id.identify.plateaus import find_plateaus
 from hafo_id.io.dataset import Dataset
 from hafo_id.io.units import INCH_M, LBF_N, PSI_PA, RPM_RAD_S
+from hafo_id.parameters.spec import spec_like
 
 POINT_COLUMNS = ["dataset", "run", "speed_rpm", "pressure_Pa", "flow_m3_s", "torque_Nm", "power_out_W", "eta_vol", "eta_mech", "eta_total"]
 
@@ -63,6 +66,48 @@ DEFAULT_CALIBRATION = {
     "torque_drift_Nm_sqrt_s": 0.002 * LBF_N * INCH_M,
     "flow_drift_m3_s_sqrt_s": 0.02e-6 / 60.0,
 }
+
+#: the physical range of each efficiency and leakage the stage reports: the lift
+#: model's ParameterSpec it is (eta_vol) or is bounded like (the others)
+PHYSICAL_RANGE = {
+    "eta_vol": "pump_volumetric_efficiency",
+    "eta_vol_nominal": "pump_volumetric_efficiency",
+    "eta_mech": "pump_total_efficiency",
+    "eta_mech_min": "pump_total_efficiency",
+    "eta_mech_max": "pump_total_efficiency",
+    "eta_mech_nominal": "pump_total_efficiency",
+    "eta_total_above_75W": "pump_total_efficiency",
+    "eta_total_at_50W": "pump_total_efficiency",
+    "eta_total_nominal": "pump_total_efficiency",
+    "k_HP": "cylinder_leak_area_m2",
+    "k_HP_laminar": "cylinder_leak_area_m2",
+}
+
+#: which channels' gains each quantity scales with, and what to check when it is out
+#: of range by more than noise explains
+_QUANTITY_CHANNELS = {
+    "eta_vol": (("flow", "speed"), "the flow meter's calibration and that the displacement in dataset.yaml "
+                "(pump.displacement_cc_rev) is the pump's"),
+    "eta_mech": (("torque", "pressure"), "the torque sensor's and the pressure transducer's calibration and "
+                 "that the displacement in dataset.yaml (pump.displacement_cc_rev) is the pump's"),
+    "eta_total": (("flow", "speed", "torque", "pressure"), "the calibration of the flow meter, torque sensor, "
+                  "pressure transducer and speed channel"),
+}
+
+
+def gain_accuracy(cal: dict[str, float], channel: str) -> float:
+    """Accuracy (bound of the gain error, fraction of reading) of a stand channel:
+    three times its 1-sigma calibration uncertainty, and for the flow meter at least
+    the documented default ``DEFAULT_GAIN_ACCURACY`` (+-0.5 %)."""
+    acc = 3.0 * float(cal.get(f"{channel}_gain", 0.0))
+    return max(acc, DEFAULT_GAIN_ACCURACY) if channel == "flow" else acc
+
+
+def accuracy_rel(cal: dict[str, float], kind: str) -> float:
+    """Relative calibration accuracy of an efficiency of ``kind`` ('eta_vol',
+    'eta_mech', 'eta_total'): root sum square over the channels it is a ratio of."""
+    return math.sqrt(sum(gain_accuracy(cal, ch) ** 2 for ch in _QUANTITY_CHANNELS[kind][0]))
+
 
 PARAM_UNITS = {
     "torque_coulomb": "N m",
@@ -422,6 +467,23 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
     # model-based numbers
     params["eta_vol_nominal"] = derived(lambda q: model_flow(q, w_nom, p_nom, D) / (D * w_nom), "1", description="Q / (D w) at 2000 rpm, 2000 psi (joint model)")
     params["eta_mech_nominal"] = derived(lambda q: model_eta_mech(q, w_nom), "1", description="1 / (1 + f(w)) at 2000 rpm (joint model)")
+    cal = DEFAULT_CALIBRATION if calibration is None else calibration
+    where = ", ".join(d.id for d in datasets)
+
+    def judge(name: str, allowance: float | None = None) -> None:
+        # k_HP is eta_vol's complement (eq 2.15): the same channels
+        kind = next((k for k in _QUANTITY_CHANNELS if name.startswith(k)), "eta_vol")
+        chans, check = _QUANTITY_CHANNELS[kind]
+        acc = accuracy_rel(cal, kind)
+        value = params[name]["value"]
+        physical_entry(params[name], spec_like(name, PHYSICAL_RANGE[name], params[name]["unit"]),
+                       name=name, stage="pump", dataset=where, flags=flags,
+                       allowance=acc * abs(value or 0.0) if allowance is None else allowance,
+                       allowance_note=f"{' and '.join(chans)} gain accuracy ±{100 * acc:.2g} %", check=check)
+
+    for name in ("eta_vol", "eta_mech", "eta_mech_min", "eta_mech_max", "eta_total_above_75W",
+                 "eta_total_at_50W", "eta_vol_nominal", "eta_mech_nominal"):
+        judge(name)
     params["eta_total_nominal"] = param_entry(
         (params["eta_vol_nominal"]["value"] or float("nan")) * (params["eta_mech_nominal"]["value"] or float("nan")), None, "1", description="eta_vol_nominal * eta_mech_nominal (thesis: the simulation's nominal total efficiency)"
     )
@@ -432,6 +494,10 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
             description="eq 2.15 with eta_vol at 2000 rpm, 2000 psi and the metadata's nominal viscosity and density",
         )
         params["k_HP_laminar"] = derived(lambda q: q["leak_coefficient"] * nu * rho, "m3", description="laminar part only: k_leak nu rho")
+        # a flow gain error moves eta_vol by its accuracy, k_HP by D w nu rho / p as much
+        k_acc = D * w_nom * nu * rho / p_nom * accuracy_rel(cal, "eta_vol")
+        judge("k_HP", k_acc)
+        judge("k_HP_laminar", k_acc)
     else:
         flags.append("fluid viscosity or density missing from the metadata: k_HP not computed")
     for n in PARAM_UNITS:
@@ -466,6 +532,7 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
         },
         "efficiency_curve_nominal": curve,
         "n_plateaus": int(len(pts)),
+        "instrument_accuracy_rel": {k: accuracy_rel(cal, k) for k in _QUANTITY_CHANNELS},
         "flags": flags,
     }
     return doc, pts.reset_index(drop=True)

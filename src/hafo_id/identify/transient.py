@@ -70,7 +70,10 @@ class FreeParameter:
         return math.log(x) if self.log else x
 
     def from_u(self, u: float) -> float:
-        return math.exp(u) if self.log else u
+        # exp(log(bound)) can land an ulp outside the bound (exp(log(0.1)) > 0.1); a fit
+        # that ends on its bound must realise a value the effect's range check accepts
+        x = math.exp(u) if self.log else u
+        return min(max(x, self.lower), self.upper)
 
     def bounds_u(self) -> tuple[float, float]:
         return self.to_u(self.lower), self.to_u(self.upper)
