@@ -544,10 +544,31 @@ def _param_rows(doc: dict) -> list[list]:
         else:
             note = ""
         mine = [f for f in flags if re.search(rf"\b{re.escape(name)}\b", f)]
-        flag = {"flag": "FLAG"} if mine else ""
+        flag = {"flag": "FLAG"} if mine or p.get("clipped") else ""
+        if p.get("clipped"):
+            note = f"{_clipped_note(p)}; {note}" if note else _clipped_note(p)
         if p.get("description"):
             note = f"{note}; {p['description']}" if note else str(p["description"])
         rows.append([_code(name), _n(value, pm=stderr), unit_text(unit) or "—", note, flag])
+    return rows
+
+
+def _clipped_note(p: dict) -> str:
+    """The note of a value a stage clipped to its physical range (raw estimate kept)."""
+    return (f"clipped to its physical range: raw estimate {fmt(p.get('raw_value'))}, "
+            f"value used {fmt(p.get('value'))} (noise explains the difference)")
+
+
+def _input_rows(doc: dict) -> list[list]:
+    """Rows for the model inputs a stage took from earlier stages and loading flagged
+    (``inputs`` of identified/transient.json: a pump efficiency clipped to its range)."""
+    rows = []
+    for name, p in (doc.get("inputs") or {}).items():
+        if not isinstance(p, dict):
+            continue
+        note = "input from an earlier stage" + (", clipped to its physical range: " if p.get("clipped") else ": ")
+        note += "; ".join(str(f) for f in p.get("flags") or [])
+        rows.append([_code(name), _n(p.get("value")), unit_text(p.get("unit")) or "—", note, {"flag": "FLAG"}])
     return rows
 
 
@@ -633,10 +654,11 @@ def _stage_section(res: Results, name: str, doc: dict | None, ds_filter: str | N
     base["flags"] = flags
     base["parameters_table"] = {
         "header": ["parameter", "value ± std. error", "unit", "note", "FLAG"],
-        "rows": _param_rows(doc),
+        "rows": _param_rows(doc) + _input_rows(doc),
         "align": ["left", "right", "left", "left", "center"],
         "caption": f"Parameters of the {name} stage (identified/{name}.json): value and standard error; "
-                   "FLAG marks a parameter named in a flag of the fit.",
+                   "FLAG marks a parameter named in a flag of the fit or clipped to its physical range "
+                   "(the note gives the raw estimate and the value used).",
     }
     base["tables"] = _stage_tables(res, name, ds_filter)
     figs, missing = _figures_for(name, stems, ds_filter, known_ids, build_dir)
@@ -1035,7 +1057,8 @@ def _assemble(res: Results, ids: list[str], config: dict, title: str, subtitle: 
     else:
         params_intro = ["Parameters as the identification stages wrote them: value ± standard error, "
                         "3 significant digits, SI units. 'not estimated' marks a standard error the fit "
-                        "could not give; FLAG marks a fit that failed or a parameter at a bound."]
+                        "could not give; FLAG marks a fit that failed, a parameter at a bound, or an "
+                        "estimate clipped to its physical range (within what noise explains)."]
     data = {
         "title": title,
         "subtitle": subtitle,
