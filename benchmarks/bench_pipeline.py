@@ -46,7 +46,8 @@ def main() -> int:
     ap = argparse.ArgumentParser()
     ap.add_argument("--cores", default="2")
     args = ap.parse_args()
-    from hafo_id.bench.lift_test import REFERENCE_LIFT_TRUTH, record_lift_test
+    from hafo_id.bench.lift_rig import Hardware
+    from hafo_id.bench.lift_test import record_lift_test
 
     with tempfile.TemporaryDirectory() as tmp:
         tmp = Path(tmp)
@@ -54,7 +55,7 @@ def main() -> int:
         shutil.copytree(ROOT / "data" / "raw", raw)
         dry = snakemake(args.cores, raw, tmp / "p", tmp / "r", "--dry-run")
         cold = snakemake(args.cores, raw, tmp / "p", tmp / "r")
-        rec = record_lift_test("lift-hafo-bench-2", REFERENCE_LIFT_TRUTH, seed=77, characterization={
+        rec = record_lift_test("lift-hafo-bench-2", Hardware(), seed=77, characterization={
             "motor": "dyno-maxon-370426-bench", "pump": "pump-tfh040-bench"})
         rec.write(raw)
         incremental = snakemake(args.cores, raw, tmp / "p", tmp / "r",

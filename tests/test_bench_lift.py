@@ -1,4 +1,5 @@
-"""The bundled lift-test dataset: the thesis's own analysis finds its published results."""
+"""The bundled lift-test dataset (recorded on the plant): the thesis's own analysis finds
+its published results."""
 
 from __future__ import annotations
 
@@ -28,8 +29,11 @@ def test_regeneration_is_byte_identical():
         assert (LIFT / name).read_text(encoding="utf-8") == text, name
     truth = json.loads((ROOT / "tests" / "truth" / "lift-hafo-bench.json").read_text())
     assert truth == json.loads(json.dumps(rec.truth, sort_keys=True))
-    # the truth file describes every effect in the data
-    assert set(truth["effects"]) <= set(truth["mechanisms"])
+    # the truth file states every plant mechanism in the registry's terms
+    from hafo_id.bench.mapping import mapping_table
+
+    assert set(truth["registry_terms"]) == set(mapping_table()["mechanisms"])
+    assert truth["generator"].endswith("(plant)")
 
 
 def test_table_2_4_from_the_thesis_analysis(lift):

@@ -25,7 +25,7 @@ from pathlib import Path
 
 import pytest
 
-from hafo_id.bench.lift_test import BENCH_PUMP, LiftTruth, record_lift_test
+from model_bench import BENCH_PUMP, LiftTruth, record_lift_test
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = [pytest.mark.slow, pytest.mark.workflow]

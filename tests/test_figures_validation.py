@@ -33,7 +33,7 @@ def diagnosed(tmp_path_factory):
     """The diagnosis stage's files of a small bench lift test (run once per module)."""
     from benchdata import ingest_record
 
-    from hafo_id.bench.lift_test import REFERENCE_LIFT_TRUTH, record_lift_test
+    from model_bench import REFERENCE_LIFT_TRUTH, record_lift_test
     from hafo_id.diagnose.stage import run_diagnosis_stage
     from hafo_id.io.ingest import write_processed
 

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 from benchdata import ingest_record
 
-from hafo_id.bench.lift_test import BENCH_PUMP, LiftTruth, record_lift_test
+from model_bench import BENCH_PUMP, LiftTruth, record_lift_test
 from hafo_id.identify import IdentificationError
 from hafo_id.identify.leakage import identify_leakage
 

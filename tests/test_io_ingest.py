@@ -177,16 +177,17 @@ def test_lift_test_without_pipe_lists_its_fallbacks(tmp_path, capsys):
     meta = yaml.safe_load((lift / "dataset.yaml").read_text())
     del meta["pipe"]
     del meta["dead_volume_mL"]
+    del meta["check_valve"]["cracking_tolerance_rel"]
     (lift / "dataset.yaml").write_text(yaml.safe_dump(meta, sort_keys=False))
     assert main(["validate", str(lift)]) == 0, capsys.readouterr().out
     out = tmp_path / "p" / "lift-hafo-bench"
     ingest(lift, out)
     fallbacks = json.loads((out / "ingest.json").read_text())["fallbacks"]
     proto = load_parameters("prototype")
+    # (the bundled lift test states its instrument accuracies)
     assert sorted(fallbacks) == sorted([
         "pipe_diameter_m", "pipe_length_m", "cylinder_dead_volume_cap_m3",
-        "cylinder_dead_volume_rod_m3", "calibration.position.accuracy_rel",
-        "calibration.pressure.accuracy_rel", "check_valve.cracking_tolerance_rel"])
+        "cylinder_dead_volume_rod_m3", "check_valve.cracking_tolerance_rel"])
     assert fallbacks["pipe_length_m"]["value"] == proto.pipe_length_m == 2.0
     assert fallbacks["pipe_length_m"]["unit"] == "m"
     assert "Table 2.3 pipe length" in fallbacks["pipe_length_m"]["source"]

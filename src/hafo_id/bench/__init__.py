@@ -3,7 +3,8 @@ datasets in the raw-data contract (``docs/bench.md``).
 
 - ``record_dynamometer`` - motor + speed controller on a dynamometer (thesis 2.4.1)
 - ``record_pump_stand`` - pump on a VFD-driven stand with a needle valve (2.4.2)
-- ``record_lift_test`` - the assembled transmission lifting weights (2.5)
+- ``record_lift_test`` - the assembled transmission lifting weights (2.5), on the
+  plant ``lift_rig`` (written apart from the model: it imports none of it)
 - ``write_reference`` - the bundled datasets ``dyno-maxon-370426-bench``,
   ``pump-tfh040-bench`` and ``lift-hafo-bench`` with their truth documents
 
@@ -38,9 +39,10 @@ def reference_records() -> list[BenchRecord]:
         elif kind == "pump_stand":
             out.append(record_pump_stand(seed=seed, dataset_id=dataset_id))
         else:
-            from hafo_id.bench.lift_test import REFERENCE_LIFT_TRUTH, record_lift_test
+            from hafo_id.bench.lift_rig import Hardware
+            from hafo_id.bench.lift_test import record_lift_test
 
-            out.append(record_lift_test(dataset_id, REFERENCE_LIFT_TRUTH, seed=seed, characterization={
+            out.append(record_lift_test(dataset_id, Hardware(), seed=seed, characterization={
                 "motor": "dyno-maxon-370426-bench", "pump": "pump-tfh040-bench"}))
     return out
 

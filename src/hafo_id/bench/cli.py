@@ -6,8 +6,9 @@
     hafo-id bench reference   [--out data/raw] [--truth-dir tests/truth]
 
 ``--truth`` overrides truth parameters (a JSON object, e.g. '{"current_limit": 3.5}'
-or '@file.json'; for the lift test the fields of ``LiftTruth``, e.g.
-'{"nominal": true, "effects": {"seal_friction": {"F_coulomb_N": 40}},
+or '@file.json'; for the lift test the plant's parts ``motor`` (MotorTruth), ``pump``
+(PumpTruth), ``rig`` (LiftRigTruth) and ``protocol`` (LiftProtocol), e.g.
+'{"rig": {"friction_preload_N": 40}, "protocol": {"channels": ["position", "pressure_rod"]},
 "characterization": {"motor": "dyno-bench", "pump": "pump-bench"}}'); ``--no-effect NAME`` switches an effect off (noise, drift, ...).
 Benches register in ``BENCHES`` (name -> recorder), so a ``lift_test`` bench is
 added by one entry.
@@ -39,12 +40,24 @@ def _pump(seed: int, dataset_id: str, truth: dict, effects: Effects):
 
 
 def _lift(seed: int, dataset_id: str, truth: dict, effects: Effects):
-    from hafo_id.bench.lift_test import REFERENCE_LIFT_TRUTH, LiftTruth, record_lift_test
+    from hafo_id.bench.lift_rig import Hardware, LiftRigTruth
+    from hafo_id.bench.lift_test import LiftProtocol, record_lift_test
+    from hafo_id.bench.truth import MotorTruth, PumpTruth
 
-    char = truth.pop("characterization", None)
-    base = LiftTruth() if truth.pop("nominal", False) else REFERENCE_LIFT_TRUTH
-    return record_lift_test(dataset_id, base.replace(**truth) if truth else base, seed=seed,
-                            characterization=char, effects=effects)
+    parts = {"motor": MotorTruth, "pump": PumpTruth, "rig": LiftRigTruth, "protocol": LiftProtocol}
+    unknown = set(truth) - set(parts) - {"characterization"}
+    if unknown:
+        raise SystemExit(f"--truth: unknown key(s) {sorted(unknown)}; a lift test takes "
+                         f"{sorted(parts)} and 'characterization'")
+    built = {}
+    for key, cls in parts.items():
+        try:
+            built[key] = cls(**truth.get(key, {}))
+        except TypeError as exc:
+            raise SystemExit(f"--truth {key}: {exc}") from None
+    hw = Hardware(motor=built["motor"], pump=built["pump"], rig=built["rig"])
+    return record_lift_test(dataset_id, hw, seed=seed, protocol=built["protocol"],
+                            characterization=truth.get("characterization"), effects=effects)
 
 
 #: bench name -> (recorder(seed, id, truth overrides, effects) -> BenchRecord, default id)
