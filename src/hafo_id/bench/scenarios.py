@@ -112,10 +112,14 @@ def draw_scenario(scenario_id: str) -> Scenario:
     rod = bore * rng.uniform(0.3, 0.45)
     a_c = math.pi * bore**2 / 4
     a_r = a_c - math.pi * rod**2 / 4
-    # loads: rod pressures of about 0.6 to 2.4 MPa (the transducer's and cylinder's range)
-    p_lo = rng.uniform(0.5, 0.9) * 1e6
-    p_hi = rng.uniform(1.8, 2.6) * 1e6
-    loads_lbf = tuple(round(p * a_r / LBF_N, 1) for p in np.linspace(p_lo, p_hi, 3))
+    disp_rad = disp_cc * 1e-6 / (2 * math.pi)
+    # loads: pump pressure differences that the nominal drive (3.8 A) can hold at speed,
+    # 35-75 % of what its torque allows (eq. 2.16 with eta_mech about 0.7), less the
+    # cap side's share p_c (A_C / A_R - 1) of the rod pressure
+    dp_max = (0.0357 * 3.8 - 0.025) * 0.7 / disp_rad
+    p_cap = 125 * PSI_PA
+    loads_lbf = tuple(max(round(float(a_r * (f * dp_max - p_cap * (a_c / a_r - 1)) / LBF_N), 1), 5.0)
+                      for f in np.linspace(rng.uniform(0.3, 0.4), rng.uniform(0.65, 0.8), 3))
     d_w_max = disp_cc * 1e-6 / (2 * math.pi) * 2000 * RPM_RAD_S
     v_max = d_w_max / a_r
     stroke = float(np.clip(rng.uniform(2.2, 3.0) * v_max, 0.0254, 0.2032))
@@ -149,7 +153,7 @@ def draw_scenario(scenario_id: str) -> Scenario:
     mean_load = float(np.mean(loads_lbf)) * LBF_N
     d_w_mid = disp_cc * 1e-6 / (2 * math.pi) * 1400 * RPM_RAD_S
     for mech in mechanisms:
-        scale = _log_uniform(rng, 1.3, 4.0)
+        scale = _log_uniform(rng, 1.5, 4.0)
         nominal[mech] = False
         if mech == "seal_friction":
             total = floors[mech] * scale * mean_load
@@ -164,8 +168,8 @@ def draw_scenario(scenario_id: str) -> Scenario:
             rig.gas_absorption_time_s = rng.uniform(15, 80)
         elif mech == "bypass_leak":
             q = floors[mech] * scale * d_w_mid
-            dp = mean_load / a_r
-            mu = 40e-6 * 870 * math.exp(0.035 * 10)
+            dp = mean_load / a_r + p_cap * (a_c / a_r - 1)
+            mu = 40e-6 * 870 * math.exp(0.035 * (40 - rig.ambient_temperature_degC))
             rig.bypass_gap_m = (q * 12 * mu * rig.bypass_land_m / (rig.bypass_width_m * dp)) ** (1 / 3)
         elif mech == "manifold_carryover":
             rig.manifold_carryover = floors[mech] * scale
