@@ -5,6 +5,8 @@ raw_dir: data/raw
 processed_dir: data/processed
 reports_dir: reports
 max_file_mb: 64
+# the committed Monte-Carlo benchmark of the diagnosis, shown by the validation report
+benchmark_results: benchmarks/results/diagnosis_mc.json
 ingest:
   velocity_window_s: 0.25
 leakage:

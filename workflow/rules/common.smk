@@ -232,7 +232,21 @@ def validation_report_inputs(wildcards):
         ]
     candidates = [p for kind in REPORT_RESULTS.values() for p in kind]
     design = [str(p) for p in design_outputs_if_available(wildcards)]
-    return files + _report_files(wildcards, candidates + lift_figure_outputs()) + design
+    return (
+        files
+        + _report_files(wildcards, candidates + lift_figure_outputs())
+        + design
+        + benchmark_results_input()
+    )
+
+
+def benchmark_results_input():
+    """The committed benchmark of the diagnosis (config benchmark_results) and its
+    figure, when they exist: the validation report shows them, and reproduce_all
+    never waits on the benchmark (docs/benchmark-diagnosis.md)."""
+    path = Path(config.get("benchmark_results") or "benchmarks/results/diagnosis_mc.json")
+    figure = path.with_name(f"{path.stem}_confusion.png")
+    return [str(p) for p in (path, figure) if p.is_file()]
 
 
 def report_outputs():

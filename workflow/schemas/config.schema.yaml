@@ -23,6 +23,15 @@ properties:
     description: >-
       Raw CSV files larger than this (MiB) are refused with a message instead of
       being read; a test record is a few MiB at most.
+  benchmark_results:
+    type: string
+    default: benchmarks/results/diagnosis_mc.json
+    description: >-
+      The committed results file of the Monte-Carlo benchmark of the diagnosis
+      (docs/benchmark-diagnosis.md). The validation report shows it (date, plant
+      hash, recall, false claims, coverage, figure) and declares it as an input
+      when it exists; when it is absent the report says the benchmark has not
+      been run. reproduce_all never runs the benchmark.
   ingest:
     type: object
     default: {}

@@ -1074,6 +1074,8 @@ def _assemble(res: Results, ids: list[str], config: dict, title: str, subtitle: 
         "metrics": metrics,
         "diagnosis": diagnosis,
         "limitations": _limitations(stages, stage_sections, metrics, diagnosis, infos),
+        # the benchmark of the diagnosis belongs to the validation report only
+        "benchmark": _benchmark_section(config, build_dir) if ds_filter is None else None,
         "design": (_design_section(res) if ds_filter is None or ds_kind == "gait"
                    else {"ran": False, "not_run": ["The design study concerns the gait dataset."]}),
     }
@@ -1089,6 +1091,77 @@ _DESIGN_QUANTITIES = {
     "motor_max_torque_Nm": ("motor torque rating", "N m"), "peak_pressure_psi": ("peak pressure", "psi"),
     "peak_motor_speed_rpm": ("peak motor speed", "rpm"),
 }
+
+
+#: where the validation report looks for the committed benchmark of the diagnosis
+#: (config key ``benchmark_results``; docs/benchmark-diagnosis.md)
+BENCHMARK_RESULTS = "benchmarks/results/diagnosis_mc.json"
+
+
+def _rate_cell(r: dict | None) -> str | None:
+    """``0.93 [0.78, 0.98] (n=28)`` from a benchmark proportion; None when there is none."""
+    if not r or r.get("value") is None:
+        return None
+    ci = r.get("wilson95") or [None, None]
+    return f"{fmt(r['value'], 2)} [{fmt(ci[0], 2)}, {fmt(ci[1], 2)}] (n={r.get('n')})"
+
+
+def _benchmark_section(config: dict, build_dir: Path) -> dict:
+    """The Monte-Carlo benchmark of the diagnosis, from its committed results file
+    (``benchmark_results``, default benchmarks/results/diagnosis_mc.json): its date,
+    plant hash, recall per mechanism, false-claim rate, coverage, error before and
+    after, by channel set, and the confusion figure.  Nothing is recomputed."""
+    path = Path(config.get("benchmark_results") or BENCHMARK_RESULTS)
+    doc = _read_json(path)
+    if doc is None:
+        return {"ran": False, "not_run": [
+            "The Monte-Carlo benchmark of the diagnosis has not been run (no ", _code(str(path)),
+            "; docs/benchmark-diagnosis.md says how to run it)."]}
+    s = doc.get("summary") or {}
+    by = s.get("by_channels") or {}
+    intro = ["Results file ", _code(str(path)), " dated ", str(doc.get("date") or "unknown"), ", plant hash ",
+             _code(str(doc.get("plant_hash") or "unknown")[:16]), ", size ", str(doc.get("size")), ": ",
+             fmt_int(s.get("completed")) or "0", " of ", fmt_int(s.get("n")) or "0",
+             " scenarios completed the whole chain; ", _n(s.get("core_seconds_per_scenario"), "s"),
+             " of CPU per scenario. Scored by the plant's mapping table only; rates with their Wilson 95 % "
+             "intervals."]
+    mechs = sorted(set(s.get("recall") or {}) | {m for b in by.values() for m in (b.get("recall") or {})})
+    rows = []
+    for m in mechs:
+        rows.append([m.replace("_", " "), _rate_cell((s.get("recall") or {}).get(m)),
+                     _rate_cell((s.get("recall_with_rivals") or {}).get(m)),
+                     _rate_cell(((by.get("thesis") or {}).get("recall") or {}).get(m)),
+                     _rate_cell(((by.get("all") or {}).get("recall") or {}).get(m))])
+    recall_table = {"header": ["mechanism", "recall", "with rivals", "thesis channels", "all channels"],
+                    "rows": rows, "align": ["left", "right", "right", "right", "right"],
+                    "caption": "Recall per truth mechanism: an effect that names it selected (with rivals: "
+                               "or named by an honest rival report)."}
+
+    def cov(b):
+        c = (b or {}).get("coverage95") or {}
+        if c.get("value") is None:
+            return None
+        return f"{_rate_cell(c)}, median width {fmt(c.get('median_width_rel'), 2)}×truth"
+
+    def err(b, key):
+        return fmt((((b or {}).get("error") or {}).get(key) or {}).get("median"), 3)
+
+    blocks = [s, by.get("thesis"), by.get("all")]
+    summary_table = {
+        "header": ["", "all scenarios", "thesis channels", "all channels"],
+        "rows": [["false-claim rate"] + [_rate_cell((b or {}).get("false_claim_rate")) for b in blocks],
+                 ["coverage of 95 % intervals"] + [cov(b) for b in blocks],
+                 ["held-out NRMSE before (median)"] + [err(b, "before") for b in blocks],
+                 ["held-out NRMSE after (median)"] + [err(b, "after") for b in blocks]],
+        "align": ["left", "right", "right", "right"],
+        "caption": "False claims (an effect neither in the truth nor neutral), interval coverage, and the "
+                   "mean held-out velocity and pressure NRMSE of the thesis's model and the final model.",
+    }
+    fig = _stage_figure(path.with_name(f"{path.stem}_confusion.png"), build_dir,
+                        "Truth mechanism (rows) against selected effect (columns): the fraction of the row's "
+                        "scenarios in which the effect was selected; recall and coverage annotated.")
+    return {"ran": True, "intro": intro, "recall_table": recall_table, "summary_table": summary_table,
+            "notes": [[str(n)] for n in doc.get("notes") or []], "figure": fig}
 
 
 def _design_section(res: Results) -> dict:

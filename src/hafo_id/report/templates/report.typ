@@ -208,6 +208,19 @@
   #for s in g.unexplained { par(para(s)) }
 ]
 
+// ---------------------------------------------------------------- benchmark
+#let bm = d.at("benchmark", default: none)
+#if bm != none [
+== Benchmark of the diagnosis (Monte Carlo)
+#if not bm.ran { note(para(bm.not_run)) } else [
+  #para(bm.intro)
+  #tbl(bm.recall_table)
+  #tbl(bm.summary_table)
+  #if bm.figure != none { fig(bm.figure) }
+  #for n in bm.notes [- #para(n)]
+]
+]
+
 // ---------------------------------------------------------------- design
 = Design
 #let de = d.design

@@ -1,0 +1,279 @@
+"""Scoring of the Monte-Carlo benchmark of the diagnosis (issue #13).
+
+Every scenario is one plant truth (``hafo_id.bench.scenarios``), recorded as a
+dynamometer, a pump-stand and a lift dataset, and run through the whole chain
+(``hafo_id.diagnose.benchmark_chain``).  This module scores the chain's
+``diagnosis.json`` of every scenario against the scenario's truth *by the plant's
+committed mapping table only* (``hafo_id.bench.mapping``: a mechanism's status and
+the registry effects that name it), and summarises:
+
+- ``recall[m]``: over the completed scenarios in which mechanism ``m`` has status
+  ``truth``, the fraction in which an effect of its ``registry`` list was selected;
+  ``recall_with_rivals[m]`` also counts an effect named by an entry of the
+  diagnosis's ``rivals`` (an honest "it is this or that" report);
+- ``false_claim_rate``: the fraction of completed scenarios in which a selected
+  effect is neither a truth effect nor a neutral one (a per-scenario rate, not a
+  false-discovery rate);
+- ``coverage95``: the fraction of 95 % intervals of mapped effect parameters (of
+  truth mechanisms whose effect was selected) that contain the plant's value, and
+  the median relative width ``(hi - lo) / |truth|``.  The interval is the
+  diagnosis's ``interval95`` where it gives one, else ``value ± 1.96 stderr``;
+  which one was used is recorded per parameter;
+- the held-out error before (baseline, the thesis's model) and after (the final
+  model): the mean of the velocity and pressure NRMSE on the held-out runs;
+- every proportion with its Wilson score 95 % interval.
+
+No number is made up: what is not computed here (the whiteness rates of the
+statistics issue) is ``None``.
+"""
+
+from __future__ import annotations
+
+import math
+import statistics
+from collections.abc import Iterable
+from typing import Any
+
+#: two-sided 95 % normal quantile
+Z95 = 1.959963984540054
+
+#: the channel sets results are broken down by (``truth["channel_set"]``)
+CHANNEL_SETS = ("thesis", "all")
+
+
+def wilson95(k: int, n: int, z: float = Z95) -> list[float] | None:
+    """Wilson score interval of a binomial proportion ``k / n`` (``None`` when n = 0).
+
+    ``(p + z²/2n ± z sqrt(p(1-p)/n + z²/4n²)) / (1 + z²/n)``, clipped to [0, 1].
+    """
+    if n <= 0:
+        return None
+    if not 0 <= k <= n:
+        raise ValueError(f"k = {k} is not between 0 and n = {n}")
+    p = k / n
+    denom = 1.0 + z * z / n
+    centre = (p + z * z / (2 * n)) / denom
+    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denom
+    return [max(0.0, centre - half), min(1.0, centre + half)]
+
+
+def proportion(k: int, n: int) -> dict[str, Any]:
+    """``{"value", "wilson95", "n", "k"}``; value and interval ``None`` when n = 0."""
+    return {"value": (k / n) if n else None, "wilson95": wilson95(k, n), "n": n, "k": k}
+
+
+def _mean_error(metrics: dict | None) -> float | None:
+    """Mean of held-out velocity and pressure NRMSE (the selection's score)."""
+    if not metrics:
+        return None
+    v, p = metrics.get("velocity_nrmse"), metrics.get("pressure_nrmse")
+    if v is None or p is None:
+        return None
+    return 0.5 * (float(v) + float(p))
+
+
+def _rival_effects(diagnosis: dict) -> tuple[list[dict], set[str]]:
+    """The diagnosis's ``rivals`` entries (``{"effects": [...], ...}``) and every effect
+    they name; ([], set()) when the document has no ``rivals``."""
+    rivals = diagnosis.get("rivals") or []
+    names: set[str] = set()
+    for r in rivals:
+        names.update(r.get("effects") or [])
+    return list(rivals), names
+
+
+def interval95(param: dict) -> tuple[list[float] | None, str | None]:
+    """A fitted parameter's 95 % interval and where it comes from:
+    (``interval95``, "interval95") when the diagnosis gives one, else
+    (value ± 1.96 stderr, "stderr"), else (None, None)."""
+    iv = param.get("interval95")
+    if isinstance(iv, list | tuple) and len(iv) == 2 and None not in iv:
+        return [float(iv[0]), float(iv[1])], "interval95"
+    value, se = param.get("value"), param.get("stderr")
+    if value is None or se is None or not math.isfinite(float(se)):
+        return None, None
+    return [float(value) - Z95 * float(se), float(value) + Z95 * float(se)], "stderr"
+
+
+def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None) -> dict[str, Any]:
+    """One scenario's entry of ``diagnosis_mc.json``.
+
+    ``truth``: the scenario truth (``write_scenario``); ``diagnosis``: the chain's
+    ``diagnosis.json`` (``None`` when the chain did not get that far); ``run``: the
+    per-scenario job's record (``completed``, ``stages``, ``core_seconds``, ...).
+    """
+    from hafo_id.bench.mapping import effect_sets
+
+    run = dict(run or {})
+    mechs = truth["mechanisms"]
+    sets = effect_sets(mechs)
+    completed = bool(run.get("completed", diagnosis is not None)) and diagnosis is not None
+    entry: dict[str, Any] = {
+        "id": truth["id"],
+        "completed": completed,
+        "channels": list(truth.get("channels") or []),
+        "channel_set": truth.get("channel_set"),
+        "drawn_mechanisms": list(truth.get("drawn_mechanisms") or []),
+        "truth_mechanisms": sorted(m for m, d in mechs.items() if d["status"] == "truth"),
+        "neutral_mechanisms": sorted(m for m, d in mechs.items() if d["status"] == "neutral"),
+        "outside_registry": sorted(m for m, d in mechs.items() if d["status"] == "outside_registry"),
+        "truth_effects": sorted(sets["truth"]),
+        "neutral": sorted(sets["neutral"]),
+        "selected_effects": None,
+        "rivals": None,
+        "false_claims": None,
+        "recalled": None,
+        "recalled_with_rivals": None,
+        "error_before": None,
+        "error_after": None,
+        "parameters": {},
+        "core_seconds": run.get("core_seconds"),
+        "stages": run.get("stages", {}),
+        "failed_stage": run.get("failed_stage"),
+        "error": run.get("error"),
+    }
+    if not completed:
+        return entry
+    selected = list(diagnosis.get("selected_effects") or [])
+    rivals, rival_names = _rival_effects(diagnosis)
+    entry.update({
+        "selected_effects": selected,
+        "rivals": rivals,
+        "rivals_reported": "rivals" in diagnosis,
+        "false_claims": sorted(e for e in selected if e not in sets["truth"] and e not in sets["neutral"]),
+        "recalled": {m: any(e in selected for e in mechs[m]["registry"]) for m in entry["truth_mechanisms"]},
+        "recalled_with_rivals": {m: any(e in selected or e in rival_names for e in mechs[m]["registry"])
+                                 for m in entry["truth_mechanisms"]},
+        "error_before": _mean_error((diagnosis.get("baseline") or {}).get("metrics")),
+        "error_after": _mean_error((diagnosis.get("final") or {}).get("metrics")),
+        "n_simulations": diagnosis.get("n_simulations"),
+    })
+    fitted = (diagnosis.get("final") or {}).get("parameters") or {}
+    for m in entry["truth_mechanisms"]:
+        for key, true_value in (mechs[m].get("parameters") or {}).items():
+            p = fitted.get(key)
+            if p is None or true_value is None:
+                continue  # the effect was not selected: nothing to cover
+            iv, source = interval95(p)
+            t = float(true_value)
+            entry["parameters"][key] = {
+                "mechanism": m, "truth": t, "value": p.get("value"), "stderr": p.get("stderr"),
+                "interval95": iv, "interval_source": source,
+                "covered": (iv[0] <= t <= iv[1]) if iv is not None else None,
+                "width_rel": ((iv[1] - iv[0]) / abs(t)) if iv is not None and t != 0 else None,
+            }
+    return entry
+
+
+def _rates(entries: list[dict], key: str, mechanisms: Iterable[str]) -> dict[str, dict]:
+    out = {}
+    for m in sorted(mechanisms):
+        with_m = [e for e in entries if m in e["truth_mechanisms"]]
+        done = [e for e in with_m if e["completed"]]
+        r = proportion(sum(1 for e in done if e[key][m]), len(done))
+        r["n_not_completed"] = len(with_m) - len(done)
+        out[m] = r
+    return out
+
+
+def _quantiles(values: list[float]) -> dict[str, float | None]:
+    if not values:
+        return {"median": None, "q25": None, "q75": None, "mean": None, "max": None}
+    q = statistics.quantiles(values, n=4, method="inclusive") if len(values) > 1 else [values[0]] * 3
+    return {"median": statistics.median(values), "q25": q[0], "q75": q[2],
+            "mean": statistics.fmean(values), "max": max(values)}
+
+
+def summarise(entries: list[dict]) -> dict[str, Any]:
+    """The summary block of ``diagnosis_mc.json`` over ``entries`` (scored scenarios)."""
+    done = [e for e in entries if e["completed"]]
+    mechanisms = {m for e in entries for m in e["truth_mechanisms"]}
+    outside = {m for e in entries for m in e["outside_registry"]}
+    params = [p for e in done for p in e["parameters"].values()]
+    with_iv = [p for p in params if p["covered"] is not None]
+    widths = [p["width_rel"] for p in with_iv if p["width_rel"] is not None]
+    sources = sorted({p["interval_source"] for p in with_iv})
+    coverage = proportion(sum(1 for p in with_iv if p["covered"]), len(with_iv))
+    coverage.update({"median_width_rel": statistics.median(widths) if widths else None,
+                     "n_without_interval": len(params) - len(with_iv), "interval_source": sources})
+    before = [e["error_before"] for e in done if e["error_before"] is not None]
+    after = [e["error_after"] for e in done if e["error_after"] is not None]
+    paired = [e for e in done if e["error_before"] is not None and e["error_after"] is not None]
+    ratios = [e["error_after"] / e["error_before"] for e in paired if e["error_before"] > 0]
+    outside_rates = {}
+    for m in sorted(outside):
+        sc = [e for e in done if m in e["outside_registry"]]
+        any_claim = sum(1 for e in sc if any(s not in e["neutral"] for s in e["selected_effects"]))
+        outside_rates[m] = {"any_non_neutral_claim": proportion(any_claim, len(sc)),
+                            "false_claim": proportion(sum(1 for e in sc if e["false_claims"]), len(sc))}
+    rivals_reported = any(e.get("rivals_reported") for e in done)
+    core = [e["core_seconds"] for e in entries if e.get("core_seconds") is not None]
+    stages = sorted({s for e in entries for s in (e.get("stages") or {})})
+    per_stage = {s: _quantiles([e["stages"][s]["cpu_s"] for e in entries
+                                if s in (e.get("stages") or {}) and e["stages"][s].get("cpu_s") is not None])
+                 for s in stages}
+    failures: dict[str, int] = {}
+    for e in entries:
+        if not e["completed"]:
+            failures[e.get("failed_stage") or "unknown"] = failures.get(e.get("failed_stage") or "unknown", 0) + 1
+    return {
+        "n": len(entries),
+        "completed": len(done),
+        "failed_by_stage": failures,
+        "recall": _rates(entries, "recalled", mechanisms),
+        "recall_with_rivals": _rates(entries, "recalled_with_rivals", mechanisms),
+        "rivals_reported": rivals_reported,
+        "false_claim_rate": proportion(sum(1 for e in done if e["false_claims"]), len(done)),
+        "false_claims_by_effect": _count(e for d in done for e in d["false_claims"]),
+        "controls_any_claim": proportion(
+            sum(1 for e in done if not e["truth_mechanisms"] and not e["outside_registry"]
+                and any(s not in e["neutral"] for s in e["selected_effects"])),
+            sum(1 for e in done if not e["truth_mechanisms"] and not e["outside_registry"])),
+        "outside_registry": outside_rates,
+        "coverage95": coverage,
+        "error": {
+            "definition": "mean of velocity and pressure NRMSE on the held-out runs",
+            "before": _quantiles(before), "after": _quantiles(after),
+            "ratio_after_to_before": _quantiles(ratios),
+            "reduced": proportion(sum(1 for e in paired if e["error_after"] < e["error_before"]), len(paired)),
+        },
+        "whiteness_rejection_rate_true_structure": None,
+        "whiteness_power_omitted_mechanism": None,
+        "core_seconds_per_scenario": statistics.fmean(core) if core else None,
+        "core_seconds": {"per_scenario": _quantiles(core), "per_stage": per_stage,
+                         "total": sum(core) if core else None},
+    }
+
+
+def _count(items: Iterable[str]) -> dict[str, int]:
+    out: dict[str, int] = {}
+    for i in items:
+        out[i] = out.get(i, 0) + 1
+    return dict(sorted(out.items()))
+
+
+def benchmark_document(entries: list[dict], size: str, plant_hash: str | None, date: str,
+                       extra: dict | None = None) -> dict[str, Any]:
+    """The whole ``diagnosis_mc.json``: plant hash, size, scenarios, summary (overall and
+    ``by_channels``), notes on what the numbers mean."""
+    summary = summarise(entries)
+    summary["by_channels"] = {cs: summarise([e for e in entries if e.get("channel_set") == cs])
+                              for cs in CHANNEL_SETS}
+    for block in summary["by_channels"].values():
+        block.pop("whiteness_rejection_rate_true_structure", None)
+        block.pop("whiteness_power_omitted_mechanism", None)
+    hashes = sorted({h for h in [plant_hash] if h})
+    notes = [
+        "Scored by the plant's committed mapping table only (hafo_id/bench/plant_mapping.yaml): "
+        "a mechanism's status and the registry effects that name it.",
+        "Rates are over the completed scenarios; a mechanism's n_not_completed counts the scenarios "
+        "with it whose chain raised.",
+        "coverage95 is over the mapped parameters of truth mechanisms whose effect was selected.",
+        "whiteness_rejection_rate_true_structure and whiteness_power_omitted_mechanism are not "
+        "computed by this benchmark (null).",
+    ]
+    if not summary["rivals_reported"]:
+        notes.append("The diagnosis writes no 'rivals' list: recall_with_rivals equals recall.")
+    doc = {"plant_hash": hashes[0] if hashes else None, "size": size, "date": date,
+           **(extra or {}), "notes": notes, "scenarios": entries, "summary": summary}
+    return doc

@@ -1,0 +1,183 @@
+"""The Monte-Carlo benchmark of the diagnosis (issue #13): scoring with hand-made
+truths and diagnoses of known answers, and (slow) the 6-scenario workflow."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from hafo_id.diagnose.benchmark import (
+    benchmark_document,
+    interval95,
+    proportion,
+    score_scenario,
+    summarise,
+    wilson95,
+)
+
+ROOT = Path(__file__).resolve().parents[1]
+
+
+def _mech(status, registry, parameters=None):
+    return {"status": status, "magnitude": 0.1, "floor": 0.05, "registry": registry,
+            "parameters": parameters or {}}
+
+
+def _truth(sid, mechanisms, channel_set="all"):
+    base = {
+        "seal_friction": _mech("neutral", ["seal_friction"], {"seal_friction.F_coulomb_N": 2.0}),
+        "free_gas": _mech("neutral", ["entrained_air", "entrained_air_by_load"],
+                          {"entrained_air.alpha": 1e-4}),
+        "bypass_leak": _mech("absent", ["laminar_leakage"]),
+        "cracking_shift": _mech("absent", ["check_valve_cracking"]),
+        "pressure_transducer_lag": _mech("absent", []),
+    }
+    base.update(mechanisms)
+    return {"id": sid, "plant_hash": "ab" * 32, "channels": ["position", "pressure_rod"],
+            "channel_set": channel_set, "lift_dataset": f"lift-{sid}", "mechanisms": base}
+
+
+def _diagnosis(selected, params=None, before=(0.4, 0.2), after=(0.1, 0.1), rivals=None):
+    doc = {"selected_effects": selected,
+           "baseline": {"metrics": {"velocity_nrmse": before[0], "pressure_nrmse": before[1]}},
+           "final": {"effects": selected, "parameters": params or {},
+                     "metrics": {"velocity_nrmse": after[0], "pressure_nrmse": after[1]}}}
+    if rivals is not None:
+        doc["rivals"] = rivals
+    return doc
+
+
+def test_wilson_interval_closed_form():
+    # 18/20: p = 0.9, z = 1.959964; centre (0.9 + z^2/40)/(1 + z^2/20), half-width as below
+    z = 1.959963984540054
+    p, n = 0.9, 20
+    centre = (p + z**2 / (2 * n)) / (1 + z**2 / n)
+    half = z * math.sqrt(p * (1 - p) / n + z**2 / (4 * n**2)) / (1 + z**2 / n)
+    lo, hi = wilson95(18, 20)
+    assert lo == pytest.approx(centre - half, rel=1e-12)
+    assert hi == pytest.approx(centre + half, rel=1e-12)
+    # the published value (e.g. statsmodels proportion_confint(18, 20, method="wilson"))
+    assert (lo, hi) == pytest.approx((0.6989663547715127, 0.9721335187862318), abs=1e-9)
+    assert wilson95(0, 10)[0] == 0.0 and wilson95(10, 10)[1] == pytest.approx(1.0)
+    assert wilson95(0, 0) is None
+    with pytest.raises(ValueError):
+        wilson95(3, 2)
+    assert proportion(0, 0) == {"value": None, "wilson95": None, "n": 0, "k": 0}
+
+
+def test_interval_from_interval95_or_stderr():
+    assert interval95({"value": 1.0, "stderr": 0.1, "interval95": [0.5, 1.7]}) == ([0.5, 1.7], "interval95")
+    iv, src = interval95({"value": 1.0, "stderr": 0.1})
+    assert src == "stderr" and iv == pytest.approx([1.0 - 0.196, 1.0 + 0.196], rel=1e-3)
+    assert interval95({"value": 1.0, "stderr": None}) == (None, None)
+
+
+def test_score_recall_false_claim_coverage():
+    truth = _truth("mc-001", {"bypass_leak": _mech("truth", ["laminar_leakage"],
+                                                   {"laminar_leakage.coefficient_m3_s_Pa": 2e-13})})
+    # laminar leakage named (hit), entrained_air neutral (no claim), pressure_dependent_leakage false
+    params = {"laminar_leakage.coefficient_m3_s_Pa": {"value": 2.1e-13, "stderr": 0.1e-13}}
+    e = score_scenario(truth, _diagnosis(["laminar_leakage", "entrained_air", "pressure_dependent_leakage"],
+                                         params), {"completed": True, "core_seconds": 30.0})
+    assert e["recalled"] == {"bypass_leak": True}
+    assert e["false_claims"] == ["pressure_dependent_leakage"]
+    assert e["neutral"] == ["entrained_air", "entrained_air_by_load", "seal_friction"]
+    assert e["error_before"] == pytest.approx(0.3) and e["error_after"] == pytest.approx(0.1)
+    p = e["parameters"]["laminar_leakage.coefficient_m3_s_Pa"]
+    assert p["covered"] is True and p["interval_source"] == "stderr"
+    assert p["width_rel"] == pytest.approx(2 * 1.959964 * 0.1e-13 / 2e-13, rel=1e-5)
+    # truth outside the interval: not covered
+    params_far = {"laminar_leakage.coefficient_m3_s_Pa": {"value": 4e-13, "stderr": 0.1e-13}}
+    e2 = score_scenario(truth, _diagnosis(["laminar_leakage"], params_far), {"completed": True})
+    assert e2["parameters"]["laminar_leakage.coefficient_m3_s_Pa"]["covered"] is False
+    assert e2["false_claims"] == []
+
+
+def test_rivals_count_only_with_rivals():
+    truth = _truth("mc-002", {"seal_friction": _mech("truth", ["seal_friction"])})
+    rivals = [{"effects": ["seal_friction", "check_valve_cracking"], "reason": "not separable"}]
+    e = score_scenario(truth, _diagnosis(["check_valve_cracking"], rivals=rivals), {"completed": True})
+    assert e["recalled"] == {"seal_friction": False}
+    assert e["recalled_with_rivals"] == {"seal_friction": True}
+    assert e["false_claims"] == ["check_valve_cracking"]
+    assert e["rivals_reported"] is True
+
+
+def test_summary_rates_by_channel_and_not_completed():
+    mech = {"bypass_leak": _mech("truth", ["laminar_leakage"])}
+    entries = [
+        score_scenario(_truth("mc-a", mech, "thesis"), _diagnosis(["laminar_leakage"]), {"completed": True}),
+        score_scenario(_truth("mc-b", mech, "all"), _diagnosis([], after=(0.4, 0.2)), {"completed": True}),
+        score_scenario(_truth("mc-c", mech, "all"), _diagnosis(["laminar_leakage"]), {"completed": True}),
+        score_scenario(_truth("mc-d", mech, "all"), None,
+                       {"completed": False, "failed_stage": "diagnosis", "error": "boom"}),
+        score_scenario(_truth("mc-e", {"pressure_transducer_lag": _mech("outside_registry", [])}, "all"),
+                       _diagnosis(["seal_friction", "check_valve_cracking"]), {"completed": True}),
+    ]
+    s = summarise(entries)
+    assert s["n"] == 5 and s["completed"] == 4
+    assert s["failed_by_stage"] == {"diagnosis": 1}
+    r = s["recall"]["bypass_leak"]
+    assert (r["k"], r["n"], r["n_not_completed"]) == (2, 3, 1)
+    assert r["wilson95"] == pytest.approx(wilson95(2, 3))
+    assert s["false_claim_rate"]["k"] == 1 and s["false_claim_rate"]["n"] == 4
+    out = s["outside_registry"]["pressure_transducer_lag"]
+    # seal_friction is neutral there: only check_valve_cracking is a claim
+    assert out["any_non_neutral_claim"]["value"] == 1.0 and out["false_claim"]["value"] == 1.0
+    assert (s["error"]["reduced"]["k"], s["error"]["reduced"]["n"]) == (3, 4)  # mc-b: nothing selected
+    assert s["error"]["before"]["median"] == pytest.approx(0.3)
+    assert s["whiteness_rejection_rate_true_structure"] is None
+    doc = benchmark_document(entries, "test", "ab" * 32, "2026-01-01T00:00:00+00:00")
+    by = doc["summary"]["by_channels"]
+    assert by["thesis"]["recall"]["bypass_leak"]["value"] == 1.0
+    assert by["all"]["recall"]["bypass_leak"]["value"] == 0.5
+    assert doc["summary"]["recall_with_rivals"] == doc["summary"]["recall"]
+    assert any("recall_with_rivals equals recall" in n for n in doc["notes"])
+    json.dumps(doc, allow_nan=False)
+
+
+@pytest.mark.slow
+@pytest.mark.workflow
+def test_six_scenarios_every_stage_completes(tmp_path):
+    """The 'test' size (6 scenarios) through the benchmark's Snakefile: every stage of
+    the chain completes on every scenario, and the results file and figure exist."""
+    pytest.importorskip("hafo_id.bench.scenarios")
+    from hafo_id.diagnose.benchmark_chain import STAGES
+
+    snakefile = ROOT / "benchmarks" / "diagnosis_mc" / "Snakefile"
+    cmd = [sys.executable, "-m", "snakemake", "-s", str(snakefile), "--cores", "2",
+           "--directory", str(tmp_path), "--workflow-profile", "none", "--config", "size=test",
+           f"work_dir={tmp_path / 'work'}", f"results_dir={tmp_path / 'results'}",
+           f"pipeline_config={ROOT / 'config' / 'config.yaml'}"]
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    doc = json.loads((tmp_path / "results" / "diagnosis_mc_test.json").read_text())
+    assert len(doc["scenarios"]) == 6
+    for e in doc["scenarios"]:
+        assert e["completed"], (e["id"], e["failed_stage"], e["error"])
+        assert set(STAGES) <= set(e["stages"]), e["id"]
+    assert (tmp_path / "results" / "diagnosis_mc_test_confusion.png").stat().st_size > 0
+    assert (tmp_path / "results" / "diagnosis_mc_test_confusion.pdf").stat().st_size > 0
+
+
+def test_validation_report_section_reads_results_file(tmp_path):
+    from hafo_id.report.build import _benchmark_section, plain_text
+
+    missing = _benchmark_section({"benchmark_results": str(tmp_path / "none.json")}, tmp_path)
+    assert missing["ran"] is False and "has not been run" in plain_text(missing["not_run"])
+    mech = {"bypass_leak": _mech("truth", ["laminar_leakage"])}
+    entries = [score_scenario(_truth(f"mc-{i}", mech), _diagnosis(["laminar_leakage"] if i < 3 else []),
+                              {"completed": True}) for i in range(4)]
+    path = tmp_path / "diagnosis_mc.json"
+    path.write_text(json.dumps(benchmark_document(entries, "full", "cd" * 32, "2026-01-02T00:00:00+00:00")))
+    sec = _benchmark_section({"benchmark_results": str(path)}, tmp_path)
+    assert sec["ran"] is True and sec["figure"] is None  # no figure file beside it
+    text = plain_text(sec["intro"])
+    assert "2026-01-02" in text and "cdcdcdcd" in text
+    row = sec["recall_table"]["rows"][0]
+    assert row[0] == "bypass leak" and row[1].startswith("0.75 [") and row[1].endswith("(n=4)")
