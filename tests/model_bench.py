@@ -36,19 +36,19 @@ from hafo_id.bench.instruments import (
     random_walk,
     sample_times,
 )
+
+# the thesis's test matrix and the declared calibrations are the plant records' own
+from hafo_id.bench.lift_test import (
+    LOADS_LBF,
+    POSITION_MM_PER_V,
+    POSITION_V_AT_ZERO,
+    PRESSURE_PSI_PER_V,
+    PRESSURE_V_AT_ZERO,
+    SPEEDS_RPM,
+)
 from hafo_id.bench.truth import ChannelSpec, Effects
 from hafo_id.bench.writer import BenchRecord, BenchRun
 from hafo_id.io.units import LBF_N, PSI_PA, RPM_RAD_S
-
-#: the thesis's test matrix (§2.5): commanded speeds (rpm) and loads (lbf).
-SPEEDS_RPM = (800, 1400, 2000)
-LOADS_LBF = (55, 80, 105)
-
-#: declared calibrations (what dataset.yaml says).
-POSITION_MM_PER_V = 10.16
-POSITION_V_AT_ZERO = 0.0
-PRESSURE_PSI_PER_V = 125.0
-PRESSURE_V_AT_ZERO = 0.5
 
 
 def default_lift_channels() -> dict[str, ChannelSpec]:
