@@ -29,7 +29,7 @@ def main() -> int:
     args = ap.parse_args()
     from hafo_id.diagnose.selection import Settings, diagnose, split_runs
     from hafo_id.diagnose.stage import baseline_spec, lift_parameters
-    from hafo_id.identify.transient import SIMULATION_COUNT, fit, prepare_runs
+    from hafo_id.identify.transient import fit, prepare_runs
     from hafo_id.io.ingest import ingest
 
     with tempfile.TemporaryDirectory() as tmp:
@@ -39,11 +39,10 @@ def main() -> int:
     spec = baseline_spec(lift_parameters(ds.metadata_si, pump), None)
     train, _ = split_runs(runs)
     fit(spec, train[:1], max_nfev=3)  # warm the compiled code (cache load)
-    n0 = SIMULATION_COUNT[0]
     t0 = time.perf_counter()
     base = fit(spec, train)
     t_base = time.perf_counter() - t0
-    n_base = SIMULATION_COUNT[0] - n0
+    n_base = base.n_simulations
     t0 = time.perf_counter()
     doc = diagnose(spec, runs, Settings())
     t_all = time.perf_counter() - t0

@@ -24,8 +24,8 @@ from pathlib import Path
 import numpy as np
 
 from hafo_id.circuit import LiftExperiment
+from hafo_id.circuit.simulation import simulate, simulate_batch, simulate_scipy
 from hafo_id.parameters import load_parameters
-from hafo_id.solvers import simulate, simulate_batch, simulate_scipy
 
 HERE = Path(__file__).resolve().parent
 EXPERIMENT = dict(speed_rpm=2000.0, load_N=467.0, sample_rate_Hz=500.0, duration_s=5.0)

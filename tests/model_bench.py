@@ -115,7 +115,7 @@ class LiftTruth:
 def simulate_run(truth: LiftTruth, speed_rpm: float, load_lbf: float, output_rate_Hz: float = 1000.0):
     """The true (noise-free) lift test of one test point, on a fine time grid."""
     from hafo_id.circuit import LiftExperiment
-    from hafo_id.solvers import simulate
+    from hafo_id.circuit.simulation import simulate
 
     exp = LiftExperiment.from_test_point(
         speed_rpm, load_lbf, command_start_s=truth.command_start_s, duration_s=truth.duration_s,

@@ -5,8 +5,8 @@ import pytest
 from scipy.integrate import solve_ivp
 
 from hafo_id.circuit import LiftExperiment
+from hafo_id.circuit.simulation import simulate, simulate_scipy
 from hafo_id.parameters import load_parameters
-from hafo_id.solvers import simulate, simulate_scipy
 
 P = load_parameters()
 AR, AC = P.cylinder_area_rod_m2, P.cylinder_area_cap_m2

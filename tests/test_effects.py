@@ -6,9 +6,9 @@ import pytest
 from hafo_id.circuit import LiftExperiment
 from hafo_id.circuit import layout as L
 from hafo_id.circuit.packing import base_slots, pack
+from hafo_id.circuit.simulation import simulate
 from hafo_id.effects import EFFECTS, get_effect, list_effects, resolve_effects
 from hafo_id.parameters import load_parameters
-from hafo_id.solvers import simulate
 
 P = load_parameters()
 EXP = LiftExperiment.from_rpm(2000, 467.0)

@@ -32,8 +32,8 @@ def _no_simulation(*args, **kwargs):
 def diagnosed(tmp_path_factory):
     """The diagnosis stage's files of a small bench lift test (run once per module)."""
     from benchdata import ingest_record
-
     from model_bench import REFERENCE_LIFT_TRUTH, record_lift_test
+
     from hafo_id.diagnose.stage import run_diagnosis_stage
     from hafo_id.io.ingest import write_processed
 
@@ -63,13 +63,11 @@ def figures(diagnosed):
     root, paths = diagnosed
     out = root / "r" / "figures"
     with pytest.MonkeyPatch.context() as mp:
+        import hafo_id.circuit.simulation as simulation
         import hafo_id.identify.transient as transient
-        import hafo_id.solvers as solvers
-        import hafo_id.solvers.api as api
 
-        mp.setattr(solvers, "simulate_batch", _no_simulation)
-        mp.setattr(solvers, "simulate", _no_simulation)
-        mp.setattr(api, "simulate_batch", _no_simulation)
+        mp.setattr(simulation, "simulate_batch", _no_simulation)
+        mp.setattr(simulation, "simulate", _no_simulation)
         mp.setattr(transient, "simulate_runs", _no_simulation)
         mp.setattr(transient, "fit", _no_simulation)
         written = fv.save_lift_figures(paths["traces"], paths["metrics"], paths["diagnosis"], out)

@@ -7,12 +7,19 @@ import pytest
 
 from hafo_id.circuit import LiftExperiment
 from hafo_id.circuit import layout as L
+from hafo_id.circuit.linalg import JACOBIAN_PATTERN, factor, solve
 from hafo_id.circuit.packing import pack
 from hafo_id.circuit.rhs import evaluate
+from hafo_id.circuit.simulation import (
+    STATE_SCALE,
+    SimulationError,
+    simulate,
+    simulate_batch,
+    simulate_scipy,
+)
 from hafo_id.effects import EFFECTS
 from hafo_id.parameters import Parameters, load_parameters, save_parameters
-from hafo_id.solvers import STATE_SCALE, SimulationError, simulate, simulate_batch, simulate_scipy
-from hafo_id.solvers.linalg import JACOBIAN_PATTERN, factor, solve
+from hafo_id.solvers import dense_factor, dense_solve
 
 P = load_parameters()
 EXP = LiftExperiment.from_test_point(1400, 80)
@@ -29,17 +36,17 @@ STATES = [np.array([3.0, 150.0, 5.0, 1.5e6, 0.8e6, 0.05, 0.01]),
 def test_analytic_jacobian_matches_finite_differences(relief, effects):
     p = pack(P, EXP.replace(cap_relief=relief), effects)
     dy, d1, d2 = np.empty(7), np.empty(7), np.empty(7)
-    jac, scratch, aux = np.empty((7, 7)), np.empty((7, 7)), np.empty(1)
+    jac = np.empty((7, 7))
     for y in STATES:
-        evaluate(0.7, 0.7, y, p, dy, jac, True, aux, False)
+        evaluate(0.7, 0.7, y, p, dy, jac, None)
         num = np.empty((7, 7))
         for k in range(7):
             h = 1e-7 * STATE_SCALE[k]
             yp, ym = y.copy(), y.copy()
             yp[k] += h
             ym[k] -= h
-            evaluate(0.7, 0.7, yp, p, d1, scratch, False, aux, False)
-            evaluate(0.7, 0.7, ym, p, d2, scratch, False, aux, False)
+            evaluate(0.7, 0.7, yp, p, d1, None, None)
+            evaluate(0.7, 0.7, ym, p, d2, None, None)
             num[:, k] = (d1 - d2) / (2 * h)
         scale = np.abs(num).max(axis=1, keepdims=True) + 1e-30
         assert np.max(np.abs(jac - num) / scale) < 1e-5
@@ -57,18 +64,23 @@ def test_structured_iteration_matrix_solve_equals_dense_lu(effects):
     """linalg.factor/solve on E = I/(h gamma) - J gives numpy's dense solution, for
     the circuit's Jacobians at the test states and step sizes from 1e-9 s to 10 s."""
     p = pack(P, EXP, effects)
-    dy, jac, aux = np.empty(7), np.empty((7, 7)), np.empty(1)
+    dy, jac = np.empty(7), np.empty((7, 7))
     rng = np.random.default_rng(3)
     for y in STATES:
-        evaluate(0.7, 0.7, y, p, dy, jac, True, aux, False)
+        evaluate(0.7, 0.7, y, p, dy, jac, None)
         for h in (1e-9, 1e-6, 1e-4, 1e-2, 1.0, 10.0):
             e = np.eye(7) / (0.25 * h) - jac
             b = rng.normal(size=7) * STATE_SCALE
             ref = np.linalg.solve(e, b)
-            fac, core, piv, u = e.copy(), np.empty((4, 4)), np.empty(4, dtype=np.int64), np.empty(4)
-            assert factor(fac, core, piv)
+            fac, piv, work = e.copy(), np.empty(7, dtype=np.int64), np.empty((7, 7))
+            assert factor(fac, piv, work)
             x = b.copy()
-            solve(fac, core, piv, x, u)
+            solve(fac, piv, work, x)
+            # the generic dense LU (the default of make_rodas4) agrees as well
+            dfac, dx = e.copy(), b.copy()
+            assert dense_factor(dfac, piv, work)
+            dense_solve(dfac, piv, work, dx)
+            assert np.allclose(dx, ref, rtol=1e-9, atol=0.0)
             # componentwise: the unscaled matrix's condition number (up to 1e19) says
             # nothing about the states' own scales; measured agreement is <= 2e-11
             assert np.allclose(x, ref, rtol=1e-9, atol=0.0), (h, x, ref)
@@ -101,6 +113,9 @@ def test_ramp_command_and_output_columns():
                 "flow_check_cap_m3_s", "flow_leak_m3_s", "power_electrical_W", "power_pump_loss_W"):
         assert col in frame.columns
     assert len(frame) == exp.sample_times_s().size
+    assert list(frame.columns) == r.columns and r.frame is frame
+    for col in ("pressure_rod_Pa", "pump_flow_m3_s", "time_s"):
+        assert np.array_equal(frame[col].to_numpy(), r[col])
     # the step response lags the ramp's
     step = simulate(P, EXP)
     k = np.searchsorted(r["time_s"], 0.6)

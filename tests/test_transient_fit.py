@@ -7,10 +7,10 @@ import numpy as np
 import pytest
 
 from hafo_id.circuit import LiftExperiment
+from hafo_id.circuit.simulation import simulate
 from hafo_id.identify.transient import FreeParameter, ModelSpec, RunData, fit
 from hafo_id.io.ingest import differentiate
 from hafo_id.parameters import load_parameters
-from hafo_id.solvers import simulate
 
 TRUTH = {"cylinder_leak_area_m2": 8e-8, "fluid_bulk_modulus_Pa": 1.2e9}
 NOISE_PA = 3e3        # pressure noise (std)

@@ -2,7 +2,7 @@
 
 numba's ``cache=True`` invalidates a cached function when *its own* file changes,
 not when a function it inlines from another file does: after an edit of
-``circuit/rhs.py`` the cached integrator in ``solvers/rodas4.py`` would silently
+``circuit/rhs.py`` the cached integrator (a closure built by ``solvers/rodas4.py``) would silently
 run the old right-hand side.  The cache directory is therefore named after a hash
 of every source file of the compiled layers (components, effects, circuit,
 solvers); a change anywhere gives a fresh cache.  Imported (for its side effect)

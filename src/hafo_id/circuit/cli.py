@@ -46,9 +46,9 @@ MAIN_COLUMNS = ["time_s", "motor_speed_command_rad_s", "motor_speed_rad_s", "mot
 
 
 def run(args: argparse.Namespace) -> int:
+    from hafo_id.circuit.simulation import SimulationError, simulate
     from hafo_id.io.units import LBF_N, RPM_RAD_S
     from hafo_id.parameters import load_parameters
-    from hafo_id.solvers import SimulationError, simulate
 
     overrides = {}
     for item in args.set:

@@ -17,11 +17,15 @@ follow from the implicit-function theorem.
 
 :func:`evaluate` is the one source of truth: it returns the state derivative, fills
 the Jacobian on request and the derived signals (flows, forces, powers) on request.
+:func:`lift_rhs` and :func:`lift_jacobian` are its two faces in the integrator's
+protocol (:func:`hafo_id.solvers.make_rodas4`).
 """
 
 from __future__ import annotations
 
 import math
+
+import numpy as np
 
 from hafo_id._jit import kernel
 from hafo_id.circuit.layout import (
@@ -226,9 +230,11 @@ def solve_pump_pipe(speed, p_rod, p_cap, p):
 
 
 @kernel
-def evaluate(t, t_region, y, p, dy, jac, want_jac, aux, want_aux):
-    """Right-hand side ``dy = f(t, y; p)``; ``jac`` = df/dy if ``want_jac``; derived
-    signals into ``aux`` if ``want_aux``.  Returns df/dt (through the command only)."""
+def evaluate(t, t_region, y, p, dy, jac, aux):
+    """Right-hand side ``dy = f(t, y; p)``; ``jac`` = df/dy unless ``jac`` is None;
+    derived signals into ``aux`` unless ``aux`` is None (numba compiles a version per
+    combination and prunes the unused branches).  Returns the non-zero components of
+    df/dt (current and integrator; through the command only)."""
     i = y[0]
     w = y[1]
     z = y[2]
@@ -344,7 +350,7 @@ def evaluate(t, t_region, y, p, dy, jac, want_jac, aux, want_aux):
     dfdt_i = dv_du * kp * wc_rate / ind
     dfdt_z = (ki + kaw * (dv_du * kp - kp)) * wc_rate
 
-    if want_jac:
+    if jac is not None:
         for r in range(7):
             for c in range(7):
                 jac[r, c] = 0.0
@@ -380,7 +386,7 @@ def evaluate(t, t_region, y, p, dy, jac, want_jac, aux, want_aux):
         jac[6, 5] = dfs_dx / m
         jac[6, 6] = (-dmp + dfs_dv - dff_dv) / m
 
-    if want_aux:
+    if aux is not None:
         aux[A_MOTOR_SPEED_COMMAND_RAD_S] = wc
         aux[A_CONTROLLER_OUTPUT_V] = u
         aux[A_MOTOR_VOLTAGE_V] = volt
@@ -427,3 +433,40 @@ def evaluate(t, t_region, y, p, dy, jac, want_jac, aux, want_aux):
         aux[A_POWER_END_STOP_W] = -fs * v
         aux[A_POWER_LOAD_W] = fl * v
     return dfdt_i, dfdt_z
+
+
+@kernel
+def lift_rhs(t, t_seg, y, p, dy):
+    """``dy = f(t, y; p)`` (the integrator's ``fun``)."""
+    evaluate(t, t_seg, y, p, dy, None, None)
+
+
+@kernel
+def lift_jacobian(t, t_seg, y, p, dy, dfdy, dfdt):
+    """``f``, ``df/dy`` and ``df/dt`` in one evaluation (the integrator's ``jac``)."""
+    dfi, dfz = evaluate(t, t_seg, y, p, dy, dfdy, None)
+    for c in range(dfdt.shape[0]):
+        dfdt[c] = 0.0
+    dfdt[0] = dfi
+    dfdt[2] = dfz
+
+
+@kernel
+def derived_signals(t_eval, states, p, breaks, out_aux, out_dy):
+    """Derived signals (flows, forces, powers) and state derivatives at the samples."""
+    n = states.shape[1]
+    dy = np.empty(n)
+    aux = np.empty(out_aux.shape[1])
+    nb = breaks.shape[0]
+    for k in range(t_eval.shape[0]):
+        t = t_eval[k]
+        # the region a sample belongs to: samples on a corner take the later branch
+        t_region = t
+        for j in range(nb):
+            if abs(t - breaks[j]) <= 1e-12 * max(1.0, t):
+                t_region = breaks[j] + 1e-9
+        evaluate(t, t_region, states[k], p, dy, None, aux)
+        for c in range(aux.shape[0]):
+            out_aux[k, c] = aux[c]
+        for c in range(n):
+            out_dy[k, c] = dy[c]

@@ -163,8 +163,8 @@ def summarise(result, study: str, value: float, params) -> dict[str, Any]:
 
 def run_study_point(study: str, value: float, params_base="prototype") -> tuple[dict, Any]:
     """Simulate one study point; returns (summary, SimulationResult)."""
+    from hafo_id.circuit.simulation import simulate
     from hafo_id.parameters import load_parameters
-    from hafo_id.solvers import simulate
 
     params = load_parameters(params_base, overrides_for(study, value))
     exp = experiment_for(study, value)
@@ -181,8 +181,8 @@ def run_studies(studies: Mapping[str, Sequence[float]] | None = None, n_jobs: in
     Returns (table, results): one summary row per point and the simulation results
     in the same order.
     """
+    from hafo_id.circuit.simulation import simulate_batch
     from hafo_id.parameters import load_parameters
-    from hafo_id.solvers import simulate_batch
 
     studies = studies or {k: v[1] for k, v in STUDIES.items()}
     points = [(s, float(v)) for s, values in studies.items() for v in values]

@@ -58,8 +58,8 @@ def first_simulation() -> dict[str, Any]:
     """Time the first call of the compiled lift-test simulator in this process (a 0.6 s
     experiment, one thread) and say whether numba compiled (new cache index files)."""
     from hafo_id.circuit import LiftExperiment
+    from hafo_id.circuit.simulation import simulate_batch
     from hafo_id.parameters import load_parameters
-    from hafo_id.solvers import simulate_batch
 
     before = _cache_entries()
     simulate_batch([load_parameters("prototype")], LiftExperiment.from_rpm(1400.0, 350.0, duration_s=0.6),

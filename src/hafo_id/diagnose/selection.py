@@ -36,9 +36,9 @@ from hafo_id.diagnose.residuals import describe, signatures, whiteness
 from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError
 from hafo_id.identify.transient import (
-    SIMULATION_COUNT,
     ModelSpec,
     RunData,
+    SimulationCounter,
     fit,
     mean_metric,
     noise_floor,
@@ -95,8 +95,8 @@ def split_runs(runs: list[RunData], by: str = "load") -> tuple[list[RunData], li
     return train, valid
 
 
-def _metrics(spec: ModelSpec, runs: list[RunData], n_jobs: int):
-    sims = simulate_runs(spec, [spec.u0()], runs, n_jobs)[0]
+def _metrics(spec: ModelSpec, runs: list[RunData], n_jobs: int, counter: SimulationCounter | None = None):
+    sims = simulate_runs(spec, [spec.u0()], runs, n_jobs, counter)[0]
     rows = [run_metrics(s, r) for s, r in zip(sims, runs, strict=True)]
     return sims, rows
 
@@ -141,7 +141,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
     """Run the closing-the-loop procedure; returns the diagnosis document."""
     s = settings or Settings()
     t0 = time.perf_counter()
-    sims0 = SIMULATION_COUNT[0]
+    counter = SimulationCounter()
     train, valid = split_runs(runs, s.split)
     n_fits = 0
 
@@ -151,10 +151,10 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
             progress(msg)
 
     say(f"baseline fit on {len(train)} training runs ({len(valid)} held out by {s.split})")
-    current = fit(base_spec, train, s.max_nfev, s.n_jobs)
+    current = fit(base_spec, train, s.max_nfev, s.n_jobs, simulations=counter)
     n_fits += 1
     baseline_fit = current
-    _, base_rows_v = _metrics(current.spec, valid, s.n_jobs)
+    _, base_rows_v = _metrics(current.spec, valid, s.n_jobs, counter)
     base_summary = _summary(base_rows_v)
     selected: list[str] = []
     steps = []
@@ -165,10 +165,10 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
             raise IdentificationError(f"force_in names {forced!r}, which is not a candidate effect; "
                                       f"candidates: {sorted(candidate_parameters())}")
         say(f"forced in: {forced}")
-        current = fit(_extend(current.spec, forced, current.values, train), train, s.max_nfev, s.n_jobs)
+        current = fit(_extend(current.spec, forced, current.values, train), train, s.max_nfev, s.n_jobs, simulations=counter)
         n_fits += 1
         selected.append(forced)
-    cur_summary = _summary(_metrics(current.spec, valid, s.n_jobs)[1])
+    cur_summary = _summary(_metrics(current.spec, valid, s.n_jobs, counter)[1])
     floors = [noise_floor(r) for r in valid]
     floor = {k: float(np.mean([f[k] for f in floors])) for k in ("velocity_nrmse", "pressure_nrmse")}
 
@@ -196,12 +196,12 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
                 continue
             say(f"step {len(steps) + 1}: candidate {name}")
             try:
-                res = fit(_extend(current.spec, name, current.values, train), train, s.max_nfev, s.n_jobs)
+                res = fit(_extend(current.spec, name, current.values, train), train, s.max_nfev, s.n_jobs, simulations=counter)
             except Exception as exc:  # a candidate whose fit fails is reported, not fatal
                 step_rows.append({"effect": name, "error": str(exc)[:500], "accepted": False})
                 continue
             n_fits += 1
-            summ = _summary(_metrics(res.spec, valid, s.n_jobs)[1])
+            summ = _summary(_metrics(res.spec, valid, s.n_jobs, counter)[1])
             improvement = 1.0 - _score(summ) / _score(cur_summary) if _score(cur_summary) > 0 else 0.0
             delta_bic = delta_bic_common(current, res)
             step_rows.append({
@@ -230,19 +230,19 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         cur_summary = best["metrics"]
         steps[-1]["added"] = best["effect"]
         steps[-1]["after"] = cur_summary
-        steps[-1]["per_run_after"] = _per_run(current.spec, train, valid, s.n_jobs)
+        steps[-1]["per_run_after"] = _per_run(current.spec, train, valid, s.n_jobs, counter)
         say(f"added {best['effect']}: held-out error {100 * best['validation_improvement']:.1f} % lower, "
             f"ΔBIC {best['delta_bic']:.1f}")
     for st in steps:
         all_candidates += [dict(c, step=st["step"]) for c in st["candidates"]]
     # final model on all runs: per-run metrics for the table (train and validation)
-    final_sims_v, final_rows_v = _metrics(current.spec, valid, s.n_jobs)
-    _, final_rows_t = _metrics(current.spec, train, s.n_jobs)
-    base_sims_t, base_rows_t = _metrics(baseline_fit.spec, train, s.n_jobs)
-    base_sims_v, _ = _metrics(baseline_fit.spec, valid, s.n_jobs)
+    final_sims_v, final_rows_v = _metrics(current.spec, valid, s.n_jobs, counter)
+    _, final_rows_t = _metrics(current.spec, train, s.n_jobs, counter)
+    base_sims_t, base_rows_t = _metrics(baseline_fit.spec, train, s.n_jobs, counter)
+    base_sims_v, _ = _metrics(baseline_fit.spec, valid, s.n_jobs, counter)
     base_all_sims = base_sims_t + base_sims_v
     base_all_rows = base_rows_t + base_rows_v
-    final_sims_t, _ = _metrics(current.spec, train, s.n_jobs)
+    final_sims_t, _ = _metrics(current.spec, train, s.n_jobs, counter)
     white_base = whiteness(_residuals(base_all_sims, train + valid))
     sig_base = signatures(train + valid, base_all_sims, base_all_rows)
     final_all = final_sims_t + final_sims_v
@@ -306,7 +306,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         "per_run": per_run,
         "traces": _traces(train + valid, base_all_sims, final_all, len(train)),
         "n_fits": n_fits,
-        "n_simulations": SIMULATION_COUNT[0] - sims0,
+        "n_simulations": counter.n,
         "elapsed_s": time.perf_counter() - t0,
     }
     return doc
@@ -356,9 +356,10 @@ def _run_rows(train: list[RunData], rows_t: list[dict], valid: list[RunData], ro
             for r, row in zip(runs, rows, strict=True)]
 
 
-def _per_run(spec: ModelSpec, train: list[RunData], valid: list[RunData], n_jobs: int) -> list[dict]:
+def _per_run(spec: ModelSpec, train: list[RunData], valid: list[RunData], n_jobs: int,
+             counter: SimulationCounter | None = None) -> list[dict]:
     """Per-run NRMSE of a model on every run (train and validation)."""
-    _, rows = _metrics(spec, train + valid, n_jobs)
+    _, rows = _metrics(spec, train + valid, n_jobs, counter)
     return _run_rows(train, rows[:len(train)], valid, rows[len(train):])
 
 

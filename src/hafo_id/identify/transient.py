@@ -1,7 +1,7 @@
 """Transient identification: fit the lift-test model to measured transients.
 
 The model is the component model of ``hafo_id.circuit`` (eqs 2.9-2.22) simulated by
-``hafo_id.solvers``; some of its parameters cannot be seen by the component stages
+``hafo_id.circuit.simulation``; some of its parameters cannot be seen by the component stages
 (the effective bulk modulus of the oil in the assembled circuit, the controller
 gains, the cross-piston leakage as a single orifice) and are estimated here from
 the transients of the lift runs themselves, with the effects the diagnosis switches
@@ -41,10 +41,20 @@ log = logging.getLogger(__name__)
 
 #: start of the fitted window relative to the command (s); the rig is at rest before.
 PRE_COMMAND_S = 0.1
-#: lift-test simulations run by this process (for the benchmarks' counts)
-SIMULATION_COUNT = [0]
 #: pseudo-effect name of the transducers' calibration parameters (not simulated)
 SENSOR = "sensor"
+
+
+@dataclass
+class SimulationCounter:
+    """Counts lift-test simulations; pass one to :func:`simulate_runs` / :func:`fit`
+    (``n`` grows by one per simulated run)."""
+
+    n: int = 0
+
+    def add(self, k: int) -> None:
+        """Count ``k`` more simulations."""
+        self.n += int(k)
 
 
 @dataclass(frozen=True)
@@ -196,10 +206,12 @@ class ModelSpec:
         return ModelSpec(self.base, self.effects, free)
 
 
-def simulate_runs(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData], n_jobs: int = 2):
+def simulate_runs(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData], n_jobs: int = 2,
+                  counter: SimulationCounter | None = None):
     """Simulated (velocity, pressure) at the measured instants, for each point in
-    ``u_list`` and each run; ``None`` where the solver failed."""
-    from hafo_id.solvers import simulate_batch
+    ``u_list`` and each run; ``None`` where the solver failed.  ``counter`` (if
+    given) counts the simulations."""
+    from hafo_id.circuit.simulation import simulate_batch
 
     plist, elist, xlist = [], [], []
     for u in u_list:
@@ -209,7 +221,8 @@ def simulate_runs(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData]
             elist.append(effects or None)
             xlist.append(r.experiment)
     results = simulate_batch(plist, xlist, elist, n_jobs=n_jobs, raise_on_error=False)
-    SIMULATION_COUNT[0] += len(results)
+    if counter is not None:
+        counter.add(len(results))
     out = []
     k = 0
     for u in u_list:
@@ -263,6 +276,8 @@ class FitResult:
     bic: float
     elapsed_s: float
     message: str
+    #: lift-test simulations the fit ran
+    n_simulations: int = 0
 
     def parameters_doc(self) -> dict:
         units = {fp.key: fp.unit for fp in self.spec.free}
@@ -290,9 +305,12 @@ class _FitOutcome:
 
 
 def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 2,
-        progress=None) -> FitResult:
-    """Least-squares fit of ``spec.free`` to ``runs`` (see module docstring)."""
+        progress=None, simulations: SimulationCounter | None = None) -> FitResult:
+    """Least-squares fit of ``spec.free`` to ``runs`` (see module docstring).
+    ``simulations`` (a :class:`SimulationCounter`, optional) is advanced by the
+    lift-test simulations the fit runs; the result's ``n_simulations`` holds them too."""
     t0 = time.perf_counter()
+    n_sims = SimulationCounter()
     lo, hi = np.array([fp.bounds_u() for fp in spec.free]).T
     u0 = np.clip(spec.u0(), lo + 1e-9, hi - 1e-9)
     cache: dict[bytes, np.ndarray] = {}
@@ -301,7 +319,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     def fun(u):
         key = np.asarray(u).tobytes()
         if key not in cache:
-            cache[key] = residual_vector(simulate_runs(spec, [u], runs, n_jobs)[0], runs)
+            cache[key] = residual_vector(simulate_runs(spec, [u], runs, n_jobs, n_sims)[0], runs)
             counter["n"] += 1
         return cache[key]
 
@@ -313,7 +331,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
             step = h[j] if u[j] + h[j] <= hi[j] else -h[j]
             uj[j] += step
             pts.append((uj, step))
-        sims = simulate_runs(spec, [p for p, _ in pts], runs, n_jobs)
+        sims = simulate_runs(spec, [p for p, _ in pts], runs, n_jobs, n_sims)
         f0 = fun(u)
         J = np.empty((f0.size, u.size))
         for j, ((_uj, step), row) in enumerate(zip(pts, sims, strict=True)):
@@ -403,9 +421,11 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     loglike_term = n_eff * math.log(max(chisqr / n, 1e-300))
     aic = loglike_term + 2 * k
     bic = loglike_term + k * math.log(n_eff)
+    if simulations is not None:
+        simulations.add(n_sims.n)
     return FitResult(spec.with_values(values), res.x, values, stderr, corr, flags, bool(res.success),
                      counter["n"], chisqr, n, n_eff, tau, aic, bic, time.perf_counter() - t0,
-                     str(res.message))
+                     str(res.message), n_sims.n)
 
 
 # ----------------------------------------------------------------------------- metrics

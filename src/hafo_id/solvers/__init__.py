@@ -1,14 +1,18 @@
-"""Integrators of the lift-test circuit.
+"""Stiff integrators, independent of any model.
 
-- :func:`simulate`: the compiled adaptive RODAS4 (L-stable Rosenbrock, analytic
-  Jacobian, dense output) - the production path;
-- :func:`simulate_batch`: many parameter sets on all cores (numba ``prange``);
-- :func:`simulate_scipy`: the ``scipy.integrate.solve_ivp`` reference (Radau/BDF/LSODA).
+- :func:`make_rodas4`: a compiled adaptive RODAS4 (L-stable Rosenbrock, exact
+  Jacobian, dense output) built for one problem's compiled right-hand side and
+  Jacobian, with a pluggable linear solver (dense LU by default);
+- :class:`SimulationError`: a solver failure with the time, the state and the
+  parameters.
 
-See ``docs/solver.md`` for the choice and the measured alternatives.
+The lift-test circuit's entry points (``simulate``, ``simulate_batch``,
+``simulate_scipy``) are in :mod:`hafo_id.circuit.simulation`.  See
+``docs/solver.md`` for the choice, the test problems and the measured alternatives.
 """
 
-from hafo_id.solvers.api import STATE_SCALE, simulate, simulate_batch, simulate_scipy
-from hafo_id.solvers.result import SimulationError, SimulationResult
+from hafo_id.solvers.linalg import dense_factor, dense_solve
+from hafo_id.solvers.result import SimulationError, Solution
+from hafo_id.solvers.rodas4 import STATUS_TEXT, Rodas4, make_rodas4
 
-__all__ = ["simulate", "simulate_batch", "simulate_scipy", "SimulationError", "SimulationResult", "STATE_SCALE"]
+__all__ = ["make_rodas4", "Rodas4", "Solution", "SimulationError", "STATUS_TEXT", "dense_factor", "dense_solve"]

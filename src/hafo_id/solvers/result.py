@@ -1,4 +1,4 @@
-"""Simulation results and errors."""
+"""Solver failures and the plain result of one integration."""
 
 from __future__ import annotations
 
@@ -7,83 +7,58 @@ from typing import Any
 
 import numpy as np
 
-from hafo_id.circuit import layout as L
-
 
 class SimulationError(RuntimeError):
-    """A solver failure: carries the time reached, the state there and the parameters."""
+    """A solver failure: carries the time reached, the state there and the parameters.
+
+    Parameters
+    ----------
+    message : str
+        What failed.
+    time_s : float
+        Time reached.
+    state : array_like
+        State at that time.
+    parameters : dict
+        The parameter values (by name) of the failed run.
+    params, experiment : optional
+        The caller's parameter set and experiment objects, kept for inspection.
+    state_names : sequence of str, optional
+        Names of the states, for the message (default ``y0, y1, ...``).
+    """
 
     def __init__(self, message: str, time_s: float, state: np.ndarray, parameters: dict[str, float],
-                 params: Any = None, experiment: Any = None):
+                 params: Any = None, experiment: Any = None, state_names=None):
         self.time_s = float(time_s)
         self.state = np.asarray(state, dtype=float).copy()
         self.parameters = dict(parameters)
         self.params = params
         self.experiment = experiment
-        named = ", ".join(f"{n}={v:.6g}" for n, v in zip(L.STATE_NAMES, self.state, strict=True))
+        names = list(state_names) if state_names is not None else [f"y{k}" for k in range(self.state.size)]
+        self.state_names = names
+        named = ", ".join(f"{n}={v:.6g}" for n, v in zip(names, self.state, strict=True))
         super().__init__(f"{message} at t = {self.time_s:.9g} s; state: {named}; "
                          f"parameters: {self.parameters}")
 
 
 @dataclass
-class SimulationResult:
-    """Time series of one lift test.
+class Solution:
+    """One integration by :meth:`hafo_id.solvers.Rodas4.solve`.
 
-    ``result["pressure_rod_Pa"]`` returns a numpy column (states are available at no
-    cost; derived signals - flows, forces, powers - are computed on first request);
-    ``result.frame`` is the whole table as a pandas DataFrame with SI-named columns.
+    ``y[k]`` is the state at ``t[k]``; ``status`` is 0 on success (1: maximum number
+    of steps, 2: step-size underflow, 3: non-finite state), then ``t_fail`` and
+    ``y_fail`` say where it stopped; ``stats`` counts steps, accepted and rejected
+    steps and right-hand-side evaluations.
     """
 
-    time_s: np.ndarray
-    states: np.ndarray
-    pvec: np.ndarray
-    experiment: Any
-    params: Any
-    effects: dict
+    t: np.ndarray
+    y: np.ndarray
+    status: int
+    t_fail: float
+    y_fail: np.ndarray
     stats: dict = field(default_factory=dict)
-    method: str = "rodas4"
-    _aux: np.ndarray | None = field(default=None, repr=False)
-    _dy: np.ndarray | None = field(default=None, repr=False)
-    _frame: Any = field(default=None, repr=False)
 
     @property
-    def columns(self) -> list[str]:
-        return ["time_s", *L.STATE_NAMES, *L.AUX_NAMES]
-
-    def _derived(self) -> None:
-        if self._aux is None:
-            from hafo_id.solvers.rodas4 import derived_signals
-
-            self._aux = np.empty((self.time_s.size, L.N_AUX))
-            self._dy = np.empty((self.time_s.size, L.N_STATES))
-            breaks = np.asarray(self.experiment.breakpoints_s(), dtype=float)
-            derived_signals(self.time_s, np.ascontiguousarray(self.states), self.pvec, breaks, self._aux, self._dy)
-
-    def derivatives(self) -> np.ndarray:
-        """State derivatives dy/dt at the samples (n x 7)."""
-        self._derived()
-        return self._dy
-
-    def __getitem__(self, name: str) -> np.ndarray:
-        if name == "time_s":
-            return self.time_s
-        if name in L.STATE_NAMES:
-            return self.states[:, L.STATE_NAMES.index(name)]
-        if name in L.AUX_NAMES:
-            self._derived()
-            return self._aux[:, L.AUX_NAMES.index(name)]
-        raise KeyError(f"no signal {name!r}; available: {self.columns}")
-
-    @property
-    def frame(self):
-        if self._frame is None:
-            import pandas as pd
-
-            self._derived()
-            data = {"time_s": self.time_s}
-            for k, n in enumerate(L.STATE_NAMES):
-                data[n] = self.states[:, k]
-            for k, n in enumerate(L.AUX_NAMES):
-                data[n] = self._aux[:, k]
-            self._frame = pd.DataFrame(data)
-        return self._frame
+    def success(self) -> bool:
+        """True if the integration reached the last sample with finite states."""
+        return self.status == 0

@@ -1,9 +1,17 @@
-"""``simulate`` and ``simulate_batch``: the entry points the bench and the fits use."""
+"""``simulate``, ``simulate_batch`` and ``simulate_scipy``: the lift test's entry points.
+
+The circuit's right-hand side and Jacobian (:func:`~hafo_id.circuit.rhs.lift_rhs`,
+:func:`~hafo_id.circuit.rhs.lift_jacobian`) and its structured linear solver
+(:mod:`hafo_id.circuit.linalg`) are handed to the model-free RODAS4 factory
+(:func:`hafo_id.solvers.make_rodas4`); the compiled integrator is built once per
+process, on first use, and its machine code comes from the on-disk cache.
+"""
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
+from functools import cache
 
 import numba
 import numpy as np
@@ -11,15 +19,35 @@ import numpy as np
 from hafo_id.circuit import layout as L
 from hafo_id.circuit.experiment import LiftExperiment
 from hafo_id.circuit.packing import initial_state, pack, slot_values
+from hafo_id.circuit.result import SimulationResult
 from hafo_id.effects.registry import EffectsSpec, resolve_effects
 from hafo_id.parameters import Parameters
-from hafo_id.solvers.result import SimulationError, SimulationResult
+from hafo_id.solvers import STATUS_TEXT, Rodas4, SimulationError, make_rodas4
+
+__all__ = ["simulate", "simulate_batch", "simulate_scipy", "lift_integrator", "STATE_SCALE",
+           "SimulationResult", "SimulationError"]
 
 #: typical magnitude of each state; the default absolute tolerance is ``rtol * scale``
 #: (current A, speed rad/s, integrator V, pressures Pa, position m, velocity m/s)
 STATE_SCALE = np.array([1.0, 100.0, 10.0, 1e6, 1e6, 1e-2, 1e-2])
-_STATUS = {1: "maximum number of steps exceeded", 2: "step size underflow", 3: "non-finite state"}
 H_INIT = 1e-5
+
+
+@cache
+def lift_integrator() -> Rodas4:
+    """The RODAS4 integrator of the lift-test circuit (built once per process).
+
+    Returns
+    -------
+    Rodas4
+        Compiled over :func:`~hafo_id.circuit.rhs.lift_rhs`,
+        :func:`~hafo_id.circuit.rhs.lift_jacobian` and the structured LU of
+        :mod:`hafo_id.circuit.linalg`.
+    """
+    from hafo_id.circuit.linalg import factor, solve
+    from hafo_id.circuit.rhs import lift_jacobian, lift_rhs
+
+    return make_rodas4(lift_rhs, lift_jacobian, L.N_STATES, factor, solve)
 
 
 def _atol(rtol: float, atol) -> np.ndarray:
@@ -33,25 +61,49 @@ def _atol(rtol: float, atol) -> np.ndarray:
     return a
 
 
+def _error(message, t_fail, y_fail, pvec, params, experiment) -> SimulationError:
+    return SimulationError(message, t_fail, y_fail, slot_values(pvec), params, experiment, L.STATE_NAMES)
+
+
 def _check_result(status, t_fail, y_fail, out, pvec, params, experiment):
     if status == 0 and not np.all(np.isfinite(out)):
         bad = int(np.argmax(~np.all(np.isfinite(out), axis=1)))
         status, t_fail, y_fail = 3, experiment.sample_times_s()[bad], out[bad]
     if status != 0:
-        raise SimulationError(f"lift-test simulation failed ({_STATUS.get(status, status)})", t_fail, y_fail,
-                              slot_values(pvec), params, experiment)
+        raise _error(f"lift-test simulation failed ({STATUS_TEXT.get(status, status)})", t_fail, y_fail, pvec,
+                     params, experiment)
 
 
 def simulate(params: Parameters, experiment: LiftExperiment, effects: EffectsSpec = None,
              rtol: float = 1e-6, atol=None, max_steps: int = 200_000) -> SimulationResult:
     """Simulate one lift test with the compiled RODAS4 integrator.
 
-    ``effects``: ``None``, a list of effect names, or ``{name: {parameter: value}}``.
-    ``atol``: scalar or 7-vector; default ``rtol * STATE_SCALE``.  Raises
-    :class:`SimulationError` (time, state, parameters) on solver failure.
-    """
-    from hafo_id.solvers.rodas4 import integrate
+    Parameters
+    ----------
+    params : Parameters
+        The hardware parameter set.
+    experiment : LiftExperiment
+        Command, load, cap relief and sampling.
+    effects : None, list of str or dict
+        Switched-on effects: names, or ``{name: {parameter: value}}``.
+    rtol : float
+        Relative tolerance.
+    atol : float or array_like, optional
+        Absolute tolerance, scalar or 7-vector; default ``rtol * STATE_SCALE``.
+    max_steps : int
+        Step budget.
 
+    Returns
+    -------
+    SimulationResult
+        States at the sample times; derived signals and ``.frame`` on request.
+
+    Raises
+    ------
+    SimulationError
+        On solver failure, with the time, the state and the parameters.
+    """
+    integrate = lift_integrator().integrate
     pvec = pack(params, experiment, effects)
     y0 = initial_state(pvec)
     t_eval = experiment.sample_times_s()
@@ -71,14 +123,30 @@ def simulate_batch(params_list: Sequence[Parameters], experiments: LiftExperimen
                    n_jobs: int = 2, max_steps: int = 200_000, raise_on_error: bool = True) -> list:
     """Simulate many parameter sets (and experiments) in parallel threads (numba prange).
 
-    ``experiments`` and ``effects`` are either one for all or one per parameter set.
-    With ``raise_on_error=False`` a failed run's entry is its :class:`SimulationError`.
-    """
-    from hafo_id.solvers.rodas4 import integrate_batch
+    Parameters
+    ----------
+    params_list : sequence of Parameters
+        One parameter set per simulation.
+    experiments : LiftExperiment or sequence of LiftExperiment
+        One for all or one per parameter set.
+    effects : effects spec or sequence of them
+        One for all or one per parameter set.
+    rtol, atol, max_steps
+        As for :func:`simulate`.
+    n_jobs : int
+        Threads.
+    raise_on_error : bool
+        If False, a failed run's entry is its :class:`SimulationError`.
 
+    Returns
+    -------
+    list
+        :class:`SimulationResult` (or :class:`SimulationError`) per parameter set.
+    """
     m = len(params_list)
     if m == 0:
         return []
+    integrate_batch = lift_integrator().integrate_batch
     exps = [experiments] * m if isinstance(experiments, LiftExperiment) else list(experiments)
     if isinstance(effects, Sequence) and not isinstance(effects, str) and len(effects) == m and (
             m > 0 and (effects[0] is None or isinstance(effects[0], dict | list | tuple))):
@@ -121,7 +189,7 @@ def simulate_batch(params_list: Sequence[Parameters], experiments: LiftExperimen
         except SimulationError as err:
             if raise_on_error:
                 raise SimulationError(f"batch member {j}: {err.args[0]}", err.time_s, err.state,
-                                      err.parameters, err.params, err.experiment) from None
+                                      err.parameters, err.params, err.experiment, L.STATE_NAMES) from None
             results.append(err)
             continue
         stats = {"steps": int(INFO[j, 1]), "accepted": int(INFO[j, 2]), "rejected": int(INFO[j, 3]),
@@ -139,6 +207,21 @@ def simulate_scipy(params: Parameters, experiment: LiftExperiment, effects: Effe
     Segments at the command's corners like the compiled integrator; ``jacobian``
     passes the analytic Jacobian (Radau, BDF, LSODA).  Run with
     ``NUMBA_DISABLE_JIT=1`` this is the plain-Python baseline.
+
+    Parameters
+    ----------
+    params, experiment, effects, rtol, atol
+        As for :func:`simulate`.
+    method : str
+        ``solve_ivp`` method.
+    jacobian : bool
+        Pass the analytic Jacobian (else the method's finite differences).
+    t_eval : array_like, optional
+        Sample times (default: the experiment's); must end at its duration.
+
+    Returns
+    -------
+    SimulationResult
     """
     from scipy.integrate import solve_ivp
 
@@ -149,17 +232,15 @@ def simulate_scipy(params: Parameters, experiment: LiftExperiment, effects: Effe
     t_all = experiment.sample_times_s() if t_eval is None else np.asarray(t_eval, dtype=float)
     edges = [0.0, *experiment.breakpoints_s(), float(t_all[-1])]
     dy = np.empty(L.N_STATES)
-    jac = np.empty((L.N_STATES, L.N_STATES))
-    aux = np.empty(1)
 
     def fun(t, yy, tr):
         out = np.empty(L.N_STATES)
-        evaluate(t, tr, yy, pvec, out, jac, False, aux, False)
+        evaluate(t, tr, yy, pvec, out, None, None)
         return out
 
     def jfun(t, yy, tr):
         j = np.empty((L.N_STATES, L.N_STATES))
-        evaluate(t, tr, yy, pvec, dy, j, True, aux, False)
+        evaluate(t, tr, yy, pvec, dy, j, None)
         return j
 
     out = np.empty((t_all.size, L.N_STATES))
@@ -175,8 +256,8 @@ def simulate_scipy(params: Parameters, experiment: LiftExperiment, effects: Effe
         sol = solve_ivp(fun, (a, b), y, method=method, rtol=rtol, atol=a_tol, args=(0.5 * (a + b),),
                         dense_output=True, **kw)
         if sol.status != 0 or not np.all(np.isfinite(sol.y)):
-            raise SimulationError(f"scipy {method} failed: {sol.message}", sol.t[-1], sol.y[:, -1],
-                                  slot_values(pvec), params, experiment)
+            raise _error(f"scipy {method} failed: {sol.message}", sol.t[-1], sol.y[:, -1], pvec, params,
+                         experiment)
         if np.any(sel):
             out[sel] = sol.sol(t_all[sel]).T
         y = sol.y[:, -1].copy()
@@ -184,6 +265,5 @@ def simulate_scipy(params: Parameters, experiment: LiftExperiment, effects: Effe
         steps += sol.t.size - 1
     if not math.isclose(edges[-1], t_all[-1]):
         raise ValueError("t_eval must end at the experiment duration")
-    res = SimulationResult(t_all, out, pvec, experiment, params, resolve_effects(effects),
-                           {"steps": steps, "rhs_evaluations": nfev}, f"scipy-{method}")
-    return res
+    return SimulationResult(t_all, out, pvec, experiment, params, resolve_effects(effects),
+                            {"steps": steps, "rhs_evaluations": nfev}, f"scipy-{method}")

@@ -1,0 +1,81 @@
+"""The result of one simulated lift test."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass, field
+from typing import Any
+
+import numpy as np
+
+from hafo_id.circuit import layout as L
+
+#: the table's columns: time, the states, the derived signals
+COLUMNS = ("time_s", *L.STATE_NAMES, *L.AUX_NAMES)
+_STATE_COL = {n: 1 + k for k, n in enumerate(L.STATE_NAMES)}
+_AUX_COL = {n: 1 + L.N_STATES + k for k, n in enumerate(L.AUX_NAMES)}
+
+
+@dataclass
+class SimulationResult:
+    """Time series of one lift test.
+
+    ``result["pressure_rod_Pa"]`` returns a numpy column (states are available at no
+    cost; derived signals - flows, forces, powers - are computed on first request);
+    ``result.frame`` is the whole table as a pandas DataFrame with SI-named columns,
+    built on first access from one float64 block (no per-column copies) and kept.
+    """
+
+    time_s: np.ndarray
+    states: np.ndarray
+    pvec: np.ndarray
+    experiment: Any
+    params: Any
+    effects: dict
+    stats: dict = field(default_factory=dict)
+    method: str = "rodas4"
+    _table: np.ndarray | None = field(default=None, repr=False)
+    _dy: np.ndarray | None = field(default=None, repr=False)
+    _frame: Any = field(default=None, repr=False)
+
+    @property
+    def columns(self) -> list[str]:
+        """Names of the signals (time, states, derived signals)."""
+        return list(COLUMNS)
+
+    def _derived(self) -> np.ndarray:
+        if self._table is None:
+            from hafo_id.circuit.rhs import derived_signals
+
+            n = self.time_s.size
+            table = np.empty((n, len(COLUMNS)))
+            table[:, 0] = self.time_s
+            table[:, 1:1 + L.N_STATES] = self.states
+            self._dy = np.empty((n, L.N_STATES))
+            breaks = np.asarray(self.experiment.breakpoints_s(), dtype=float)
+            derived_signals(self.time_s, np.ascontiguousarray(self.states), self.pvec, breaks,
+                            table[:, 1 + L.N_STATES:], self._dy)
+            self._table = table
+        return self._table
+
+    def derivatives(self) -> np.ndarray:
+        """State derivatives dy/dt at the samples (n x 7)."""
+        self._derived()
+        return self._dy
+
+    def __getitem__(self, name: str) -> np.ndarray:
+        if name == "time_s":
+            return self.time_s
+        if name in _STATE_COL:
+            return self.states[:, _STATE_COL[name] - 1]
+        if name in _AUX_COL:
+            return self._derived()[:, _AUX_COL[name]]
+        raise KeyError(f"no signal {name!r}; available: {self.columns}")
+
+    @property
+    def frame(self):
+        """All signals as a pandas DataFrame (computed on first access, then kept)."""
+        if self._frame is None:
+            import pandas as pd
+
+            self._frame = pd.DataFrame(self._derived(), columns=list(COLUMNS), copy=False)
+        return self._frame
