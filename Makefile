@@ -14,11 +14,12 @@ setup: $(VENV)/.installed
 reproduce: setup
 	$(VENV)/bin/snakemake --cores $(CORES) reproduce-all
 
-test: setup
+test: lint
 	$(VENV)/bin/python -m pytest
 
 lint: setup
-	$(VENV)/bin/ruff check src tests benchmarks
+	$(VENV)/bin/ruff check .
+	$(VENV)/bin/snakefmt --check Snakefile workflow/rules
 	$(VENV)/bin/snakemake --lint
 
 bench: setup

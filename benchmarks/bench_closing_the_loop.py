@@ -27,8 +27,8 @@ def main() -> int:
     ap.add_argument("--raw", default=str(ROOT / "data" / "raw"))
     ap.add_argument("--dataset", default="lift-hafo-bench")
     args = ap.parse_args()
+    from hafo_id.diagnose.jobs import baseline_spec, lift_parameters
     from hafo_id.diagnose.selection import Settings, diagnose, split_runs
-    from hafo_id.diagnose.stage import baseline_spec, lift_parameters
     from hafo_id.identify.transient import fit, prepare_runs
     from hafo_id.io.ingest import ingest
 

@@ -24,7 +24,6 @@ import sys
 from pathlib import Path
 
 import pytest
-
 from model_bench import BENCH_PUMP, LiftTruth, record_lift_test
 
 ROOT = Path(__file__).resolve().parents[1]

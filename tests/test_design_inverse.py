@@ -366,7 +366,7 @@ def test_peak_table_and_figures(gait, tmp_path: Path):
     row = table[(table["configuration"] == "r = 10 cm") & (table["quantity"] == "piston_force_N")]
     assert row["peak_value"].item() == pytest.approx(904.16)
     assert row["gait_percent_at_peak"].item() == 48
-    path = fd.write_peak_table_csv(table, tmp_path / "peaks.csv")
+    path = inv.write_peak_table_csv(table, tmp_path / "peaks.csv")
     back = pd.read_csv(path)
     assert list(back.columns[:6]) == [
         "comparison",

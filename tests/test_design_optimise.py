@@ -9,7 +9,7 @@ import pytest
 
 from hafo_id.design import optimise as o
 from hafo_id.design.gait_source import load_bundled_gait
-from hafo_id.io.units import INCH_M
+from hafo_id.io.units import INCH_M, PSI_PA
 
 
 @pytest.fixture(scope="module")
@@ -18,7 +18,7 @@ def demand():
 
 
 def test_cylinder_pressures_closed_form():
-    A_C, A_R, pc = 5.72e-4, 4.96e-4, 125 * o.PSI_PA
+    A_C, A_R, pc = 5.72e-4, 4.96e-4, 125 * PSI_PA
     p_r, p_c = o.cylinder_pressures(np.array([467.0]), np.array([0.02]), A_C, A_R, pc)
     assert p_c[0] == pytest.approx(pc)
     assert p_r[0] == pytest.approx((467.0 + pc * A_C) / A_R)
@@ -33,19 +33,19 @@ def test_cylinder_pressures_closed_form():
 
 def test_pump_model_matches_thesis_efficiencies():
     eta_v, eta_m, _ = o.pump_efficiencies(np.array([2000.0, 2000.0]),
-                                          np.array([2000, 500]) * o.PSI_PA)
+                                          np.array([2000, 500]) * PSI_PA)
     assert eta_v[0] == pytest.approx(0.99, abs=1e-6)
     assert eta_m == pytest.approx([0.76, 0.62], abs=2e-3)
     # shaft model agrees with the closed-form efficiencies when pumping
     D = 0.4e-6
-    dp = 1000 * o.PSI_PA
+    dp = 1000 * PSI_PA
     w, T = o.pump_shaft(np.array([1e-5]), np.array([dp]), D)
     ev, em, et = o.pump_efficiencies(w / (2 * math.pi / 60), np.array([dp]))
     assert (dp * 1e-5) / (T * w) == pytest.approx(et[0], rel=1e-3)
 
 
 def test_constraints_match_closed_forms(demand):
-    d = o.Design(0.07, 0.5 * INCH_M, 0.4e-6, 6000.0, 1.0, 90 * o.PSI_PA)
+    d = o.Design(0.07, 0.5 * INCH_M, 0.4e-6, 6000.0, 1.0, 90 * PSI_PA)
     res = o.evaluate(d, demand).iloc[0]
     A_C = math.pi * (0.5 * INCH_M) ** 2 / 4
     A_R = A_C * (1 - o.ROD_TO_BORE**2)
@@ -53,8 +53,8 @@ def test_constraints_match_closed_forms(demand):
     tr = o.evaluate(d, demand, traces=True)
     k = int(np.argmax(tr["force_N"][0]))
     assert tr["pressure_rod_Pa"][0, k] == pytest.approx(
-        (demand.torque_Nm[k] / 0.07 + 90 * o.PSI_PA * A_C) / A_R)
-    assert res["g_pressure"] == pytest.approx(res["peak_pressure_Pa"] / (2000 * o.PSI_PA) - 1)
+        (demand.torque_Nm[k] / 0.07 + 90 * PSI_PA * A_C) / A_R)
+    assert res["g_pressure"] == pytest.approx(res["peak_pressure_Pa"] / (2000 * PSI_PA) - 1)
     assert res["g_torque"] == pytest.approx(res["peak_motor_torque_Nm"] / 1.0 - 1)
     assert res["g_voltage"] == pytest.approx(res["peak_voltage_V"] / 24.0 - 1)
     assert res["torque_constant_Nm_A"] == pytest.approx(24.0 / (6000 * math.pi / 30))

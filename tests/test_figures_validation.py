@@ -34,7 +34,7 @@ def diagnosed(tmp_path_factory):
     from benchdata import ingest_record
     from model_bench import REFERENCE_LIFT_TRUTH, record_lift_test
 
-    from hafo_id.diagnose.stage import run_diagnosis_stage
+    from hafo_id.diagnose.jobs import run_diagnosis_stage
     from hafo_id.io.ingest import write_processed
 
     root = tmp_path_factory.mktemp("figval")

@@ -213,7 +213,7 @@ def test_spreadsheet_exports_are_ingested_and_the_warning_recorded(raw_examples,
     text = "\n".join(ln.replace(",", ";").replace(".", ",") for ln in lines) + "\n"
     csv.write_bytes(b"\xef\xbb\xbf" + text.encode())
     ingest(raw_examples / "pump-example", tmp_path / "b")
-    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "b" / "speed_0459.parquet"), reference)
+    pd.testing.assert_frame_equal(pd.read_parquet(tmp_path / "b" / "runs" / "speed_0459.parquet"), reference)
     warnings = json.loads((tmp_path / "b" / "ingest.json").read_text())["warnings"]
     assert [w.split(": ", 1)[1][:40] for w in warnings] == [
         "the file starts with a UTF-8 byte-order ", "the file uses ';' as separator and ',' a"]

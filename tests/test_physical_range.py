@@ -13,7 +13,7 @@ import pytest
 from conftest_bench import RAW
 
 from hafo_id.bench import Effects, MotorTruth, PumpTruth, record_dynamometer, record_pump_stand
-from hafo_id.diagnose.stage import baseline_spec, lift_parameters
+from hafo_id.diagnose.jobs import baseline_spec, lift_parameters
 from hafo_id.identify import NonPhysicalEstimate, physical_entry
 from hafo_id.identify.leakage import identify_leakage
 from hafo_id.identify.motor import identify_motor

@@ -39,7 +39,8 @@ class Discovery:
     def of_kind(self, kind: str) -> list[str]:
         return [i for i in self.ids if self.kinds.get(i) == kind]
 
-    def _meta(self, dataset: str) -> dict:
+    def metadata(self, dataset: str) -> dict:
+        """The dataset's ``dataset.yaml`` as a dict ({} when it cannot be read)."""
         try:
             meta = load_yaml(self.raw_dir / dataset / "dataset.yaml")
         except (YamlError, OSError, UnicodeDecodeError):
@@ -52,7 +53,7 @@ class Discovery:
         folder = self.raw_dir / dataset
         files = [folder / "dataset.yaml", *sorted(folder.glob("*.csv"))]
         if self.kinds.get(dataset) == "lift_test":
-            char = self._meta(dataset).get("characterization") or {}
+            char = self.metadata(dataset).get("characterization") or {}
             for part, kind in (("motor", "dynamometer"), ("pump", "pump_stand")):
                 refs = [char[part]] if isinstance(char, dict) and part in char else self.of_kind(kind)
                 files += [self.raw_dir / r / "dataset.yaml" for r in refs
@@ -63,7 +64,7 @@ class Discovery:
         """The motor and pump datasets a lift test was characterised by."""
         from hafo_id.io.validate import resolve_characterization
 
-        return resolve_characterization(self._meta(dataset), self.kinds)
+        return resolve_characterization(self.metadata(dataset), self.kinds)
 
 
 #: exceptions whose message is meant for the user; anything else is a bug and keeps

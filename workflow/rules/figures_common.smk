@@ -1,6 +1,7 @@
 # Helpers of workflow/rules/figures.smk (validation and diagnosis figures of the
 # lift tests); kept apart from the rules for snakemake --lint, to move to common.smk.
 from hafo_id.io.dataset import metadata_to_si
+from hafo_id.io.units import RPM_RAD_S
 
 #: the per-dataset diagnosis figures (diagnosis-<figure>-<dataset>.*).
 DIAGNOSIS_FIGURES = ["acf", "features", "before-after"]
@@ -13,14 +14,12 @@ FIGURE_SUFFIXES = [".pdf", ".png", ".caption.txt"]
 def lift_speeds(dataset):
     """The commanded speeds (rpm, integers) of a lift test's runs in its dataset.yaml."""
     speeds = set()
-    for run in DISCOVERY._meta(dataset).get("runs") or []:
+    for run in DISCOVERY.metadata(dataset).get("runs") or []:
         if not isinstance(run, dict):
             continue
         si = metadata_to_si(run)
         if "speed_command_rad_s" in si:
-            speeds.add(
-                int(round(float(si["speed_command_rad_s"]) * 30.0 / 3.141592653589793))
-            )
+            speeds.add(int(round(float(si["speed_command_rad_s"]) / RPM_RAD_S)))
     return sorted(speeds)
 
 

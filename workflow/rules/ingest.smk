@@ -1,12 +1,14 @@
 # Ingestion: one job per dataset; validates against the raw-data contract,
-# converts to SI and writes <processed_dir>/<id>/<run>.parquet + ingest.json.
+# converts to SI and writes <processed_dir>/<id>/ingest.json and runs/<run>.parquet
+# (a directory: the runs are those the dataset has).
 
 
 rule ingest:
     input:
         ingest_inputs,
     output:
-        PROCESSED / "{dataset}" / "ingest.json",
+        json=PROCESSED / "{dataset}" / "ingest.json",
+        runs=directory(PROCESSED / "{dataset}" / "runs"),
     log:
         LOGS / "ingest" / "{dataset}.log",
     conda:

@@ -1,6 +1,6 @@
-"""Thin wrapper: one model-exploration simulation (hafo_id.design.explore.run_explore_point)."""
+"""Thin wrapper: one model-exploration simulation (hafo_id.design.jobs.run_explore_point)."""
 
-from hafo_id.design.explore import run_explore_point
+from hafo_id.design.jobs import run_explore_point
 from hafo_id.pipeline import run_logged
 
 smk = globals()["snakemake"]

@@ -1,6 +1,6 @@
-"""Thin wrapper: collect the sweep points (hafo_id.design.optimise.run_sweep_collect)."""
+"""Thin wrapper: collect the sweep points (hafo_id.design.jobs.run_sweep_collect)."""
 
-from hafo_id.design.optimise import run_sweep_collect
+from hafo_id.design.jobs import run_sweep_collect
 from hafo_id.pipeline import run_logged
 
 smk = globals()["snakemake"]

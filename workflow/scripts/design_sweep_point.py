@@ -1,6 +1,6 @@
-"""Thin wrapper: one design sweep point (hafo_id.design.optimise.run_sweep_point)."""
+"""Thin wrapper: one design sweep point (hafo_id.design.jobs.run_sweep_point)."""
 
-from hafo_id.design.optimise import run_sweep_point
+from hafo_id.design.jobs import run_sweep_point
 from hafo_id.pipeline import run_logged
 
 smk = globals()["snakemake"]

@@ -1,6 +1,6 @@
 """Thin wrapper: the primary lift dataset's transient and diagnosis documents."""
 
-from hafo_id.diagnose.stage import combine_diagnosis
+from hafo_id.diagnose.jobs import combine_diagnosis
 from hafo_id.pipeline import run_logged
 
 smk = globals()["snakemake"]

@@ -2,7 +2,7 @@
 
 from pathlib import Path
 
-from hafo_id.diagnose.stage import run_diagnosis_stage
+from hafo_id.diagnose.jobs import run_diagnosis_stage
 from hafo_id.pipeline import run_logged
 
 smk = globals()["snakemake"]

@@ -1,6 +1,6 @@
-"""Thin wrapper: combine per-dataset motor or pump results (hafo_id.identify.stages)."""
+"""Thin wrapper: combine per-dataset motor or pump results (hafo_id.identify.jobs)."""
 
-from hafo_id.identify.stages import combine
+from hafo_id.identify.jobs import combine
 from hafo_id.pipeline import run_logged
 
 smk = globals()["snakemake"]

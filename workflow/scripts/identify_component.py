@@ -1,8 +1,8 @@
-"""Thin wrapper: identify one motor or pump dataset (hafo_id.identify.stages)."""
+"""Thin wrapper: identify one motor or pump dataset (hafo_id.identify.jobs)."""
 
 from pathlib import Path
 
-from hafo_id.identify.stages import run_component_stage
+from hafo_id.identify.jobs import run_component_stage
 from hafo_id.pipeline import run_logged
 
 smk = globals()["snakemake"]

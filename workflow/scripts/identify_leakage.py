@@ -1,8 +1,8 @@
-"""Thin wrapper: leakage orifice areas of one lift-test dataset (hafo_id.identify.stages)."""
+"""Thin wrapper: leakage orifice areas of one lift-test dataset (hafo_id.identify.jobs)."""
 
 from pathlib import Path
 
-from hafo_id.identify.stages import run_leakage_stage
+from hafo_id.identify.jobs import run_leakage_stage
 from hafo_id.pipeline import run_logged
 
 smk = globals()["snakemake"]

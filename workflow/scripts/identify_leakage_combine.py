@@ -1,6 +1,6 @@
-"""Thin wrapper: combine per-dataset leakage results (hafo_id.identify.stages)."""
+"""Thin wrapper: combine per-dataset leakage results (hafo_id.identify.jobs)."""
 
-from hafo_id.identify.stages import combine_leakage
+from hafo_id.identify.jobs import combine_leakage
 from hafo_id.pipeline import run_logged
 
 smk = globals()["snakemake"]

@@ -10,7 +10,7 @@ run_logged(
     smk.log[0],
     ingest,
     smk.params.dataset_dir,
-    Path(smk.output[0]).parent,
+    Path(smk.output.json).parent,
     smk.params.max_file_mb,
     dict(smk.params.settings),
 )

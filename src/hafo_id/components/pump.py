@@ -5,6 +5,10 @@ Leakage coefficient, (2.14):  ``k_leak = k_HP / (nu rho)``
 Hagen-Poiseuille, (2.15):     ``k_HP = D_p w_nom (1 - eta_vol) nu_nom rho / p_nom``
 Torque, eq. (2.16):           ``T = D_p dp / eta_mech``, ``eta_mech = eta_total / eta_vol``
 
+For the design optimisation (quasi-static, numpy arrays, not compiled): eq. (2.13)
+solved for the shaft speed, and a Wilson-type torque loss model (Coulomb plus
+viscous) in place of eq. (2.16)'s constant mechanical efficiency.
+
 Assumptions: laminar internal leakage from the outlet back to the inlet (no case
 drain), proportional to the pressure difference across the pump; constant
 mechanical efficiency (the thesis's; it applies the same formula in both power
@@ -15,6 +19,8 @@ displacement flow.
 """
 
 from __future__ import annotations
+
+import numpy as np
 
 from hafo_id._jit import kernel
 
@@ -48,3 +54,27 @@ def pump_flow_m3_s(speed_rad_s, pressure_difference_Pa, displacement_m3_rad,
 def pump_torque_Nm(pressure_difference_Pa, displacement_m3_rad, mechanical_efficiency):
     """Eq. (2.16): shaft torque ``D_p dp / eta_mech``."""
     return displacement_m3_rad * pressure_difference_Pa / mechanical_efficiency
+
+
+def pump_speed_for_flow_rad_s(flow_m3_s, pressure_difference_Pa, displacement_m3_rad,
+                              leakage_coefficient):
+    """Eq. (2.13) solved for the shaft speed: ``w = (Q + k_leak dp) / D_p`` (no
+    speed-proportional loss).  Element-wise on numpy arrays."""
+    return (np.asarray(flow_m3_s, float) + leakage_coefficient * pressure_difference_Pa) / (
+        displacement_m3_rad
+    )
+
+
+def pump_torque_coulomb_viscous_Nm(pressure_difference_Pa, speed_rad_s, displacement_m3_rad,
+                                   coulomb_fraction, viscous_coefficient_Pa_s):
+    """Shaft torque of a Wilson-type loss model: ``T = D_p (dp + C_f |dp| sgn w + k_visc w)``.
+
+    Pumping, ``eta_mech = 1 / (1 + C_f + k_visc w / dp)``; back-driven (pump as a
+    motor) the same terms reduce the torque, so the model never creates energy.
+    Element-wise on numpy arrays.
+    """
+    return displacement_m3_rad * (
+        pressure_difference_Pa
+        + coulomb_fraction * np.abs(pressure_difference_Pa) * np.sign(speed_rad_s)
+        + viscous_coefficient_Pa_s * speed_rad_s
+    )

@@ -40,17 +40,13 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
-from hafo_id.design.optimise import PSI_PA
-from hafo_id.io.units import INCH_M, RPM_RAD_S
+from hafo_id.io.units import INCH_M, PSI_PA, RPM_RAD_S
 
 #: fraction of the run at its end averaged as the steady state.
 STEADY_FRACTION = 0.15
 #: the thesis's heaviest lift-test load (105 lbf = 467 N) and a mid speed.
 LOAD_N = 467.0
 SPEED_RPM = 2000.0
-#: prototype areas (Table 2.3) and their rod/bore area ratio.
-_A_CAP = 5.72e-4
-_A_ROD_SIDE = 4.96e-4
 
 #: study -> (unit of the swept value, default values, experiment duration s).
 STUDIES: dict[str, tuple[str, tuple[float, ...], float]] = {
@@ -64,13 +60,22 @@ STUDIES: dict[str, tuple[str, tuple[float, ...], float]] = {
 }
 
 
+def _prototype():
+    """The prototype parameter set (``parameters/prototype.yaml``, Table 2.3)."""
+    from hafo_id.parameters import load_parameters
+
+    return load_parameters("prototype")
+
+
 def overrides_for(study: str, value: float, base=None) -> dict[str, float]:
     """Parameter overrides (SI) of one study point."""
     if study == "cracking":
         return {"check_valve_cap_cracking_Pa": value * PSI_PA}
     if study == "bore":
+        proto = _prototype()  # the rod scales with the bore at the prototype's area ratio
         a_cap = math.pi * (value * INCH_M) ** 2 / 4.0
-        return {"cylinder_area_cap_m2": a_cap, "cylinder_area_rod_m2": a_cap * _A_ROD_SIDE / _A_CAP}
+        return {"cylinder_area_cap_m2": a_cap, "cylinder_area_rod_m2":
+                a_cap * proto.cylinder_area_rod_m2 / proto.cylinder_area_cap_m2}
     if study == "displacement":
         return {"pump_displacement_m3_rad": value * 1e-6 / (2.0 * math.pi)}
     if study == "bulk_modulus":
@@ -95,7 +100,8 @@ def gait_demand_point(moment_arm_m: float = 0.14, demand=None) -> tuple[float, f
         demand = demand_from_gait(load_bundled_gait())
     force = demand.peak_torque_Nm / moment_arm_m
     v = moment_arm_m * float(np.max(demand.angular_velocity_rad_s))
-    speed = 2.0 * math.pi * _A_ROD_SIDE * v / 0.40e-6
+    proto = _prototype()
+    speed = proto.cylinder_area_rod_m2 * v / proto.pump_displacement_m3_rad
     return force, speed
 
 
@@ -203,40 +209,6 @@ def study_frame(studies: Mapping[str, Sequence[float]] | None = None) -> pd.Data
     return pd.DataFrame(rows, columns=["study", "value"])
 
 
-def run_explore_point(study: str, value: float, out_json, trace_csv=None) -> dict:
-    """Snakemake job ``design_explore_point``: one study point to JSON (+ trace CSV)."""
-    import json
-    from pathlib import Path
-
-    summary, res = run_study_point(study, value)
-    Path(out_json).parent.mkdir(parents=True, exist_ok=True)
-    Path(out_json).write_text(json.dumps(summary, indent=1, sort_keys=True))
-    if trace_csv is not None:
-        cols = ["time_s", "pressure_rod_Pa", "pressure_cap_Pa", "velocity_m_s",
-                "pump_flow_m3_s", "flow_check_cap_m3_s", "motor_torque_Nm", "motor_speed_rad_s"]
-        frame = pd.DataFrame({c: res[c] for c in cols})
-        frame.to_csv(trace_csv, index=False, float_format="%.6g", lineterminator="\n")
-    return summary
-
-
-def run_explore_collect(json_paths, trace_paths, out_csv, fig_stem) -> pd.DataFrame:
-    """Snakemake job ``design_explore_collect``: the table and the Figs 3.21-3.26 panel."""
-    import json
-    from pathlib import Path
-
-    from hafo_id.report.figures_design import exploration_figure, save_figure
-
-    rows = [json.loads(Path(p).read_text()) for p in json_paths]
-    table = pd.DataFrame(rows).sort_values(["study", "value"]).reset_index(drop=True)
-    traces = {}
-    for row, p in zip(rows, trace_paths, strict=True):
-        traces[(row["study"], row["value"])] = pd.read_csv(p)
-    Path(out_csv).parent.mkdir(parents=True, exist_ok=True)
-    table.to_csv(out_csv, index=False, float_format="%.6g", lineterminator="\n")
-    save_figure(exploration_figure(table, traces), fig_stem)
-    return table
-
-
 __all__ = [
     "LOAD_N",
     "SPEED_RPM",
@@ -244,8 +216,6 @@ __all__ = [
     "experiment_for",
     "gait_demand_point",
     "overrides_for",
-    "run_explore_collect",
-    "run_explore_point",
     "run_studies",
     "run_study_point",
     "study_frame",

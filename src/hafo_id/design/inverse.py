@@ -548,6 +548,23 @@ def peak_table(frames: Mapping[str, pd.DataFrame], quantities=None) -> pd.DataFr
     return pd.DataFrame(rows, columns=cols)
 
 
+def write_peak_table_csv(table: pd.DataFrame, path: str | Path) -> Path:
+    """Write a peak table (``inverse.peak_table`` / ``comparison_peak_table``) as CSV.
+
+    Columns: [comparison,] configuration, quantity, peak_value, unit,
+    gait_percent_at_peak, then the SI value and both extremes; values are
+    written with 6 significant digits.
+    """
+    required = ["configuration", "quantity", "peak_value", "unit", "gait_percent_at_peak"]
+    missing = [c for c in required if c not in table.columns]
+    if missing:
+        raise KeyError(f"peak table lacks columns {missing}")
+    path = Path(path)
+    path.parent.mkdir(parents=True, exist_ok=True)
+    table.to_csv(path, index=False, float_format="%.6g", lineterminator="\n")
+    return path
+
+
 def compare(
     gait_frame: pd.DataFrame, designs: Mapping[str, TransmissionDesign]
 ) -> dict[str, pd.DataFrame]:
@@ -632,4 +649,5 @@ __all__ = [
     "requirements",
     "thesis_comparisons",
     "thesis_designs",
+    "write_peak_table_csv",
 ]

@@ -92,11 +92,20 @@ from typing import Any
 import numpy as np
 import pandas as pd
 
+from hafo_id.components.pump import (
+    hagen_poiseuille_coefficient,
+    leakage_coefficient_m3_s_Pa,
+    pump_speed_for_flow_rad_s,
+    pump_torque_coulomb_viscous_Nm,
+)
 from hafo_id.design.inverse import piston_force_velocity
-from hafo_id.io.units import INCH_M, RPM_RAD_S
+from hafo_id.io.units import INCH_M, LB_KG, PSI_PA, RPM_RAD_S
+from hafo_id.parameters import load_parameters, load_ratings
 
-PSI_PA = 6894.757293168
-LB_KG = 0.45359237
+#: the prototype's parameters (``parameters/prototype.yaml``, Table 2.3) and its
+#: datasheet ratings (Appendix C): the reference of the scaling and loss models.
+_PROTOTYPE_PARAMETERS = load_parameters("prototype")
+_PROTOTYPE_RATINGS = load_ratings()
 
 #: design variables, in the order of a design vector.
 VARIABLES: tuple[str, ...] = (
@@ -109,7 +118,9 @@ VARIABLES: tuple[str, ...] = (
 )
 
 #: rod/bore diameter ratio of the prototype (Table 2.3: A_C 5.72 cm^2, A_R 4.96 cm^2).
-ROD_TO_BORE = math.sqrt(1.0 - 4.96e-4 / 5.72e-4)
+ROD_TO_BORE = math.sqrt(
+    1.0 - _PROTOTYPE_PARAMETERS.cylinder_area_rod_m2 / _PROTOTYPE_PARAMETERS.cylinder_area_cap_m2
+)
 
 #: constraint names (columns ``g_<name>``), each ``<= 0`` when met.
 CONSTRAINTS: tuple[str, ...] = ("torque", "voltage", "speed", "pressure", "cracking")
@@ -120,7 +131,7 @@ class Limits:
     """Limits that are not design variables (SI)."""
 
     pressure_rating_Pa: float = 2000.0 * PSI_PA  # §4.5: "withstand 2,000 psi"
-    supply_voltage_V: float = 24.0  # maxon EC 45 flat nominal voltage (App. C)
+    supply_voltage_V: float = _PROTOTYPE_RATINGS["motor_nominal_voltage_V"]  # EC 45 flat (App. C)
     drive_efficiency: float = 1.0  # motor drive losses (not modelled by default)
     rod_to_bore: float = ROD_TO_BORE
 
@@ -129,16 +140,19 @@ class Limits:
 class LossModel:
     """Component loss and scaling parameters (defaults: prototype data, see module doc)."""
 
-    pump_volumetric_efficiency_nom: float = 0.99  # §3.3.1
-    pump_nominal_speed_rpm: float = 2000.0  # §3.3.1
-    pump_nominal_pressure_Pa: float = 2000.0 * PSI_PA  # §3.3.1
+    # the prototype's pump and motor (parameters/prototype.yaml: §3.3.1, Table 2.3, App. C)
+    pump_volumetric_efficiency_nom: float = _PROTOTYPE_PARAMETERS.pump_volumetric_efficiency
+    pump_nominal_speed_rpm: float = _PROTOTYPE_PARAMETERS.pump_nominal_speed_rad_s / RPM_RAD_S
+    pump_nominal_pressure_Pa: float = _PROTOTYPE_PARAMETERS.pump_nominal_pressure_Pa
     pump_coulomb_fraction: float = 0.2171  # C_f, from eta_mech 0.76 / 0.62 (module doc)
     pump_viscous_ratio_nom: float = 0.0990  # k_visc w_nom / p_nom
-    motor_ref_torque_Nm: float = 0.154  # 370426 max torque (App. C line 33)
-    motor_ref_mass_kg: float = 0.260  # App. C line 31
-    motor_ref_km_Nm_sqrtW: float = 0.0357 / math.sqrt(0.567)  # K_t / sqrt(R)
-    motor_ref_inertia_kg_m2: float = 1.93e-5  # App. C line 16
-    motor_ref_drag_Nm: float = 0.192 * 0.0357  # no-load current x K_t (App. C line 3)
+    motor_ref_torque_Nm: float = _PROTOTYPE_RATINGS["motor_max_torque_Nm"]
+    motor_ref_mass_kg: float = _PROTOTYPE_RATINGS["motor_mass_kg"]
+    motor_ref_km_Nm_sqrtW: float = _PROTOTYPE_PARAMETERS.motor_torque_constant_Nm_A / math.sqrt(
+        _PROTOTYPE_PARAMETERS.motor_resistance_ohm
+    )  # K_t / sqrt(R)
+    motor_ref_inertia_kg_m2: float = _PROTOTYPE_PARAMETERS.motor_inertia_kg_m2
+    motor_ref_drag_Nm: float = _PROTOTYPE_PARAMETERS.motor_friction_torque_Nm  # I_0 K_t
     include_inertia: bool = False  # quasi-static like the thesis; see docs
     include_drag: bool = True
 
@@ -340,35 +354,47 @@ def cylinder_force_efficiency(force_N, area_cap_m2, cracking_Pa):
     return F / (F + np.asarray(cracking_Pa) * np.asarray(area_cap_m2))
 
 
+def pump_leakage_coefficient(displacement_m3_rev, losses: LossModel = LossModel()):
+    """``k_leak`` (m^3/(s Pa)) of eqs 2.14-2.15 (``components.pump``) for a pump of
+    displacement ``D``, calibrated at its nominal point, with the oil at the nominal
+    viscosity: ``k_leak = D_rad w_nom (1 - eta_vol) / p_nom``."""
+    p = _PROTOTYPE_PARAMETERS
+    nu, rho = p.pump_nominal_viscosity_m2_s, p.fluid_density_kg_m3
+    k_hp_per_displacement = hagen_poiseuille_coefficient(
+        1.0, losses.pump_nominal_speed_rpm * RPM_RAD_S, losses.pump_volumetric_efficiency_nom,
+        nu, rho, losses.pump_nominal_pressure_Pa,
+    )
+    d_rad = np.asarray(displacement_m3_rev, float) / (2.0 * math.pi)
+    return d_rad * leakage_coefficient_m3_s_Pa(k_hp_per_displacement, nu, rho)
+
+
 def pump_shaft(flow_m3_s, dp_Pa, displacement_m3_rev, losses: LossModel = LossModel()):
     """Pump shaft speed (rad/s) and torque (N m) for a signed flow and pressure rise.
 
-    ``w = (Q + k_leak dp) / D_rad`` (eq 2.13 with eqs 2.14-2.15, ``k_leak = D_rad
-    w_nom (1 - eta_vol) / p_nom``); ``T = D_rad (dp + C_f |dp| sgn w + k_visc w)``.
+    ``w = (Q + k_leak dp) / D_rad`` (eq 2.13 with eqs 2.14-2.15,
+    ``pump_leakage_coefficient``); ``T = D_rad (dp + C_f |dp| sgn w + k_visc w)``
+    (``components.pump.pump_torque_coulomb_viscous_Nm``).
     """
     D_rad = np.asarray(displacement_m3_rev, float) / (2.0 * math.pi)
-    w_nom = losses.pump_nominal_speed_rpm * RPM_RAD_S
-    k_leak = D_rad * w_nom * (1.0 - losses.pump_volumetric_efficiency_nom) / (
-        losses.pump_nominal_pressure_Pa
-    )
-    w = (np.asarray(flow_m3_s, float) + k_leak * dp_Pa) / D_rad
-    torque = D_rad * (
-        dp_Pa
-        + losses.pump_coulomb_fraction * np.abs(dp_Pa) * np.sign(w)
-        + losses.pump_viscous_coefficient_Pa_s * w
+    k_leak = pump_leakage_coefficient(displacement_m3_rev, losses)
+    w = pump_speed_for_flow_rad_s(flow_m3_s, dp_Pa, D_rad, k_leak)
+    torque = pump_torque_coulomb_viscous_Nm(
+        dp_Pa, w, D_rad, losses.pump_coulomb_fraction, losses.pump_viscous_coefficient_Pa_s
     )
     return w, torque
 
 
 def pump_efficiencies(speed_rpm, dp_Pa, losses: LossModel = LossModel()):
-    """Volumetric, mechanical and total pump efficiency when pumping (closed forms)."""
+    """Volumetric, mechanical and total pump efficiency when pumping (``pump_shaft``'s
+    model): ``eta_vol = 1 - k_leak dp / (D_rad w)``, ``eta_mech = D_rad dp / T``."""
     w = np.asarray(speed_rpm, float) * RPM_RAD_S
     dp = np.asarray(dp_Pa, float)
-    w_nom = losses.pump_nominal_speed_rpm * RPM_RAD_S
-    eta_v = 1.0 - (1.0 - losses.pump_volumetric_efficiency_nom) * (w_nom / w) * (
-        dp / losses.pump_nominal_pressure_Pa
+    k_leak_per_rad = pump_leakage_coefficient(2.0 * math.pi, losses)  # per unit D_rad
+    eta_v = 1.0 - k_leak_per_rad * dp / w
+    torque_per_rad = pump_torque_coulomb_viscous_Nm(
+        dp, w, 1.0, losses.pump_coulomb_fraction, losses.pump_viscous_coefficient_Pa_s
     )
-    eta_m = 1.0 / (1.0 + losses.pump_coulomb_fraction + losses.pump_viscous_coefficient_Pa_s * w / dp)
+    eta_m = dp / torque_per_rad
     return eta_v, eta_m, eta_v * eta_m
 
 
@@ -712,17 +738,18 @@ def sweep_point(
         nd = feas[nondominated(feas[list(OBJECTIVES)].to_numpy())].sort_values("mass_kg")
         out["feasible_moment_arm_m"] = [float(feas["moment_arm_m"].min()),
                                         float(feas["moment_arm_m"].max())]
-        out["min_power"] = _row_dict(feas.loc[feas["avg_battery_power_W"].idxmin()])
-        out["min_mass"] = _row_dict(feas.loc[feas["mass_kg"].idxmin()])
-        out["nondominated"] = [_row_dict(row) for _, row in nd.iterrows()]
+        out["min_power"] = row_dict(feas.loc[feas["avg_battery_power_W"].idxmin()])
+        out["min_mass"] = row_dict(feas.loc[feas["mass_kg"].idxmin()])
+        out["nondominated"] = [row_dict(row) for _, row in nd.iterrows()]
     else:
         best = res.loc[res["max_violation"].idxmin()]
-        out["least_infeasible"] = _row_dict(best)
+        out["least_infeasible"] = row_dict(best)
         out["nondominated"] = []
     return out
 
 
-def _row_dict(row: pd.Series) -> dict[str, Any]:
+def row_dict(row: pd.Series) -> dict[str, Any]:
+    """An evaluated design row as plain JSON values (bools, floats, strings)."""
     out: dict[str, Any] = {}
     for k, v in row.items():
         if isinstance(v, np.bool_ | bool):
@@ -775,148 +802,10 @@ def compare_with_recommendation(opt: pd.Series) -> dict[str, dict[str, float]]:
     }
 
 
-# -- workflow entry points (called by workflow/scripts/design_*.py) ----------------------
-
-
-def load_gait_demand(processed_dataset_dir) -> tuple[pd.DataFrame, GaitDemand]:
-    """The first run of an ingested ``gait`` dataset: its SI frame and its demand."""
-    from hafo_id.io.dataset import load_processed
-
-    ds = load_processed(processed_dataset_dir)
-    if ds.kind != "gait":
-        raise ValueError(f"dataset {ds.id} is of kind {ds.kind!r}, the design rules need a gait")
-    frame = ds.runs[0].frame
-    return frame, demand_from_gait(frame, label=ds.id)
-
-
-def settings_objects(settings: Mapping[str, Any]) -> tuple[Limits, LossModel]:
-    """``Limits`` and ``LossModel`` from the workflow's ``design:`` settings."""
-    limits = Limits(
-        pressure_rating_Pa=float(settings.get("pressure_rating_psi", 2000.0)) * PSI_PA,
-        supply_voltage_V=float(settings.get("supply_voltage_V", 24.0)),
-    )
-    losses = LossModel(include_inertia=bool(settings.get("include_rotor_inertia", False)))
-    return limits, losses
-
-
-def _grid(spec: Mapping[str, Any], factor: float = 1.0, log: bool = False) -> np.ndarray:
-    lo, hi, n = float(spec["min"]) * factor, float(spec["max"]) * factor, int(spec["n"])
-    return np.geomspace(lo, hi, n) if log else np.linspace(lo, hi, n)
-
-
-def run_sweep_point(processed_dataset_dir, params: Mapping[str, Any], settings, out_json):
-    """Snakemake job ``design_sweep_point``: ``sweep_point`` for one Paramspace row."""
-    import json
-    import time
-    from pathlib import Path
-
-    t0 = time.perf_counter()
-    _, demand = load_gait_demand(processed_dataset_dir)
-    limits, losses = settings_objects(settings)
-    result = sweep_point(
-        params,
-        demand,
-        _grid(settings["moment_arm_cm"], 0.01),
-        _grid(settings["motor_torque_Nm"], log=True),
-        limits,
-        losses,
-    )
-    result["elapsed_s"] = time.perf_counter() - t0
-    Path(out_json).parent.mkdir(parents=True, exist_ok=True)
-    Path(out_json).write_text(json.dumps(result, indent=1, sort_keys=True))
-    return result
-
-
-def run_sweep_collect(json_paths: Sequence[str], out_csv) -> pd.DataFrame:
-    """Snakemake job ``design_sweep_collect``: one CSV of every sweep point's designs."""
-    import json
-    from pathlib import Path
-
-    table = sweep_table([json.loads(Path(p).read_text()) for p in json_paths])
-    Path(out_csv).parent.mkdir(parents=True, exist_ok=True)
-    table.to_csv(out_csv, index=False, float_format="%.6g", lineterminator="\n")
-    return table
-
-
-def run_pareto(processed_dataset_dir, sweep_csv, settings, out_csv, out_summary, fig_stem):
-    """Snakemake job ``design_pareto``: the continuous Pareto front (LHS + epsilon
-    constraint) merged with the sweep, the thesis-constrained optima, the feasible
-    region summary (JSON) and the Pareto figure."""
-    import json
-    import time
-    from pathlib import Path
-
-    from hafo_id.report.figures_design import pareto_figure, save_figure
-
-    t0 = time.perf_counter()
-    _, demand = load_gait_demand(processed_dataset_dir)
-    limits, losses = settings_objects(settings)
-    space = DesignSpace(limits=limits, losses=losses)
-    pcfg = settings.get("pareto", {})
-    sample, front = pareto_front(
-        space, demand, n_samples=int(pcfg.get("n_samples", 20000)),
-        n_levels=int(pcfg.get("n_levels", 10)), seed=int(pcfg.get("seed", 0)),
-    )
-    t_front = time.perf_counter() - t0
-    sweep = pd.read_csv(sweep_csv)
-    sweep_feas = sweep[sweep["feasible"].astype(bool)].copy()
-    sweep_feas["source"] = "sweep"
-    merged = pd.concat([front, sweep_feas[front.columns.intersection(sweep_feas.columns)]],
-                       ignore_index=True)
-    merged = merged[nondominated(merged[list(OBJECTIVES)].to_numpy())].sort_values("mass_kg")
-    tspace = replace(thesis_constrained_space(), limits=replace(
-        limits, pressure_rating_Pa=2000.0 * PSI_PA), losses=losses)
-    optima = {
-        obj: minimise(tspace, demand, objective=obj, seed=int(pcfg.get("seed", 0)))
-        for obj in OBJECTIVES
-    }
-    prototype = evaluate(PROTOTYPE, demand, limits, losses).iloc[0]
-    recommendation = evaluate(THESIS_RECOMMENDATION, demand, limits, losses).iloc[0]
-    summary = {
-        "gait": demand.label,
-        "objectives": {"power": "cycle-average battery power (W), no regeneration credited",
-                       "mass": "mass proxy (kg): motor + pump + cylinder scaling laws"},
-        "feasible_region": feasible_region_summary(sample),
-        "pareto_points": int(len(merged)),
-        "pareto_sources": {k: int(v) for k, v in merged["source"].value_counts().items()},
-        "thesis_constrained": {
-            obj: {"design": _row_dict(row), "vs_section_4_5": compare_with_recommendation(row)}
-            for obj, row in optima.items()
-        },
-        "prototype": _row_dict(prototype),
-        "thesis_recommendation_evaluated": _row_dict(recommendation),
-        "sweep_points": int(sweep[[c for c in sweep.columns if c.startswith("sweep_")
-                                   and c not in ("sweep_n_feasible", "sweep_n_evaluated")]]
-                            .drop_duplicates().shape[0]),
-        "sweep_feasible_designs": int(len(sweep_feas)),
-        "elapsed_front_s": t_front,
-        "elapsed_total_s": time.perf_counter() - t0,
-    }
-    Path(out_csv).parent.mkdir(parents=True, exist_ok=True)
-    merged.to_csv(out_csv, index=False, float_format="%.6g", lineterminator="\n")
-    Path(out_summary).parent.mkdir(parents=True, exist_ok=True)
-    Path(out_summary).write_text(json.dumps(summary, indent=1, sort_keys=True))
-    fig = pareto_figure(sample, sweep, merged, optima, prototype)
-    save_figure(fig, fig_stem)
-    return summary
-
-
-def run_requirements(processed_dataset_dir, out_csv, fig_dir):
-    """Snakemake job ``design_requirements``: Figs 3.2-3.7 and the peak table."""
-    from hafo_id.design.inverse import comparison_peak_table, thesis_comparisons
-    from hafo_id.report.figures_design import thesis_figures, write_peak_table_csv
-
-    frame, _ = load_gait_demand(processed_dataset_dir)
-    comparisons = thesis_comparisons(frame)
-    write_peak_table_csv(comparison_peak_table(comparisons), out_csv)
-    return thesis_figures(comparisons, fig_dir)
-
-
 __all__ = [
     "CONSTRAINTS",
     "OBJECTIVES",
     "PROTOTYPE",
-    "PSI_PA",
     "THESIS_RECOMMENDATION",
     "VARIABLES",
     "Design",
@@ -932,19 +821,15 @@ __all__ = [
     "evaluate",
     "feasible_region_summary",
     "latin_hypercube",
-    "load_gait_demand",
     "minimise",
     "motor_scale",
     "nondominated",
     "pareto_front",
     "pump_efficiencies",
+    "pump_leakage_coefficient",
     "pump_mass_kg",
     "pump_shaft",
-    "run_pareto",
-    "run_requirements",
-    "run_sweep_collect",
-    "run_sweep_point",
-    "settings_objects",
+    "row_dict",
     "sweep_grid",
     "sweep_point",
     "sweep_table",

@@ -25,7 +25,7 @@ import traceback
 from pathlib import Path
 from typing import Any
 
-from hafo_id.identify.stages import write_json
+from hafo_id.io.results import write_json
 
 log = logging.getLogger(__name__)
 
@@ -81,8 +81,8 @@ def run_chain(raw_dir: str | Path, work_dir: str | Path, out_json: str | Path,
     ``ingest``, ``leakage``, ``diagnosis``).  ``n_jobs``: threads of the diagnosis's
     simulations (1 so that a 2-core machine runs two scenarios at once).
     """
-    from hafo_id.diagnose.stage import run_diagnosis_stage
-    from hafo_id.identify.stages import run_component_stage, run_leakage_stage
+    from hafo_id.diagnose.jobs import run_diagnosis_stage
+    from hafo_id.identify.jobs import run_component_stage, run_leakage_stage
     from hafo_id.io.ingest import ingest
     from hafo_id.pipeline import Discovery
 
@@ -218,7 +218,7 @@ def aggregate(truths: list, timings: list, chains: list, size: str, plant_hash: 
     from hafo_id import __version__
 
     doc = benchmark_document(entries, size, plant_hash, date, {"package_version": __version__})
-    from hafo_id.identify.stages import finite_json
+    from hafo_id.io.results import finite_json
 
     write_json(out_json, finite_json(doc))
     confusion_figure(doc, out_png)

@@ -1,7 +1,7 @@
 """In-memory form of an ingested dataset: what the identification stages consume.
 
 Ingestion (``hafo_id.io.ingest``) turns a raw dataset folder into this form and
-writes it to ``<processed_dir>/<id>/`` (one parquet per run plus ``ingest.json``);
+writes it to ``<processed_dir>/<id>/`` (``runs/<run>.parquet`` per run plus ``ingest.json``);
 ``load_processed`` reads it back.  Identification code takes ``Dataset`` objects,
 so tests can build them directly from frames without touching the disk.
 """
@@ -15,14 +15,14 @@ from typing import Any
 
 import pandas as pd
 
-from hafo_id.io.units import UNITS, split_name
+from hafo_id.io.units import INCH_M, UNITS, split_name
 
 #: units that appear only in metadata keys (``dataset.yaml``), beyond the CSV
 #: column vocabulary: suffix -> (SI suffix, factor).
 METADATA_UNITS: dict[str, tuple[str, float]] = {
     "m2": ("m2", 1.0),
     "mm2": ("m2", 1e-6),
-    "in2": ("m2", 0.0254**2),
+    "in2": ("m2", INCH_M**2),
     "mL": ("m3", 1e-6),
     "cc": ("m3", 1e-6),
     "L": ("m3", 1e-3),

@@ -1,6 +1,6 @@
 """Ingestion: a checked raw dataset -> SI frames -> ``<processed_dir>/<id>/``.
 
-Per run, ``<run>.parquet`` holds the calibrated time series with SI column names
+Per run, ``runs/<run>.parquet`` holds the calibrated time series with SI column names
 (``time_s``, ``speed_rad_s``, ``torque_Nm``, ``position_m``, ``pressure_rod_Pa``,
 ``pressure_cap_Pa``, ``velocity_m_s`` ...); ``ingest.json`` lists the runs and the
 channels each has, the raw files' sha256, the metadata, the warnings and the
@@ -211,15 +211,21 @@ def build_dataset(checked: Checked, settings: dict | None = None) -> Dataset:
     )
 
 
+#: the folder of a processed dataset that holds one parquet file per run.
+RUNS_DIR = "runs"
+
+
 def write_processed(dataset: Dataset, out_dir: str | Path, extra: dict | None = None) -> Path:
-    """Write the dataset to ``out_dir`` (``<processed_dir>/<id>``) atomically."""
+    """Write the dataset to ``out_dir`` (``<processed_dir>/<id>``: ``ingest.json`` and
+    ``runs/<run>.parquet``) atomically."""
     out_dir = Path(out_dir)
     out_dir.parent.mkdir(parents=True, exist_ok=True)
     tmp = Path(tempfile.mkdtemp(prefix=f".{out_dir.name}.", dir=out_dir.parent))
     try:
         runs = []
+        (tmp / RUNS_DIR).mkdir()
         for run in dataset.runs:
-            parquet = f"{run.name}.parquet"
+            parquet = f"{RUNS_DIR}/{run.name}.parquet"
             run.frame.to_parquet(tmp / parquet, index=False)
             runs.append(
                 {
@@ -247,9 +253,11 @@ def write_processed(dataset: Dataset, out_dir: str | Path, extra: dict | None = 
             info.update(extra)
         (tmp / "ingest.json").write_text(json.dumps(info, indent=2, sort_keys=False) + "\n")
         out_dir.mkdir(exist_ok=True)
+        # stale runs: the runs folder, and run files of the layout before it
         for stale in out_dir.iterdir():
             if stale.is_file() and stale.suffix == ".parquet":
                 stale.unlink()
+        shutil.rmtree(out_dir / RUNS_DIR, ignore_errors=True)
         for f in sorted(tmp.iterdir(), key=lambda p: p.name == "ingest.json"):
             os.replace(f, out_dir / f.name)
     finally:

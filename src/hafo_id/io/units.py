@@ -16,6 +16,8 @@ from dataclasses import dataclass
 
 #: 1 lbf in N (exact by definition of the avoirdupois pound and g_n).
 LBF_N = 4.4482216152605
+#: 1 pound (avoirdupois) in kg (exact).
+LB_KG = 0.45359237
 #: 1 inch in m (exact).
 INCH_M = 0.0254
 #: 1 psi in Pa.

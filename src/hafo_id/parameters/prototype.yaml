@@ -72,6 +72,7 @@ ratings:
   motor_nominal_voltage_V: {value: 24.0, source: "App. C EC 45 flat line 1"}
   motor_max_current_A: {value: 3.8, source: "App. C line 34 (370426)"}
   motor_max_torque_Nm: {value: 0.154, source: "App. C line 33"}
+  motor_mass_kg: {value: 0.260, source: "App. C line 31 (370426: 260 g)"}
   motor_max_acceleration_rad_s2: {value: 628.3185, source: "App. C line 40: 6000 rpm/s"}
   pump_max_pressure_Pa: {value: 1.4e7, source: "App. C TFH-040: 14 MPa"}
   pump_max_speed_rad_s: {value: 209.43951, source: "App. C TFH-040: 2000 rpm"}

@@ -1,6 +1,6 @@
 """Data-overview figures for the reports: the ingested channels of a dataset against time.
 
-This is a picture of the data as ingested (``<processed_dir>/<id>/<run>.parquet``,
+This is a picture of the data as ingested (``<processed_dir>/<id>/runs/<run>.parquet``,
 SI units), not of any result: nothing is fitted or recomputed here, long records
 are only thinned for drawing.  One panel per main channel of the dataset's kind,
 every run overlaid.  ``save_data_overview`` writes the PDF + PNG pair the results

@@ -1,4 +1,5 @@
-"""Figures of the design-requirements method (thesis Figs 3.2-3.7) and its peak table.
+"""Figures of the design-requirements method (thesis Figs 3.2-3.7), the optimisation
+and the model exploration.
 
 Every function takes requirement frames made by ``hafo_id.design.inverse.requirements``
 (or ``thesis_comparisons``) and only draws them: the physics is not recomputed
@@ -23,6 +24,8 @@ from pathlib import Path
 
 import pandas as pd
 from matplotlib.figure import Figure
+
+from hafo_id.io.units import PSI_PA
 
 #: component -> (panel A, panel B, power): (column, axis label, factor from SI).
 COMPONENTS: dict[
@@ -168,23 +171,6 @@ def thesis_figures(
     return written
 
 
-def write_peak_table_csv(table: pd.DataFrame, path: str | Path) -> Path:
-    """Write a peak table (``inverse.peak_table`` / ``comparison_peak_table``) as CSV.
-
-    Columns: [comparison,] configuration, quantity, peak_value, unit,
-    gait_percent_at_peak, then the SI value and both extremes; values are
-    written with 6 significant digits.
-    """
-    required = ["configuration", "quantity", "peak_value", "unit", "gait_percent_at_peak"]
-    missing = [c for c in required if c not in table.columns]
-    if missing:
-        raise KeyError(f"peak table lacks columns {missing}")
-    path = Path(path)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    table.to_csv(path, index=False, float_format="%.6g", lineterminator="\n")
-    return path
-
-
 def pareto_figure(sample, sweep, front, optima=None, prototype=None) -> Figure:
     """Battery power against mass: the Latin-hypercube sample (feasible / not), the
     sweep designs, the Pareto front and the thesis-constrained optima.
@@ -277,8 +263,8 @@ def exploration_figure(table, traces) -> Figure:
     ax[4].legend(fontsize="x-small", frameon=False)
     for (study, _value), tr in traces.items():
         if study == "gait_demand":
-            ax[5].plot(tr["time_s"], tr["pressure_rod_Pa"] / 6894.757, label="rod side")
-            ax[5].plot(tr["time_s"], tr["pressure_cap_Pa"] / 6894.757, "--", label="cap side")
+            ax[5].plot(tr["time_s"], tr["pressure_rod_Pa"] / PSI_PA, label="rod side")
+            ax[5].plot(tr["time_s"], tr["pressure_cap_Pa"] / PSI_PA, "--", label="cap side")
     ax[5].set_xlabel("time (s)")
     ax[5].set_ylabel("pressure (psi)")
     ax[5].set_title("Fig 3.21 gait maximum demand", loc="left")
@@ -297,5 +283,4 @@ __all__ = [
     "pareto_figure",
     "save_figure",
     "thesis_figures",
-    "write_peak_table_csv",
 ]

@@ -1,7 +1,7 @@
 """Validation and diagnosis figures of a lift-test dataset (thesis Figs 3.15-3.20).
 
 The figures are drawn from the files the closing-the-loop stage wrote
-(:mod:`hafo_id.diagnose.stage`), never from a new simulation or fit:
+(:mod:`hafo_id.diagnose.jobs`), never from a new simulation or fit:
 
 * ``<processed_dir>/identified/transient/<id>_traces.parquet`` -- measured and
   simulated (baseline = thesis model, final = with the selected effects) piston
@@ -39,10 +39,10 @@ import numpy as np
 import pandas as pd
 
 from hafo_id.diagnose.residuals import BAND_Z, acf
+from hafo_id.io.units import LBF_N
 from hafo_id.report import style
 from hafo_id.report.build import fmt
 
-LBF_N = 4.4482216152605
 #: lags of the residual autocorrelation (as the stage's ``acf_mean``).
 ACF_LAGS = 20
 #: most data markers drawn per panel (the record is thinned for drawing only).

@@ -1,4 +1,4 @@
-"""The identification stages as the workflow runs them: per dataset, then combined.
+"""The identification jobs of the workflow (rules ``identify_*``): per dataset, then combined.
 
 Each stage first runs once per dataset (``<processed_dir>/identified/<stage>/<id>.json``
 and its points table), so adding a dataset re-runs only that dataset's job; a cheap
@@ -21,56 +21,10 @@ from pathlib import Path
 import pandas as pd
 
 from hafo_id import __version__
-from hafo_id.io.atomic import atomic_path
 from hafo_id.io.dataset import load_processed
+from hafo_id.io.results import finite_json, provenance, write_csv, write_json
 
 log = logging.getLogger(__name__)
-
-
-def write_json(path: str | Path, doc: dict) -> None:
-    """Write JSON atomically (temporary file in the same folder, then rename)."""
-    with atomic_path(path) as tmp:
-        tmp.write_text(json.dumps(doc, indent=2, allow_nan=False, default=_json_default) + "\n")
-
-
-def write_csv(path: str | Path, frame: pd.DataFrame) -> None:
-    """Write a CSV table atomically."""
-    with atomic_path(path) as tmp:
-        frame.to_csv(tmp, index=False)
-
-
-def _json_default(obj):
-    import numpy as np
-
-    if isinstance(obj, np.generic):
-        return obj.item()
-    if isinstance(obj, np.ndarray):
-        return obj.tolist()
-    raise TypeError(f"{type(obj).__name__} is not JSON serialisable")
-
-
-def provenance(datasets, config: dict | None) -> dict:
-    hashes = {}
-    for ds in datasets:
-        for f, h in ds.raw_sha256.items():
-            hashes[f"{ds.id}/{f}"] = h
-    return {"raw_sha256": hashes, "package_version": __version__, "config": config or {}}
-
-
-def finite_json(doc):
-    """A copy of ``doc`` safe for JSON: NaN/inf floats become None ("null when
-    unknown"), numpy scalars plain Python numbers, tuples lists."""
-    import math
-
-    if isinstance(doc, dict):
-        return {k: finite_json(v) for k, v in doc.items()}
-    if isinstance(doc, list | tuple):
-        return [finite_json(v) for v in doc]
-    if hasattr(doc, "item") and not isinstance(doc, str):
-        doc = doc.item()
-    if isinstance(doc, float) and not math.isfinite(doc):
-        return None
-    return doc
 
 
 def run_component_stage(stage: str, processed_dataset_dir: str | Path, out_json: str | Path,
@@ -152,12 +106,17 @@ def combine(stage: str, docs: list[str | Path], primary: str | None, out_json: s
 
 def combine_leakage(docs: list[str | Path], run_tables: list[str | Path], primary: str | None,
                     out_json: str | Path, out_runs: str | Path, out_by_speed: str | Path) -> dict:
-    """Combine lift-test datasets: every run in ``leakage_areas.csv``; the per-speed
-    table (Table 2.4's "simulation area") and the parameters are the primary
-    lift-test dataset's (the prototype's)."""
+    """Combine lift-test datasets: every run in ``leakage_areas.csv``; every dataset's
+    per-speed means (Table 2.4's "simulation area") in ``leakage_areas_by_speed.csv``,
+    each under its dataset (rigs of different hardware are never averaged together);
+    the parameters are the primary lift-test dataset's (the prototype's)."""
     out = combine("leakage", docs, primary, out_json, {out_runs: run_tables})
-    main_id = out["primary_dataset"]
-    main_csv = next(Path(p) for p in run_tables if Path(p).name == f"{main_id}_areas.csv")
-    by_speed = main_csv.with_name(f"{main_id}_areas_by_speed.csv")
-    write_csv(out_by_speed, pd.read_csv(by_speed))
+    frames = []
+    for runs_csv in map(Path, run_tables):
+        ds_id = runs_csv.name.removesuffix("_areas.csv")
+        frame = pd.read_csv(runs_csv.with_name(f"{ds_id}_areas_by_speed.csv"))
+        if "dataset" not in frame.columns:  # written before the table named its dataset
+            frame.insert(0, "dataset", ds_id)
+        frames.append(frame)
+    write_csv(out_by_speed, pd.concat(frames, ignore_index=True))
     return out

@@ -1,4 +1,5 @@
-"""The transient-validation and closing-the-loop stage as the workflow runs it.
+"""The diagnosis jobs of the workflow (rules ``diagnose_*``): transient validation and
+closing the loop.
 
 Per lift-test dataset: build the baseline model from the dataset's metadata (the
 rig's geometry, fluid, valves), the identified pump and motor, and the leakage
@@ -21,10 +22,10 @@ from pathlib import Path
 import pandas as pd
 
 from hafo_id import __version__
-from hafo_id.identify.stages import finite_json, provenance, write_csv, write_json
 from hafo_id.io.atomic import atomic_path
 from hafo_id.io.contract import LIFT_PARAMETERS
 from hafo_id.io.dataset import load_processed
+from hafo_id.io.results import finite_json, provenance, write_csv, write_json
 
 log = logging.getLogger(__name__)
 
@@ -111,6 +112,10 @@ def baseline_spec(params, leakage_doc: dict | None):
     return ModelSpec(params, {}, tuple(free))
 
 
+#: the channels the diagnosis compares the model with (``diagnosis.json`` ``channels_used``)
+CHANNELS_USED = ("position", "pressure_rod")
+
+
 def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_json, out_transient,
                         out_diagnosis, out_metrics, config: dict | None = None,
                         out_traces=None) -> dict:
@@ -130,7 +135,18 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
     def progress(msg):
         print(f"[diagnosis {ds.id}] {msg} ({time.perf_counter() - t0:.0f} s)", file=sys.stderr, flush=True)
 
-    doc = diagnose(baseline_spec(params, leak_doc), runs, settings, progress)
+    from hafo_id.diagnose.candidates import nuisance_priors
+
+    doc = diagnose(baseline_spec(params, leak_doc), runs, settings, progress,
+                   priors=nuisance_priors(ds.metadata_si, params))
+    recorded = sorted({c for r in ds.runs for c in (getattr(r, "channels", None) or [])})
+    doc["channels_used"] = list(CHANNELS_USED)
+    doc["channels_recorded"] = recorded
+    unused = [c for c in recorded if c not in CHANNELS_USED]
+    if unused:
+        doc["channels_note"] = (f"recorded but not used by the diagnosis yet: {', '.join(unused)} "
+                                "(the model is driven by the commanded speed and compared on position "
+                                "and rod pressure only)")
     per_run = pd.DataFrame(doc.pop("per_run"))
     traces = doc.pop("traces")
     metrics = per_run.reindex(columns=METRIC_COLUMNS + [c for c in per_run.columns if c not in METRIC_COLUMNS])
