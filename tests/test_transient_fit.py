@@ -62,3 +62,22 @@ def test_a_parameter_the_data_cannot_see_is_flagged():
     assert res.stderr["motor_setpoint_scale_rad_s_V"] is None
     for key, truth in TRUTH.items():
         assert abs(res.values[key] - truth) <= 3 * res.stderr[key]
+
+
+def test_a_prior_is_a_penalty_the_data_can_outweigh_only_with_evidence():
+    """MAP: a nuisance with a prior.  The records carry no gain error; a prior centred
+    on a 2 % pressure-gain error pulls the fit there when it is tight (the lab says it
+    knows) and leaves the data's answer when it is loose; the posterior standard error
+    never exceeds the prior's."""
+    from hafo_id.identify.transient import SENSOR
+
+    gain = FreeParameter("pressure_gain_error", 0.0, -0.05, 0.05, "1", effect=SENSOR, log=False)
+    runs = _runs(4)
+    key = "sensor.pressure_gain_error"
+    tight = fit(_spec((gain,)).with_priors({key: (0.02, 1e-4)}), runs, max_nfev=30)
+    loose = fit(_spec((gain,)).with_priors({key: (0.02, 1.0)}), runs, max_nfev=30)
+    assert tight.values[key] == pytest.approx(0.02, abs=5e-4)
+    assert tight.stderr[key] <= 1e-4 * 1.01
+    assert abs(loose.values[key]) <= 3 * loose.stderr[key]  # the truth (0) within its interval
+    # the penalty is part of the objective the information criteria see
+    assert tight.chisqr > loose.chisqr

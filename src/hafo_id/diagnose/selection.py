@@ -12,8 +12,17 @@
    (a) the mean held-out NRMSE falls by at least ``min_improvement`` (relative,
    default 10 %), and (b) ΔBIC <= ``max_delta_bic`` (default -10, "very strong"
    evidence on Kass & Raftery's scale).  Refit, repeat until no candidate passes;
-   a later step tries only the candidates that lowered the held-out error in the
-   step before (an effect that did not help at all is not retried).
+   every candidate is tried again at every step (effects mask each other: one that
+   did not help before may help once another is in).  After each addition a
+   backward step drops any effect that no longer earns its place (it would not
+   pass the same bar if it were added last).  Candidates that pass in the same step
+   and that the training data do not strongly tell apart from the one added
+   (ΔBIC between them above ``max_delta_bic``) are reported as ``rivals``, with
+   both fits, never as one silent pick.
+   Nuisances carry what the lab knows (calibration accuracies, the datasheet's
+   cracking tolerance) as priors: every fit is MAP, and ΔBIC and every comparison
+   use that penalised objective.  A nuisance that ends on a bound makes the
+   diagnosis say that its conclusion is not to be trusted.
    An effect is never added because it lowers the training error alone: (a) is a
    held-out criterion.  Nothing is added once the held-out error is within
    ``EXPLAINED_FACTOR`` of the measurement noise floor (there is nothing left to
@@ -31,7 +40,12 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from hafo_id.diagnose.candidates import candidate_parameters, excluded_by, fixed_parameters
+from hafo_id.diagnose.candidates import (
+    candidate_parameters,
+    candidate_starts,
+    excluded_by,
+    fixed_parameters,
+)
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
 from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError
@@ -52,11 +66,10 @@ from hafo_id.identify.transient import (
 #: calibration gain errors, zero drift and quantisation of the transducers.
 EXPLAINED_FACTOR = 2.0
 
-#: a later forward step retries a candidate only if it lowered the held-out error at
-#: all in the step before.  Not more strictly: effects mask each other (with entrained
-#: air unmodelled, a seal friction lowers the held-out error by well under 1 %, and is
-#: found once the air is in; a 1 % screen lost it to its near-twin, the cracking pressure)
-SCREEN_MIN_IMPROVEMENT = 0.0
+#: the baseline's nuisance parameters (what the thesis's model fits besides its
+#: physics): one ending on its bound means the data pushed it past what it can be
+NUISANCES = ("cylinder_leak_area_m2", "fluid_bulk_modulus_Pa", "controller_kp_V_s_rad",
+             "controller_ki_V_rad", "sensor.pressure_gain_error", "sensor.position_gain_error")
 
 log = logging.getLogger(__name__)
 
@@ -122,6 +135,14 @@ def _extend(spec: ModelSpec, effect: str, values: dict, runs: list[RunData]) -> 
     return ModelSpec(spec.base, effects, free)
 
 
+def _without(spec: ModelSpec, effect: str, values: dict) -> ModelSpec:
+    """``spec`` with ``effect`` and its free parameters taken out."""
+    spec = spec.with_values(values)
+    free = tuple(fp for fp in spec.free if fp.effect != effect)
+    effects = {k: dict(v) for k, v in spec.effects.items() if k != effect}
+    return ModelSpec(spec.base, effects, free)
+
+
 def _param_doc(result, effect: str) -> dict:
     """The candidate's fitted parameters, and those set from the runs (``fixed``)."""
     out = {}
@@ -137,12 +158,17 @@ def _param_doc(result, effect: str) -> dict:
 
 
 def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | None = None,
-             progress=None) -> dict:
-    """Run the closing-the-loop procedure; returns the diagnosis document."""
+             progress=None, priors: dict[str, tuple[float, float]] | None = None) -> dict:
+    """Run the closing-the-loop procedure; returns the diagnosis document.
+
+    ``priors``: ``key -> (mean, sd)`` for nuisance and candidate parameters, what the
+    lab states (``candidates.nuisance_priors``); every fit is then MAP.
+    """
     s = settings or Settings()
     t0 = time.perf_counter()
     counter = SimulationCounter()
     train, valid = split_runs(runs, s.split)
+    priors = dict(priors or {})
     n_fits = 0
 
     def say(msg):
@@ -150,25 +176,39 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         if progress:
             progress(msg)
 
+    def refit(spec: ModelSpec):
+        nonlocal n_fits
+        n_fits += 1
+        return fit(spec.with_priors(priors), train, s.max_nfev, s.n_jobs, simulations=counter)
+
+    def held_out(res) -> dict:
+        return _summary(_metrics(res.spec, valid, s.n_jobs, counter)[1])
+
+    def earns(res_with, res_without, summ_with, summ_without) -> tuple[bool, float, float]:
+        """Does the richer model pass the forward bar against the poorer one?"""
+        improvement = (1.0 - _score(summ_with) / _score(summ_without)) if _score(summ_without) > 0 else 0.0
+        d = delta_bic_common(res_without, res_with)
+        return bool(improvement >= s.min_improvement and d <= s.max_delta_bic), improvement, d
+
     say(f"baseline fit on {len(train)} training runs ({len(valid)} held out by {s.split})")
-    current = fit(base_spec, train, s.max_nfev, s.n_jobs, simulations=counter)
-    n_fits += 1
+    current = refit(base_spec)
     baseline_fit = current
     _, base_rows_v = _metrics(current.spec, valid, s.n_jobs, counter)
     base_summary = _summary(base_rows_v)
     selected: list[str] = []
     steps = []
     all_candidates = []
+    rivals: list[dict] = []
+    dropped: list[dict] = []
     names = [n for n in candidate_parameters() if n not in s.force_out]
     for forced in s.force_in:
         if forced not in candidate_parameters():
             raise IdentificationError(f"force_in names {forced!r}, which is not a candidate effect; "
                                       f"candidates: {sorted(candidate_parameters())}")
         say(f"forced in: {forced}")
-        current = fit(_extend(current.spec, forced, current.values, train), train, s.max_nfev, s.n_jobs, simulations=counter)
-        n_fits += 1
+        current = refit(_extend(current.spec, forced, current.values, train))
         selected.append(forced)
-    cur_summary = _summary(_metrics(current.spec, valid, s.n_jobs, counter)[1])
+    cur_summary = held_out(current)
     floors = [noise_floor(r) for r in valid]
     floor = {k: float(np.mean([f[k] for f in floors])) for k in ("velocity_nrmse", "pressure_nrmse")}
 
@@ -176,34 +216,32 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         return all(summary[k] is not None and summary[k] <= EXPLAINED_FACTOR * floor[k] for k in floor)
 
     stopped_at_noise = False
-    screened_out = False
+    tried_sets: set[frozenset] = {frozenset(selected)}
     while len(selected) < s.max_effects:
         if at_noise_floor(cur_summary):
             stopped_at_noise = True
             say("held-out error at the noise floor: nothing left to explain")
             break
-        step_rows = []
-        if steps:  # screening: only what lowered the held-out error in the last step
-            helped = {c["effect"] for c in steps[-1]["candidates"]
-                      if c.get("validation_improvement", 0.0) > SCREEN_MIN_IMPROVEMENT}
-            names = [n for n in names if n in helped]
-        if not [n for n in names if n not in selected and n not in excluded_by(selected)]:
-            say("no candidate left that helped in the step before")
-            screened_out = True
+        todo = [n for n in names if n not in selected and n not in excluded_by(selected)
+                and frozenset(selected + [n]) not in tried_sets]
+        if not todo:
+            say("every candidate has been tried against this model")
             break
-        for name in names:
-            if name in selected or name in excluded_by(selected):
-                continue
+        step_rows = []
+        for name in todo:
             say(f"step {len(steps) + 1}: candidate {name}")
-            try:
-                res = fit(_extend(current.spec, name, current.values, train), train, s.max_nfev, s.n_jobs, simulations=counter)
-            except Exception as exc:  # a candidate whose fit fails is reported, not fatal
-                step_rows.append({"effect": name, "error": str(exc)[:500], "accepted": False})
+            fits, errors = [], []
+            for start in candidate_starts(name):
+                try:
+                    fits.append(refit(_extend(current.spec, name, current.values, train).with_values(start)))
+                except Exception as exc:  # a candidate whose fit fails is reported, not fatal
+                    errors.append(str(exc)[:500])
+            if not fits:
+                step_rows.append({"effect": name, "error": "; ".join(errors), "accepted": False})
                 continue
-            n_fits += 1
-            summ = _summary(_metrics(res.spec, valid, s.n_jobs, counter)[1])
-            improvement = 1.0 - _score(summ) / _score(cur_summary) if _score(cur_summary) > 0 else 0.0
-            delta_bic = delta_bic_common(current, res)
+            res = min(fits, key=lambda f: f.chisqr)
+            summ = held_out(res)
+            passes, improvement, delta_bic = earns(res, current, summ, cur_summary)
             step_rows.append({
                 "effect": name,
                 "parameters": _param_doc(res, name),
@@ -212,13 +250,14 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
                 "validation_improvement": improvement,
                 "delta_bic": delta_bic,
                 "flags": res.flags,
-                "passes": bool(improvement >= s.min_improvement and delta_bic <= s.max_delta_bic),
+                "passes": passes,
                 "_fit": res,
             })
         passing = [r for r in step_rows if r.get("passes")]
         best = max(passing, key=lambda r: r["validation_improvement"]) if passing else None
         if best is not None:
             best = _prefer_simpler(best, passing, s.max_delta_bic)
+            rivals += _rivals(best, passing, s.max_delta_bic, len(steps) + 1)
         for r in step_rows:
             r["accepted"] = r is best
         steps.append({"step": len(steps) + 1, "before": cur_summary,
@@ -226,13 +265,30 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         if best is None:
             break
         selected.append(best["effect"])
+        tried_sets.add(frozenset(selected))
         current = best["_fit"]
         cur_summary = best["metrics"]
         steps[-1]["added"] = best["effect"]
-        steps[-1]["after"] = cur_summary
-        steps[-1]["per_run_after"] = _per_run(current.spec, train, valid, s.n_jobs, counter)
         say(f"added {best['effect']}: held-out error {100 * best['validation_improvement']:.1f} % lower, "
             f"ΔBIC {best['delta_bic']:.1f}")
+        # backward: drop what no longer earns its place against the model without it
+        for name in [e for e in selected[:-1] if e not in s.force_in]:
+            poorer = refit(_without(current.spec, name, current.values))
+            summ_poorer = held_out(poorer)
+            keep, improvement, d = earns(current, poorer, cur_summary, summ_poorer)
+            if not keep:
+                say(f"dropped {name}: with {best['effect']} in, it no longer earns its place "
+                    f"(held-out {100 * improvement:.1f} %, ΔBIC {d:.1f})")
+                dropped.append({"effect": name, "step": len(steps), "validation_improvement": improvement,
+                                "delta_bic": d})
+                selected.remove(name)
+                tried_sets.add(frozenset(selected))
+                current, cur_summary = poorer, summ_poorer
+        steps[-1]["after"] = cur_summary
+        steps[-1]["selected_after"] = list(selected)
+        steps[-1]["per_run_after"] = _per_run(current.spec, train, valid, s.n_jobs, counter)
+    rivals = [r for r in rivals if r["effects"][0] in selected and r["effects"][1] not in selected]
+    trust = _trust(current)
     for st in steps:
         all_candidates += [dict(c, step=st["step"]) for c in st["candidates"]]
     # final model on all runs: per-run metrics for the table (train and validation)
@@ -286,6 +342,10 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         "candidates": all_candidates,
         "steps": steps,
         "selected_effects": selected,
+        "rivals": rivals,
+        "dropped": dropped,
+        "trust": trust,
+        "priors": {k: {"mean": m, "sd": sd} for k, (m, sd) in sorted(priors.items())},
         "final": {"effects": selected, "metrics": cur_summary,
                   "effect_notes": _effect_notes(current, selected, train + valid),
                   "parameters": current.parameters_doc(), "fit": current.fit_doc(),
@@ -297,7 +357,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
                         "whiteness_p": white_final["whiteness_p"],
                         "fraction_outside_band": white_final["fraction_outside_band"],
                         "signatures": {k: v for k, v in sig_final.items() if k != "detail"},
-                        "description": (describe(sig_final, white_final) + _closest_words(closest, screened_out)
+                        "description": (describe(sig_final, white_final) + _closest_words(closest)
                                         if remaining else
                                         "the held-out error is at the measurement noise floor "
                                         f"(velocity {ratio['velocity_nrmse']:.2f}x, pressure "
@@ -335,6 +395,44 @@ def _prefer_simpler(best: dict, passing: list[dict], max_delta_bic: float) -> di
     return best
 
 
+def _rivals(best: dict, passing: list[dict], max_delta_bic: float, step: int) -> list[dict]:
+    """Candidates of one step that pass the bar too and that the training data do not
+    strongly tell apart from the one added (ΔBIC of the added against them above
+    ``max_delta_bic``); nested variants of the same physics (``excludes``) are a
+    parsimony question, not rivals.  Both fits are reported."""
+    out = []
+    for r in passing:
+        if r is best or r["effect"] in get_effect(best["effect"]).excludes \
+                or best["effect"] in get_effect(r["effect"]).excludes:
+            continue
+        d = delta_bic_common(r["_fit"], best["_fit"])
+        if d > max_delta_bic:
+            out.append({
+                "effects": [best["effect"], r["effect"]],
+                "step": step,
+                "reason": (f"both pass the bar at step {step} (held-out error "
+                           f"{100 * best['validation_improvement']:.0f} % and "
+                           f"{100 * r['validation_improvement']:.0f} % lower) and the training data do "
+                           f"not strongly prefer {best['effect']} (ΔBIC {d:.1f} against {r['effect']}): "
+                           "the recorded channels cannot separate them"),
+                "fits": {x["effect"]: {"parameters": x["parameters"], "metrics": x["metrics"],
+                                       "delta_bic": x["delta_bic"]} for x in (best, r)},
+            })
+    return out
+
+
+def _trust(result) -> dict:
+    """Whether the conclusion can be trusted: not when a nuisance ended on its bound
+    (the data pushed it past what it physically can be: some unmodelled effect is
+    hiding in it)."""
+    reasons = [f for f in result.flags if "ended on its bound" in f
+               and any(f.startswith(n + " ") for n in NUISANCES)]
+    reasons += [f for f in result.flags if "prior standard deviations" in f]
+    return {"trusted": not reasons,
+            "reasons": [r + ": an unmodelled effect may be hiding in it; do not trust the selection "
+                        "until it is understood" for r in reasons]}
+
+
 def _effect_notes(result, selected: list[str], runs: list[RunData]) -> dict[str, str]:
     """What the fitted values of run-dependent effects mean for the runs (registry hook)."""
     out = {}
@@ -363,10 +461,7 @@ def _per_run(spec: ModelSpec, train: list[RunData], valid: list[RunData], n_jobs
     return _run_rows(train, rows[:len(train)], valid, rows[len(train):])
 
 
-def _closest_words(closest: dict | None, screened_out: bool = False) -> str:
-    if not closest and screened_out:
-        return ("; every candidate that helped in the step before is now in the model or a rival of one "
-                "in it, and the others (no improvement then) were not retried")
+def _closest_words(closest: dict | None) -> str:
     if not closest:
         return "; no candidate effect of the registry lowers the held-out error"
     return (f"; the closest candidate, {closest['effect']}, lowers the held-out error by "

@@ -24,6 +24,7 @@ are flagged as not identifiable from these data.
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -62,6 +63,9 @@ class FreeParameter:
     """A parameter the fit varies: a model parameter (``effect=None``) or an effect's.
 
     ``log=True`` fits ``log(value)`` (positive quantities spanning decades).
+    ``prior``: ``(mean, sd)`` in the parameter's unit, what the lab knows (a
+    calibration accuracy, a datasheet tolerance); the fit is then MAP, with the prior
+    as a penalty residual (``fit``).
     """
 
     name: str
@@ -71,6 +75,7 @@ class FreeParameter:
     unit: str
     effect: str | None = None
     log: bool = True
+    prior: tuple[float, float] | None = None
 
     @property
     def key(self) -> str:
@@ -199,10 +204,14 @@ class ModelSpec:
 
     def with_values(self, values: dict[str, float]) -> ModelSpec:
         free = tuple(
-            FreeParameter(fp.name, float(np.clip(values.get(fp.key, fp.value), fp.lower, fp.upper)),
-                          fp.lower, fp.upper, fp.unit, fp.effect, fp.log)
+            dataclasses.replace(fp, value=float(np.clip(values.get(fp.key, fp.value), fp.lower, fp.upper)))
             for fp in self.free
         )
+        return ModelSpec(self.base, self.effects, free)
+
+    def with_priors(self, priors: dict[str, tuple[float, float]]) -> ModelSpec:
+        """The same spec with ``priors`` (key -> (mean, sd)) on the named free parameters."""
+        free = tuple(dataclasses.replace(fp, prior=priors.get(fp.key, fp.prior)) for fp in self.free)
         return ModelSpec(self.base, self.effects, free)
 
 
@@ -304,9 +313,37 @@ class _FitOutcome:
     message: str
 
 
+def _prior_weight(r0: np.ndarray, runs: list[RunData]) -> float:
+    """Scale of a prior's penalty residual against the data residuals:
+    ``sqrt(s^2 tau)``, the data residuals' variance per sample times their integrated
+    autocorrelation time (``N / tau`` of them are independent), at the fit's start.
+    A penalty ``w (x - mu) / sd`` then weighs the prior as one Gaussian observation
+    against the data's Gaussian likelihood (MAP)."""
+    taus, off = [], 0
+    for run in runs:
+        m = run.t_s.size
+        for _ in range(2):
+            taus.append(integrated_autocorr_time(r0[off:off + m]))
+            off += m
+    tau = float(max(1.0, np.median(taus)))
+    return math.sqrt(max(float(r0 @ r0) / r0.size, 1e-30) * tau)
+
+
+def prior_residuals(spec: ModelSpec, u: np.ndarray, weight: float) -> np.ndarray:
+    """Penalty residuals ``w (x - mu) / sd`` of the free parameters that carry a prior."""
+    out = [weight * (fp.from_u(float(x)) - fp.prior[0]) / fp.prior[1]
+           for fp, x in zip(spec.free, u, strict=True) if fp.prior is not None]
+    return np.asarray(out, dtype=float)
+
+
 def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 2,
         progress=None, simulations: SimulationCounter | None = None) -> FitResult:
     """Least-squares fit of ``spec.free`` to ``runs`` (see module docstring).
+
+    Free parameters with a ``prior`` are fitted MAP: the priors' penalty residuals
+    (``prior_residuals``, weighed by ``_prior_weight``) are appended to the data
+    residuals, and ``chisqr``, the information criteria and the covariance are those
+    of the penalised objective (the covariance is then the Laplace posterior's).
     ``simulations`` (a :class:`SimulationCounter`, optional) is advanced by the
     lift-test simulations the fit runs; the result's ``n_simulations`` holds them too."""
     t0 = time.perf_counter()
@@ -315,11 +352,22 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     u0 = np.clip(spec.u0(), lo + 1e-9, hi - 1e-9)
     cache: dict[bytes, np.ndarray] = {}
     counter = {"n": 0}
+    has_prior = any(fp.prior is not None for fp in spec.free)
+    weight = 0.0
+
+    def full(u, r_data):
+        return np.concatenate([r_data, prior_residuals(spec, u, weight)]) if has_prior else r_data
+
+    if has_prior:
+        r_start = residual_vector(simulate_runs(spec, [u0], runs, n_jobs, n_sims)[0], runs)
+        counter["n"] += 1
+        weight = _prior_weight(r_start, runs)
+        cache[np.asarray(u0).tobytes()] = full(u0, r_start)
 
     def fun(u):
         key = np.asarray(u).tobytes()
         if key not in cache:
-            cache[key] = residual_vector(simulate_runs(spec, [u], runs, n_jobs, n_sims)[0], runs)
+            cache[key] = full(u, residual_vector(simulate_runs(spec, [u], runs, n_jobs, n_sims)[0], runs))
             counter["n"] += 1
         return cache[key]
 
@@ -334,8 +382,8 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         sims = simulate_runs(spec, [p for p, _ in pts], runs, n_jobs, n_sims)
         f0 = fun(u)
         J = np.empty((f0.size, u.size))
-        for j, ((_uj, step), row) in enumerate(zip(pts, sims, strict=True)):
-            J[:, j] = (residual_vector(row, runs) - f0) / step
+        for j, ((uj, step), row) in enumerate(zip(pts, sims, strict=True)):
+            J[:, j] = (full(uj, residual_vector(row, runs)) - f0) / step
         counter["n"] += u.size
         if progress:
             progress(counter["n"], float(f0 @ f0))
@@ -367,7 +415,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     res = _FitOutcome(u_best, cache[best_key], J_final, bool(out.success) and not aborted,
                       f"evaluation budget ({max_nfev}) used up" if aborted else str(out.message))
     r = res.fun
-    n = r.size
+    n = sum(2 * run.t_s.size for run in runs)  # data residuals (the priors' penalty rows follow)
     chisqr = float(r @ r)
     # autocorrelation of the residuals, per signal block, pooled
     taus = []
@@ -386,7 +434,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     corr: dict[str, float] = {}
     J = res.jac
     dof = max(n - k, 1)
-    s2 = chisqr / dof
+    s2 = float(r[:n] @ r[:n]) / dof
     flat = [fp.key for fp, col in zip(spec.free, J.T, strict=True) if not np.any(np.abs(col) > 1e-12)]
     for key in flat:
         flags.append(f"{key}: flat profile (the data do not depend on it); not identifiable")
@@ -416,6 +464,11 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         a, b = fp.bounds_u()
         if min(x - a, b - x) < 1e-6 * max(1.0, abs(b - a)):
             flags.append(f"{fp.key} ended on its bound ({fp.from_u(x):.4g} {fp.unit})")
+        if fp.prior is not None:
+            z = (fp.from_u(x) - fp.prior[0]) / fp.prior[1]
+            if abs(z) > 3.0:
+                flags.append(f"{fp.key} is {z:+.1f} prior standard deviations from what the lab states "
+                             f"({fp.prior[0]:.4g} +- {fp.prior[1]:.3g} {fp.unit})")
     if not res.success:
         flags.append(f"fit did not converge: {res.message}")
     loglike_term = n_eff * math.log(max(chisqr / n, 1e-300))
