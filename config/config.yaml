@@ -5,6 +5,8 @@ raw_dir: data/raw
 processed_dir: data/processed
 reports_dir: reports
 max_file_mb: 64
+# the lift test whose results are diagnosis.json and transient.json ("" = the first by name)
+primary_lift_test: ""
 # the committed Monte-Carlo benchmark of the diagnosis, shown by the validation report
 benchmark_results: benchmarks/results/diagnosis_mc.json
 ingest:

@@ -5,8 +5,8 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from benchdata import ingest_record
-
 from model_bench import BENCH_PUMP, LiftTruth, record_lift_test
+
 from hafo_id.identify import IdentificationError
 from hafo_id.identify.leakage import identify_leakage
 
@@ -43,7 +43,7 @@ def test_tables_follow_the_contract(tmp_path):
     ds = ingest_record(rec, tmp_path)
     doc, runs, by_speed = identify_leakage([ds], {ds.id: _pump_doc()})
     assert list(runs.columns[:5]) == ["dataset", "run", "speed_command_rpm", "load_lbf", "orifice_area_m2"]
-    assert list(by_speed.columns[:3]) == ["speed_command_rpm", "orifice_area_m2", "n_runs"]
+    assert list(by_speed.columns[:4]) == ["dataset", "speed_command_rpm", "orifice_area_m2", "n_runs"]
     assert by_speed["n_runs"].tolist() == [2, 2]
     assert set(doc["parameters"]) >= {"orifice_area_0800rpm_m2", "orifice_area_2000rpm_m2"}
     entry = doc["parameters"]["orifice_area_0800rpm_m2"]

@@ -54,6 +54,7 @@ BY_SPEED = {2000: 1.39e-7, 1400: 1.0e-7, 800: 6.0e-8}
 PROV = {"raw_sha256": {}, "package_version": "0.1.0", "config": {}}
 
 DIAGNOSIS = {
+    "dataset": "lift-example",
     "baseline": {"effects": [], "metrics": {"velocity_nrmse": 0.3127, "pressure_nrmse": 0.2249},
                  "per_run": [{"run": "s0800_l080", "split": "validation", "velocity_nrmse": 0.3371,
                               "pressure_nrmse": 0.2283}]},

@@ -75,8 +75,11 @@ def component_points(wildcards):
 
 
 def primary_dataset(wildcards):
-    """The component dataset the (first) lift test was characterised with, if any."""
-    for lift in DISCOVERY.of_kind("lift_test"):
+    """The component dataset the primary lift test (config primary_lift_test) was
+    characterised with; else that of the first lift test that names one."""
+    lifts = DISCOVERY.of_kind("lift_test")
+    primary = primary_lift_dataset(wildcards)
+    for lift in ([primary] if primary else []) + lifts:
         ref = DISCOVERY.characterization(lift).get(wildcards.stage)
         if ref:
             return ref
@@ -147,8 +150,17 @@ def leakage_run_tables(wildcards):
 
 
 def primary_lift_dataset(wildcards):
+    """The lift test whose results become diagnosis.json, identified/transient.json and
+    identified/leakage.json: config primary_lift_test, else the first one found."""
     lifts = DISCOVERY.of_kind("lift_test")
-    return lifts[0] if lifts else ""
+    wanted = config.get("primary_lift_test") or ""
+    if wanted and wanted not in lifts:
+        raise ValueError(
+            f"primary_lift_test = {wanted!r} is not a lift-test dataset in raw_dir {RAW} "
+            f"(lift tests found: {', '.join(lifts) or 'none'}); name one of them or leave "
+            "the key empty for the first one"
+        )
+    return wanted or (lifts[0] if lifts else "")
 
 
 def identification_outputs():
@@ -169,13 +181,17 @@ def identification_outputs():
             PROCESSED / "identified" / "leakage.json",
             REPORTS / "tables" / "leakage_areas.csv",
             REPORTS / "tables" / "leakage_areas_by_speed.csv",
-        ]
+        ] + leakage_docs(None)
         if DISCOVERY.of_kind("dynamometer"):
-            out += [
-                PROCESSED / "identified" / "transient.json",
-                REPORTS / "diagnosis.json",
-                REPORTS / "tables" / "validation_metrics.csv",
-            ]
+            out += (
+                [
+                    PROCESSED / "identified" / "transient.json",
+                    REPORTS / "diagnosis.json",
+                    REPORTS / "tables" / "validation_metrics.csv",
+                ]
+                + transient_docs(None)
+                + diagnosis_docs(None)
+            )
     return out
 
 
@@ -191,6 +207,9 @@ REPORT_RESULTS = {
         REPORTS / "tables" / "pump_points.csv",
     ],
     "lift_test": [
+        PROCESSED / "identified" / "leakage" / "{dataset}.json",
+        PROCESSED / "identified" / "transient" / "{dataset}.json",
+        REPORTS / "diagnosis" / "{dataset}.json",
         PROCESSED / "identified" / "leakage.json",
         REPORTS / "tables" / "leakage_areas.csv",
         REPORTS / "tables" / "leakage_areas_by_speed.csv",
@@ -215,7 +234,13 @@ def report_inputs(wildcards):
     files = [
         str(PROCESSED / wildcards.dataset / "ingest.json"),
         str(REPORTS / "figures" / f"data-{wildcards.dataset}.png"),
-    ] + _report_files(wildcards, REPORT_RESULTS.get(kind, []))
+    ] + _report_files(
+        wildcards,
+        [
+            str(p).replace("{dataset}", wildcards.dataset)
+            for p in REPORT_RESULTS.get(kind, [])
+        ],
+    )
     if kind == "lift_test":
         files += _report_files(wildcards, lift_figure_files(wildcards.dataset))
     return files
@@ -230,7 +255,12 @@ def validation_report_inputs(wildcards):
             str(PROCESSED / ds / "ingest.json"),
             str(REPORTS / "figures" / f"data-{ds}.png"),
         ]
-    candidates = [p for kind in REPORT_RESULTS.values() for p in kind]
+    candidates = [
+        str(p).replace("{dataset}", ds)
+        for kind, paths in REPORT_RESULTS.items()
+        for p in paths
+        for ds in (DISCOVERY.of_kind(kind) if "{dataset}" in str(p) else [""])
+    ]
     design = [str(p) for p in design_outputs_if_available(wildcards)]
     return (
         files
@@ -244,7 +274,9 @@ def benchmark_results_input():
     """The committed benchmark of the diagnosis (config benchmark_results) and its
     figure, when they exist: the validation report shows them, and reproduce_all
     never waits on the benchmark (docs/benchmark-diagnosis.md)."""
-    path = Path(config.get("benchmark_results") or "benchmarks/results/diagnosis_mc.json")
+    path = Path(
+        config.get("benchmark_results") or "benchmarks/results/diagnosis_mc.json"
+    )
     figure = path.with_name(f"{path.stem}_confusion.png")
     return [str(p) for p in (path, figure) if p.is_file()]
 

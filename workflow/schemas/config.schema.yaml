@@ -16,6 +16,15 @@ properties:
     type: string
     default: reports
     description: Where tables, figures, diagnosis.json and the PDF reports go.
+  primary_lift_test:
+    type: string
+    default: ""
+    description: >-
+      Id of the lift-test dataset whose results are the prototype's: reports/diagnosis.json
+      (its "dataset" key names it), identified/transient.json and the parameters of
+      identified/leakage.json, and whose characterization picks the primary motor and
+      pump datasets. Empty: the first lift test in raw_dir by name. Every lift test still
+      gets its own reports/diagnosis/<id>.json and identified/<stage>/<id>.json.
   max_file_mb:
     type: number
     exclusiveMinimum: 0

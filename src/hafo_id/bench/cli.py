@@ -25,18 +25,32 @@ from pathlib import Path
 from hafo_id.bench.truth import Effects, write_truth
 
 
+def _truth(cls, truth: dict, what: str):
+    """``cls(**truth)``, refusing a key ``cls`` does not have with the keys it has."""
+    known = [f.name for f in fields(cls)]
+    unknown = sorted(set(truth) - set(known))
+    if unknown:
+        raise SystemExit(f"--truth: unknown key(s) {unknown}; {what} takes {known}")
+    try:
+        return cls(**truth)
+    except (TypeError, ValueError) as exc:
+        raise SystemExit(f"--truth: {exc}") from None
+
+
 def _dyno(seed: int, dataset_id: str, truth: dict, effects: Effects):
     from hafo_id.bench.dynamometer import record_dynamometer
     from hafo_id.bench.truth import MotorTruth
 
-    return record_dynamometer(MotorTruth(**truth), seed=seed, dataset_id=dataset_id, effects=effects)
+    motor = _truth(MotorTruth, truth, "the dynamometer's motor (MotorTruth)")
+    return record_dynamometer(motor, seed=seed, dataset_id=dataset_id, effects=effects)
 
 
 def _pump(seed: int, dataset_id: str, truth: dict, effects: Effects):
     from hafo_id.bench.pump_stand import record_pump_stand
     from hafo_id.bench.truth import PumpTruth
 
-    return record_pump_stand(PumpTruth(**truth), seed=seed, dataset_id=dataset_id, effects=effects)
+    pump = _truth(PumpTruth, truth, "the pump stand's pump (PumpTruth)")
+    return record_pump_stand(pump, seed=seed, dataset_id=dataset_id, effects=effects)
 
 
 def _lift(seed: int, dataset_id: str, truth: dict, effects: Effects):
@@ -79,6 +93,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         p.add_argument("--truth", default=None, help="truth overrides: a JSON object or @file.json")
         p.add_argument("--truth-out", default=None, help="write the truth document here (JSON)")
         p.add_argument("--no-effect", action="append", default=[], choices=effect_names, help="switch an effect off (repeatable)")
+        p.add_argument("--force", action="store_true",
+                       help="overwrite the dataset folder OUT/ID if it exists")
     r = sub.add_parser("reference", help="write the bundled reference datasets and their truth")
     r.add_argument("--out", default="data/raw")
     r.add_argument("--truth-dir", default="tests/truth")
@@ -87,9 +103,18 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
 def _overrides(text: str | None) -> dict:
     if not text:
         return {}
+    where = "--truth"
     if text.startswith("@"):
-        text = Path(text[1:]).read_text(encoding="utf-8")
-    value = json.loads(text)
+        where = f"--truth file {text[1:]}"
+        try:
+            text = Path(text[1:]).read_text(encoding="utf-8")
+        except OSError as exc:
+            raise SystemExit(f"{where}: cannot read it ({exc.strerror})") from None
+    try:
+        value = json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise SystemExit(f"{where} is not valid JSON: {exc.msg} at line {exc.lineno}, column {exc.colno} "
+                         """(write an object such as '{"current_limit": 3.5}')""") from None
     if not isinstance(value, dict):
         raise SystemExit("--truth must be a JSON object")
     return value
@@ -106,6 +131,10 @@ def run(args: argparse.Namespace) -> int:
         return 0
     if not re.fullmatch(r"[a-z0-9_-]+", args.id):
         raise SystemExit(f"dataset id {args.id!r}: use lowercase letters, digits, - and _")
+    target = Path(args.out) / args.id
+    if target.exists() and not args.force:
+        raise SystemExit(f"{target} already exists; hafo-id bench does not overwrite a recorded "
+                         "dataset (give another --id, remove the folder, or add --force)")
     fn, _ = BENCHES[args.bench]
     effects = Effects(**{n: False for n in args.no_effect})
     rec = fn(args.seed, args.id, _overrides(args.truth), effects)

@@ -251,8 +251,15 @@ def identify_leakage(datasets: list[Dataset], pump_docs: dict[str, dict],
 
     ``pump_docs`` maps each lift dataset id to the identified pump document of the
     pump that characterised it.  Returns the ``identified/leakage.json`` document,
-    the per-run table and the per-speed table (mean over loads).
+    the per-run table and the per-speed table (mean over loads, with the dataset's id:
+    the workflow runs one lift-test dataset at a time, because rigs of different
+    hardware are never averaged together).
     """
+    ids = sorted({ds.id for ds in datasets})
+    if len(ids) > 1:
+        raise IdentificationError(
+            f"the leakage areas are identified one lift-test dataset at a time, got {ids}: "
+            "rigs of different hardware are never averaged together")
     rows, flags = [], []
     for ds in datasets:
         if ds.kind != "lift_test":
@@ -287,7 +294,7 @@ def identify_leakage(datasets: list[Dataset], pump_docs: dict[str, dict],
         )
     table = pd.DataFrame(rows)
     by_speed = (
-        table.groupby("speed_command_rpm")
+        table.groupby(["dataset", "speed_command_rpm"])
         .agg(orifice_area_m2=("orifice_area_m2", "mean"), n_runs=("orifice_area_m2", "size"),
              orifice_area_std_m2=("orifice_area_m2", "std"),
              common_var=("orifice_area_common_var", "mean"))
@@ -331,7 +338,7 @@ def identify_leakage(datasets: list[Dataset], pump_docs: dict[str, dict],
          "motor_speed_rad_s", "motor_speed_source", "q_pump_m3_s", "q_leak_m3_s",
          "window_start_s", "window_end_s", "pump_flow_clipped"]
     ]
-    return doc, per_run, by_speed[["speed_command_rpm", "orifice_area_m2", "n_runs",
+    return doc, per_run, by_speed[["dataset", "speed_command_rpm", "orifice_area_m2", "n_runs",
                                    "orifice_area_stderr_m2"]]
 
 

@@ -295,12 +295,20 @@ class Results:
             self._note(path)
         return doc
 
-    def diagnosis(self) -> dict | None:
-        path = self.reports / "diagnosis.json"
-        doc = _read_json(path)
-        if doc is not None:
-            self._note(path)
-        return doc
+    def diagnosis(self, dataset: str | None = None) -> dict | None:
+        """``diagnosis.json`` (the primary lift test's); for one dataset its own
+        ``diagnosis/<dataset>.json`` when the pipeline wrote one, else ``diagnosis.json``
+        (whose ``dataset`` key says whose it is)."""
+        paths = [self.reports / "diagnosis.json"]
+        if dataset is not None:
+            paths.insert(0, self.reports / "diagnosis" / f"{dataset}.json")
+        for path in paths:
+            doc = _read_json(path)
+            if doc is not None:
+                self._note(path)
+                doc["_file"] = str(path.relative_to(self.reports))
+                return doc
+        return None
 
     def _note(self, path: Path) -> None:
         for base, label in ((self.processed, "processed"), (self.reports, "reports")):
@@ -579,23 +587,27 @@ def _stage_tables(res: Results, name: str, ds_filter: str | None) -> list[dict]:
         by_speed = res.table("leakage_areas_by_speed.csv")
         if rows is not None:
             sel = [r for r in rows if ds_filter is None or r.get("dataset") == ds_filter]
-            mean = {(_float(r["speed_command_rpm"])): r for r in (by_speed or [])}
+            # the mean of the run's own dataset (a table from before it named its dataset: by speed)
+            mean = {(r.get("dataset"), _float(r["speed_command_rpm"])): r for r in (by_speed or [])}
             body = []
-            for r in sorted(sel, key=lambda r: (-(_float(r["speed_command_rpm"]) or 0), -(_float(r["load_lbf"]) or 0))):
+            for r in sorted(sel, key=lambda r: (r.get("dataset", ""), -(_float(r["speed_command_rpm"]) or 0),
+                                                -(_float(r["load_lbf"]) or 0))):
                 sp = _float(r["speed_command_rpm"])
-                m = mean.get(sp)
-                body.append([fmt_int(sp), fmt_int(r["load_lbf"]), r.get("run", ""),
+                m = mean.get((r.get("dataset"), sp)) or mean.get((None, sp))
+                body.append([r.get("dataset", ""), fmt_int(sp), fmt_int(r["load_lbf"]), r.get("run", ""),
                              _n(_float(r["orifice_area_m2"]), "m2"),
                              _n(_float(m["orifice_area_m2"]), "m2") if m else "—"])
-            out.append({"header": ["speed (rpm)", "load (lbf)", "run", "orifice area", "simulation area"],
-                        "rows": body, "align": ["right", "right", "left", "right", "right"],
+            out.append({"header": ["dataset", "speed (rpm)", "load (lbf)", "run", "orifice area",
+                                   "simulation area"],
+                        "rows": body, "align": ["left", "right", "right", "left", "right", "right"],
                         "caption": "Table 2.4 reproduced: leakage orifice area per lift run (eq. 2.24) and "
                                    "the mean over loads at each commanded speed used by the simulation "
                                    "(tables/leakage_areas.csv, tables/leakage_areas_by_speed.csv)."})
         elif by_speed is not None:
-            out.append({"header": ["speed (rpm)", "simulation area", "runs"],
-                        "rows": [[fmt_int(r["speed_command_rpm"]), _n(_float(r["orifice_area_m2"]), "m2"),
-                                  fmt_int(r["n_runs"])] for r in by_speed],
+            sel = [r for r in by_speed if ds_filter is None or r.get("dataset") in (None, ds_filter)]
+            out.append({"header": ["dataset", "speed (rpm)", "simulation area", "runs"],
+                        "rows": [[r.get("dataset", ""), fmt_int(r["speed_command_rpm"]),
+                                  _n(_float(r["orifice_area_m2"]), "m2"), fmt_int(r["n_runs"])] for r in sel],
                         "caption": "Mean leakage orifice area by commanded speed (Table 2.4)."})
     elif name == "pump":
         rows = res.table("pump_points.csv")
@@ -620,10 +632,29 @@ def _stage_tables(res: Results, name: str, ds_filter: str | None) -> list[dict]:
     return out
 
 
+def _stage_sections(res: Results, name: str, doc: dict | None, ds_filter: str | None,
+                    build_dir: Path, stems: dict[str, dict[str, Path]], known_ids: list[str]) -> list[dict]:
+    """The sections of a stage: one, or in the validation report one per dataset when
+    the stage ran on several (its combined document holds only the primary's
+    parameters; every dataset's own document is under ``by_dataset``)."""
+    per_dataset = sorted((doc or {}).get("by_dataset") or {})
+    if ds_filter is not None or len(per_dataset) < 2:
+        return [_stage_section(res, name, doc, ds_filter, build_dir, stems, known_ids)]
+    out = []
+    for ds in per_dataset:
+        own = res.stage(name, ds)
+        if own is None or own.get("datasets") != [ds]:
+            own = dict(doc["by_dataset"][ds])
+        out.append(_stage_section(res, name, own, ds, build_dir, stems, known_ids,
+                                  f"{STAGES[name]['title']} of {ds} — identified/{name}/{ds}.json"))
+    return out
+
+
 def _stage_section(res: Results, name: str, doc: dict | None, ds_filter: str | None,
-                   build_dir: Path, stems: dict[str, dict[str, Path]], known_ids: list[str]) -> dict:
+                   build_dir: Path, stems: dict[str, dict[str, Path]], known_ids: list[str],
+                   title: str | None = None) -> dict:
     spec = STAGES[name]
-    title = f"{spec['title']} — identified/{name}.json"
+    title = title or f"{spec['title']} — identified/{name}.json"
     base = {"name": name, "title": title, "ran": doc is not None, "figures": [],
             "figures_not_embedded": [], "flags": [], "tables": []}
     if doc is None:
@@ -672,7 +703,7 @@ def _figures_for(stage: str, stems: dict[str, dict[str, Path]], ds_filter: str |
     for stem, files in stems.items():
         if Path(stem).name.startswith("data-") or figure_stage(stem) != stage:
             continue
-        named = [d for d in known_ids if d in stem]
+        named = _named_ids(stem, known_ids)
         if ds_filter is not None and named and ds_filter not in named:
             continue
         src = files.get("png") or files.get("svg")
@@ -681,6 +712,13 @@ def _figures_for(stage: str, stems: dict[str, dict[str, Path]], ds_filter: str |
             continue
         figs.append(_stage_figure(src, build_dir, figure_caption(stem, files)))
     return figs, missing
+
+
+def _named_ids(stem: str, known_ids: list[str]) -> list[str]:
+    """The dataset ids a figure's file name holds (``lift-a`` is not named by a
+    stem of ``lift-a-2``)."""
+    named = [d for d in known_ids if d in stem]
+    return [d for d in named if not any(d != o and d in o for o in named)]
 
 
 def _thresholds(config: dict) -> dict[str, float]:
@@ -783,25 +821,27 @@ def _metrics_section(res: Results, config: dict, ds_filter: str | None) -> dict:
     metrics = [m for m in METRICS if m in rows[0]]
     th_rows = [[METRICS[m][0], _code(m), _n(th.get(m), METRICS[m][1]) if m in th else {"em": "no threshold set"}]
                for m in metrics]
-    groups: dict[tuple[str, str], list[dict]] = {}
+    # means per dataset: rigs of different hardware are never averaged together
+    groups: dict[tuple[str, str, str], list[dict]] = {}
     for r in rows:
-        groups.setdefault((r.get("model", ""), r.get("split", "")), []).append(r)
-    order = sorted(groups, key=lambda k: (k[0] != "baseline", k[0], k[1] != "train", k[1]))
+        groups.setdefault((r.get("dataset", ""), r.get("model", ""), r.get("split", "")), []).append(r)
+    order = sorted(groups, key=lambda k: (k[0], k[1] != "baseline", k[1], k[2] != "train", k[2]))
     summary = []
     for key in order:
-        cells: list = [key[0], key[1], fmt_int(len(groups[key]))]
+        cells: list = [key[0], key[1], key[2], fmt_int(len(groups[key]))]
         for m in metrics:
             cells.append(_checked(_mean_abs(groups[key], m), METRICS[m][1], th.get(m)))
         summary.append(cells)
-    hdr = ["model", "split", "runs"] + [METRIC_SHORT.get(m, m) for m in metrics]
+    hdr = ["dataset", "model", "split", "runs"] + [METRIC_SHORT.get(m, m) for m in metrics]
     run_rows = []
-    for r in sorted(rows, key=lambda r: (r.get("run", ""), r.get("model", "") != "baseline")):
-        cells = [r.get("run", ""), r.get("model", ""), r.get("split", "")]
+    for r in sorted(rows, key=lambda r: (r.get("dataset", ""), r.get("run", ""),
+                                         r.get("model", "") != "baseline")):
+        cells = [r.get("dataset", ""), r.get("run", ""), r.get("model", ""), r.get("split", "")]
         for m in metrics:
             v = _float(r.get(m))
             cells.append(_checked(v, METRICS[m][1], th.get(m)))
         run_rows.append(cells)
-    rhdr = ["run", "model", "split"] + [METRIC_SHORT.get(m, m) for m in metrics]
+    rhdr = ["dataset", "run", "model", "split"] + [METRIC_SHORT.get(m, m) for m in metrics]
     verdict = metrics_verdict(rows, th)
     return {
         "ran": True,
@@ -812,10 +852,11 @@ def _metrics_section(res: Results, config: dict, ds_filter: str | None) -> dict:
                              "align": ["left", "left", "right"],
                              "caption": "Thresholds (configuration key report.thresholds)."},
         "summary_table": {"header": hdr, "rows": summary,
-                          "align": ["left", "left"] + ["right"] * (len(hdr) - 2),
-                          "caption": "Mean magnitude of each metric per model and split, against the thresholds."},
+                          "align": ["left", "left", "left"] + ["right"] * (len(hdr) - 3),
+                          "caption": "Mean magnitude of each metric per dataset, model and split, against "
+                                     "the thresholds."},
         "runs_table": {"header": rhdr, "rows": run_rows,
-                       "align": ["left", "left", "left"] + ["right"] * (len(rhdr) - 3),
+                       "align": ["left", "left", "left", "left"] + ["right"] * (len(rhdr) - 4),
                        "caption": "Every run (tables/validation_metrics.csv)."},
         "verdict": verdict,
     }
@@ -838,12 +879,15 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
     if ds_kind is not None and ds_kind != "lift_test":
         return {"ran": False, "not_run": ["The diagnosis concerns the transient lift-test model; it does not "
                                           f"apply to a {ds_kind} dataset."]}
-    doc = res.diagnosis()
+    doc = res.diagnosis(ds_filter)
     if doc is None:
         return {"ran": False, "not_run": ["The diagnosis has not run: diagnosis.json does not exist, so "
                                           "nothing is said here about residuals or effects."]}
-    if ds_filter is not None and doc.get("datasets") and ds_filter not in doc["datasets"]:
-        return {"ran": False, "not_run": [f"The diagnosis ran on {', '.join(doc['datasets'])}, not on {ds_filter}."]}
+    whose = doc.get("dataset") or (ds_filter if doc["_file"] == f"diagnosis/{ds_filter}.json" else None)
+    if ds_filter is not None and whose != ds_filter:
+        return {"ran": False, "not_run": [
+            f"There is no diagnosis of {ds_filter}: diagnosis/{ds_filter}.json does not exist, and "
+            f"diagnosis.json is the diagnosis of {whose or 'a dataset it does not name'}."]}
     base = doc.get("baseline") or {}
     final = doc.get("final") or {}
     bm, fm = base.get("metrics") or {}, final.get("metrics") or {}
@@ -932,6 +976,8 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
         unexplained = [["diagnosis.json records nothing on what stays unexplained."]]
     return {
         "ran": True,
+        "dataset": whose or "",
+        "file": doc["_file"],
         "residual": residual,
         "candidates_intro": ["Each candidate effect of the library was added to the baseline and fitted on the "
                              "training runs; it is judged on the held-out runs (relative improvement of the "
@@ -982,7 +1028,7 @@ def _pct(x: Any) -> float | None:
 
 
 def _limitations(stages: dict[str, dict | None], stage_sections: list[dict], metrics: dict,
-                 diagnosis: dict, infos: dict[str, dict]) -> dict:
+                 diagnoses: list[dict], infos: dict[str, dict]) -> dict:
     run: list[list] = []
     for s in stage_sections:
         if not s["ran"]:
@@ -992,11 +1038,13 @@ def _limitations(stages: dict[str, dict | None], stage_sections: list[dict], met
                         "should not be used without review."])
     if not metrics.get("ran"):
         run.append(metrics["not_run"])
-    if not diagnosis.get("ran"):
-        run.append(diagnosis["not_run"])
-    elif diagnosis.get("unexplained") and diagnosis["unexplained"][0][0].startswith("Something"):
-        run.append(["The final model leaves a systematic remainder (see the diagnosis); its predictions carry "
-                    "that error."])
+    for diagnosis in diagnoses:
+        of = f" of {diagnosis['dataset']}" if len(diagnoses) > 1 and diagnosis.get("dataset") else ""
+        if not diagnosis.get("ran"):
+            run.append(diagnosis["not_run"])
+        elif diagnosis.get("unexplained") and diagnosis["unexplained"][0][0].startswith("Something"):
+            run.append([f"The final model{of} leaves a systematic remainder (see the diagnosis); its "
+                        "predictions carry that error."])
     n_warn = sum(len(i.get("warnings", [])) for i in infos.values())
     if n_warn:
         run.append([f"Ingestion raised {n_warn} warning(s) on the raw data (listed in the data overview)."])
@@ -1037,15 +1085,20 @@ def _assemble(res: Results, ids: list[str], config: dict, title: str, subtitle: 
     stages = {n: res.stage(n, ds_filter) for n in stage_names}
     stems = res.figure_stems()
     known_ids = res.dataset_ids() or ids
-    stage_sections = [_stage_section(res, n, stages[n], ds_filter, build_dir, stems, known_ids)
-                      for n in stage_names]
+    stage_sections = [sec for n in stage_names
+                      for sec in _stage_sections(res, n, stages[n], ds_filter, build_dir, stems, known_ids)]
     ds_kind = infos[ds_filter]["kind"] if ds_filter else None
     metrics = (_metrics_section(res, config, ds_filter) if ds_kind in (None, "lift_test")
                else {"ran": False, "not_run": [f"Validation metrics concern the lift tests; a {ds_kind} "
                                                "dataset has none."]})
-    diagnosis = _diagnosis_section(res, ds_kind, ds_filter)
+    if ds_filter is None:  # every lift test's own diagnosis, else the primary's diagnosis.json
+        lifts = [ds for ds in ids if infos[ds]["kind"] == "lift_test"
+                 and (res.reports / "diagnosis" / f"{ds}.json").is_file()]
+        diagnoses = [_diagnosis_section(res, None, ds) for ds in lifts] or [_diagnosis_section(res, None, None)]
+    else:
+        diagnoses = [_diagnosis_section(res, ds_kind, ds_filter)]
     diag_figs, diag_missing = _figures_for("diagnosis", stems, ds_filter, known_ids, build_dir)
-    if diagnosis["ran"]:
+    if any(g["ran"] for g in diagnoses):
         stage_sections.append({"name": "diagnosis", "title": "Diagnosis — diagnosis.json", "ran": True,
                                "figures": diag_figs, "figures_not_embedded": diag_missing, "flags": [],
                                "tables": [], "figure_only": True})
@@ -1072,8 +1125,8 @@ def _assemble(res: Results, ids: list[str], config: dict, title: str, subtitle: 
         "figures_intro": ["Every figure of the figures folder that belongs to a stage that applies here, with "
                           "its caption; they compare model and measurement as in §3.3–3.4 of the reference thesis."],
         "metrics": metrics,
-        "diagnosis": diagnosis,
-        "limitations": _limitations(stages, stage_sections, metrics, diagnosis, infos),
+        "diagnoses": diagnoses,
+        "limitations": _limitations(stages, stage_sections, metrics, diagnoses, infos),
         # the benchmark of the diagnosis belongs to the validation report only
         "benchmark": _benchmark_section(config, build_dir) if ds_filter is None else None,
         "design": (_design_section(res) if ds_filter is None or ds_kind == "gait"

@@ -193,19 +193,24 @@
 
 // ---------------------------------------------------------------- diagnosis
 = Diagnosis
-#let g = d.diagnosis
-#if not g.ran { note(para(g.not_run)) } else [
-  == What the residual was
-  #for s in g.residual { par(para(s)) }
-  == Candidate effects
-  #para(g.candidates_intro)
-  #tbl(g.candidates_table)
-  == Selected effects and the error they removed
-  #for s in g.selected { par(para(s)) }
-  #tbl(g.before_after_table)
-  #if g.steps_table != none { tbl(g.steps_table) }
-  == What stays unexplained
-  #for s in g.unexplained { par(para(s)) }
+// one diagnosis per lift-test dataset (diagnosis/<id>.json); with several, each under its dataset
+#let many = d.diagnoses.len() > 1
+#let dl = if many { 3 } else { 2 }
+#for g in d.diagnoses [
+  #if many [== Diagnosis of #g.at("dataset", default: "") — #raw(g.at("file", default: ""))]
+  #if not g.ran { note(para(g.not_run)) } else [
+    #heading(level: dl)[What the residual was]
+    #for s in g.residual { par(para(s)) }
+    #heading(level: dl)[Candidate effects]
+    #para(g.candidates_intro)
+    #tbl(g.candidates_table)
+    #heading(level: dl)[Selected effects and the error they removed]
+    #for s in g.selected { par(para(s)) }
+    #tbl(g.before_after_table)
+    #if g.steps_table != none { tbl(g.steps_table) }
+    #heading(level: dl)[What stays unexplained]
+    #for s in g.unexplained { par(para(s)) }
+  ]
 ]
 
 // ---------------------------------------------------------------- benchmark
