@@ -171,6 +171,9 @@ def populate(root: Path, with_transient: bool = True, with_diagnosis: bool = Tru
             "Piston velocity at 800 rpm commanded, model and measurement (test fixture).")
     _figure(figs / "pump_efficiency.png")
     _figure(figs / "transient_pressure_lift-example.png", "Rod-side pressure, lift-example (test fixture).")
+    for rpm in (1400, 2000, 800):  # written out of order: the report orders them by speed
+        _figure(figs / f"validation-velocity-lift-example-{rpm}rpm.png", f"Velocity fixture at {rpm} rpm.")
+    _figure(figs / "design" / "fig3_3_pump.png")  # no caption file: the writer's caption is used
     return processed, reports
 
 
@@ -221,7 +224,7 @@ def test_figure_stage_from_file_names():
 
 
 # ---------------------------------------------------------------- the PDFs
-SECTIONS = ["Provenance", "Data overview", "Identified parameters", "Comparison figures",
+SECTIONS = ["The answer", "Data overview", "Identified parameters", "Comparison figures",
             "Validation metrics", "Diagnosis", "Design", "Limitations"]
 
 
@@ -240,22 +243,117 @@ def test_reports_exist_open_and_have_sections(built):
         "lift-example.pdf", "dyno-example.pdf", "gait-example.pdf"}
 
 
+def _appendix(path: Path) -> str:
+    """The text of the provenance appendix (from its heading to the end)."""
+    text = pdf_text(path)
+    i = text.rfind("Provenance and configuration")
+    assert i > text.find("Limitations") > 0, "the provenance appendix must follow the limitations"
+    return text[i:]
+
+
 @pytest.mark.slow
-def test_first_page_is_provenance(built):
+def test_provenance_is_an_appendix(built):
+    """Issue #17 item 4: hashes and configuration go to an appendix, not page 1."""
     reader = pypdf.PdfReader(built["validation"])
-    first = reader.pages[0].extract_text()
-    assert "Provenance" in first
+    first = squash(reader.pages[0].extract_text())
+    appendix = _appendix(built["validation"])
     for ds in ("dyno-example", "pump-example", "lift-example", "gait-example"):
-        assert ds in first
-    text = squash(pdf_text(built["validation"]))
+        assert ds in appendix
+    flat = squash(appendix)
     for ds in ("dyno-example", "lift-example", "gait-example"):
         info = json.loads((built["processed"] / ds / "ingest.json").read_text())
         for h in info["raw_sha256"].values():
-            assert h in text
-    assert "0.1.0" in first
-    assert "velocity_nrmse:0.2" in squash(first)  # the configuration dump
-    assert re.search(r"Build date\s*\d{4}-\d\d-\d\d", first)
-    assert re.search(r"Git commit\s*([0-9a-f]{40}|not a git checkout)", first)
+            assert h in flat and h not in first
+    assert "0.1.0" in appendix
+    assert "velocity_nrmse:0.2" in flat and "velocity_nrmse:0.2" not in first  # the configuration dump
+    assert re.search(r"Build date\s*\d{4}-\d\d-\d\d", appendix)
+    assert re.search(r"Git commit\s*([0-9a-f]{40}|not a git checkout)", appendix)
+
+
+@pytest.mark.slow
+def test_first_page_leads_with_the_answer(built):
+    """Page 1: the verdict, the error before and after, the selected effects with their
+    intervals, what stays unexplained, what to record next."""
+    for key in ("validation", "lift"):
+        first = squash(pypdf.PdfReader(built[key]).pages[0].extract_text())
+        assert "Theanswer" in first and "Verdict" in first
+        assert "Finalmodelontheheld-out(validation)runs:3of3" in first
+        for m in ("velocity_nrmse", "pressure_nrmse"):
+            assert fmt_text(fmt(DIAGNOSIS["baseline"]["metrics"][m])) in first
+            assert fmt_text(fmt(DIAGNOSIS["final"]["metrics"][m])) in first
+        f = DIAGNOSIS["candidates"][0]["parameters"]["F_coulomb_N"]
+        lo, hi = f["value"] - 1.96 * f["stderr"], f["value"] + 1.96 * f["stderr"]
+        assert f"F_coulomb_N{fmt_text(fmt(f['value']))}±{fmt_text(fmt(f['stderr']))}" in first
+        assert f"[{fmt_text(fmt(lo))},{fmt_text(fmt(hi))}]" in first
+        assert squash(DIAGNOSIS["unexplained"]["description"]) in first
+        assert "Whattorecordnext" in first
+        assert "recordsnotrustjudgement" in first  # the fixture has no 'trust'
+
+
+def test_record_next_from_advice_rivals_and_channels():
+    from hafo_id.report.build import _record_next, plain_text
+
+    assert plain_text(_record_next({"advice": ["record the cap-side pressure"]})[0]) == \
+        "record the cap-side pressure."
+    words = [plain_text(s) for s in _record_next({
+        "rivals": [{"effects": ["seal_friction", "laminar_leakage"], "reason": "both pass"}],
+        "channels_note": "recorded but not used by the diagnosis yet: current"})]
+    assert words[0].startswith("Record what tells seal_friction from laminar_leakage apart")
+    assert words[1] == "Use what is already recorded: recorded but not used by the diagnosis yet: current."
+    assert not any(re.search(r"\d", w) for w in words[:1])  # no number is made up
+
+
+@pytest.mark.slow
+def test_fit_table_in_the_manner_of_lmfit(built):
+    text = squash(pdf_text(built["validation"]))
+    assert "parameterstartboundsvalue±std.errorrel.errorunitnoteFLAG" in text
+    # resistance 0.6214 ± 0.0123: relative error 1.98 %; no start or bounds recorded: —
+    assert f"resistance——{fmt_text(fmt(0.6214))}±{fmt_text(fmt(0.0123))}{fmt_text(fmt(100 * 0.0123 / 0.6214))}%Ω" \
+        in text
+    assert "datapoints(n_data)42" in text and "effectivedatapoints(n_eff)—" in text
+
+
+@pytest.mark.slow
+def test_figures_by_speed_and_design_figures_in_design(built):
+    text = pdf_text(built["validation"])
+    pos = [text.find(f"Velocity fixture at {rpm} rpm") for rpm in (800, 1400, 2000)]
+    assert all(p > 0 for p in pos) and pos == sorted(pos), pos
+    design = text.rfind("Design")
+    cap = text.find("Fig 3.3 — pressure and flow out of the pump")
+    assert cap > text.find("7 Design") > 0 and cap < text.find("8 Limitations"), (cap, design)
+    assert "Fig3 3 pump" not in text and "Fig pump" not in text
+
+
+def test_figure_text_is_at_least_7_pt_at_print_size(tmp_path):
+    from matplotlib.figure import Figure
+    from PIL import Image
+
+    from hafo_id.report import style
+    from hafo_id.report.build import _stage_figure
+
+    fig = Figure(figsize=(11.0, 4.0))
+    axes = fig.subplots(1, 3)
+    for ax in axes:
+        ax.plot([0, 1], [0, 1], label="a legend")
+        ax.set_xlabel("time (s)", fontsize=5)
+        ax.legend(fontsize="x-small")
+    style.save(fig, tmp_path / "wide", caption="A wide test figure.")
+    placed = _stage_figure(tmp_path / "wide.png", tmp_path, "c")
+    assert placed["print_min_font_pt"] >= 7.0
+    with Image.open(tmp_path / "wide.png") as im:
+        assert im.text["Description"] == "A wide test figure."
+        assert im.size[0] / im.info["dpi"][0] <= style.PRINT_WIDTH_IN + 0.01
+
+
+def test_units_of_column_names_and_no_noise_in_differences():
+    from hafo_id.report.build import _column_unit, _difference_pct
+
+    assert _column_unit("velocity_m_s") == "m/s" and unit_text(_column_unit("velocity_m_s")) == "m/s"
+    assert _column_unit("flow_m3_s") == "m3/s" and _column_unit("motor_speed_rad_s") == "rad/s"
+    assert _column_unit("pressure_rod_Pa") == "Pa" and _column_unit("torque_Nm") == "N m"
+    assert _column_unit("time_s") == "s" and _column_unit("gait_percent") == "%"
+    assert _difference_pct(-4.4e-16) == 0.0 and fmt(_difference_pct(-4.4e-16)) == "0"
+    assert _difference_pct(0.264) == pytest.approx(26.4)
 
 
 @pytest.mark.slow

@@ -339,10 +339,12 @@ def figure_stage(stem: str) -> str | None:
     """The stage a figure belongs to, from its file name (``pump_efficiency``,
     ``fig3_15_leakage_velocity_800rpm``, ``diagnosis-residuals`` ...), or None."""
     name = Path(stem).name.lower()
+    tokens = re.split(r"[-_.\s/]+", str(stem).lower())
+    if "design" in tokens:  # figures/design/: the design study (Figs 3.2-3.7, optimisation)
+        return "design"
     m = re.match(r"fig(?:ure)?_?(\d+)[_.](\d+)", name)
     if m and f"{m.group(1)}_{m.group(2)}" in THESIS_FIGURE_STAGE:
         return THESIS_FIGURE_STAGE[f"{m.group(1)}_{m.group(2)}"]
-    tokens = re.split(r"[-_.\s/]+", str(stem).lower())
     for t in tokens:
         if t in STAGES:
             return t
@@ -371,11 +373,30 @@ def figure_caption(stem: str, files: dict[str, Path]) -> str:
                     return str(text[key]).strip()
         except Exception:  # noqa: BLE001 - a caption is never worth failing a report
             pass
+    known = _known_caption(Path(stem).name)
+    if known:
+        return known
     words = re.sub(r"[-_]+", " ", Path(stem).name)
     m = re.match(r"fig\s?(\d+) (\d+)\s*(.*)", words)
     if m:
         return f"Comparison as in Fig. {m.group(1)}.{m.group(2)} of the reference thesis: {m.group(3)}."
-    return words[:1].upper() + words[1:] + "."
+    return f"Figure {Path(stem).name} (no caption recorded; the file name is all that says what it shows)."
+
+
+def _known_caption(name: str) -> str | None:
+    """The caption the figure's writer defines for a file name (component and design
+    figures), for a figure file drawn before its writer recorded captions."""
+    from hafo_id.report.figures_components import CAPTIONS
+    from hafo_id.report.figures_design import THESIS_FIGURES
+
+    if name in CAPTIONS:
+        return CAPTIONS[name]
+    if name in THESIS_FIGURES:
+        return THESIS_FIGURES[name][2] + ", over the gait cycle of the gait dataset (design study)."
+    return {"design_pareto": "Battery power against mass of the sampled designs (feasible and not), the "
+                             "Pareto front and the optima (design optimisation).",
+            "design_exploration": "Model exploration of the design space: requirement traces and peak "
+                                  "values across the explored designs."}.get(name)
 
 
 # ---------------------------------------------------------------- sections
@@ -518,24 +539,65 @@ def _overview_caption(info: dict, res: Results, ds: str) -> str:
     return cap
 
 
-def _column_unit(col: str) -> str:
-    from hafo_id.io.units import split_name
+#: SI unit symbols a column name may end in (``<quantity>_<unit>``, ``velocity_m_s``:
+#: the first symbol over the rest, ``m/s``); ``Nm`` is the contract's N m.
+_SI_SYMBOLS = {"m", "m2", "m3", "s", "s2", "rad", "kg", "N", "Nm", "Pa", "V", "A", "W", "Hz", "J",
+               "K", "degC", "ohm", "rev", "percent"}
 
-    parts = split_name(col)
-    if parts is None:
+
+def _column_unit(col: str) -> str:
+    """The SI unit of a column ``<quantity>_<unit>`` as a contract unit string
+    (``velocity_m_s`` -> ``m/s``, ``flow_m3_s`` -> ``m3/s``, ``torque_Nm`` -> ``N m``):
+    the longest run of unit symbols at the end of the name, the first over the rest."""
+    tokens = col.split("_")
+    k = len(tokens)
+    while k > 1 and tokens[k - 1] in _SI_SYMBOLS:
+        k -= 1
+    units = [{"Nm": "N m", "percent": "%"}.get(t, t) for t in tokens[k:]]
+    if not units:
         return ""
-    suffix = parts[1].si_suffix
-    return {"Nm": "N m", "degC": "degC"}.get(suffix, suffix.replace("_", "/"))
+    return units[0] + "".join(f"/{u}" for u in units[1:])
+
+
+def _print_size(path: Path) -> tuple[float | None, float | None]:
+    """``(width_in, smallest_font_pt)`` of a PNG at its own size (pixels over its dpi;
+    the font its writer recorded, ``style.MIN_FONT_KEY``), None where unknown."""
+    if path.suffix.lower() != ".png":
+        return None, None
+    try:
+        from PIL import Image
+
+        with Image.open(path) as im:
+            dpi = (im.info.get("dpi") or (None,))[0]
+            width = im.size[0] / float(dpi) if dpi else None
+            font = _float((getattr(im, "text", {}) or {}).get(_style_key()))
+    except Exception:  # noqa: BLE001 - an unreadable PNG is embedded at the text width
+        return None, None
+    return width, font
+
+
+def _style_key() -> str:
+    from hafo_id.report.style import MIN_FONT_KEY
+
+    return MIN_FONT_KEY
 
 
 def _stage_figure(path: Path, build_dir: Path, caption: str) -> dict | None:
+    """A figure as the template places it: at its own size, scaled down only to the
+    text width; ``print_min_font_pt`` is its smallest text on the page (None: unknown)."""
+    from hafo_id.report.style import PRINT_WIDTH_IN
+
     if not path.is_file():
         return None
     figs = build_dir / "figs"
     figs.mkdir(exist_ok=True)
     target = figs / f"{len(list(figs.iterdir())):03d}-{path.name}"
     shutil.copyfile(path, target)
-    return {"path": str(target.relative_to(build_dir)), "caption": caption}
+    width, font = _print_size(path)
+    scale = min(1.0, PRINT_WIDTH_IN / width) if width else None
+    return {"path": str(target.relative_to(build_dir)), "caption": caption,
+            "width_frac": round(width / PRINT_WIDTH_IN, 4) if scale == 1.0 else 1.0,
+            "print_scale": scale, "print_min_font_pt": font * scale if font and scale else None}
 
 
 def _param_rows(doc: dict) -> list[list]:
@@ -557,8 +619,79 @@ def _param_rows(doc: dict) -> list[list]:
             note = f"{_clipped_note(p)}; {note}" if note else _clipped_note(p)
         if p.get("description"):
             note = f"{note}; {p['description']}" if note else str(p["description"])
-        rows.append([_code(name), _n(value, pm=stderr), unit_text(unit) or "—", note, flag])
+        rows.append([_code(name), _n(_start(p)), _bounds_text(p), _n(value, pm=stderr),
+                     _n(_rel_error(value, stderr), "%"), unit_text(unit) or "—", note, flag])
     return rows
+
+
+def _start(p: dict) -> Any:
+    """A parameter's starting value as its stage recorded it (``init``/``start``), else None."""
+    for key in ("init", "init_value", "start"):
+        if p.get(key) is not None:
+            return p[key]
+    return None
+
+
+def _bounds_text(p: dict) -> str:
+    """``[lower, upper]`` as the stage recorded them; "—" where it did not."""
+    b = p.get("bounds")
+    lo = p.get("lower", p.get("min", b[0] if isinstance(b, list | tuple) and len(b) == 2 else None))
+    hi = p.get("upper", p.get("max", b[1] if isinstance(b, list | tuple) and len(b) == 2 else None))
+    if lo is None and hi is None:
+        return "—"
+    return f"[{fmt_text(fmt(lo))}, {fmt_text(fmt(hi))}]"
+
+
+def _rel_error(value: Any, stderr: Any) -> float | None:
+    v, e = _float(value), _float(stderr)
+    if v is None or e is None or v == 0:
+        return None
+    return 100.0 * abs(e / v)
+
+
+_CORRELATION_FLAG = re.compile(r"^(\S+) and (\S+) correlated \(([+-]?\d*\.?\d+)\)")
+
+
+def _correlations(doc: dict) -> list[tuple[str, str, float]]:
+    """Correlations between fitted parameters: the fit's ``correlations`` (``{"a|b": c}``,
+    ``{"a": {"b": c}}`` or ``[[a, b, c]]``) when the stage wrote them, else those its flags
+    name ("a and b correlated (+0.957)")."""
+    fit = doc.get("fit") or {}
+    raw = fit.get("correlations", doc.get("correlations"))
+    out: list[tuple[str, str, float]] = []
+    if isinstance(raw, dict):
+        for k, v in raw.items():
+            if isinstance(v, dict):
+                out += [(k, k2, float(c)) for k2, c in v.items() if _float(c) is not None and k < k2]
+            elif _float(v) is not None:
+                a, _, b = str(k).partition("|") if "|" in str(k) else str(k).partition(",")
+                out.append((a, b, float(v)))
+    elif isinstance(raw, list):
+        out = [(str(r[0]), str(r[1]), float(r[2])) for r in raw if len(r) == 3 and _float(r[2]) is not None]
+    else:
+        for f in doc.get("flags") or []:
+            m = _CORRELATION_FLAG.match(str(f))
+            if m:
+                out.append((m.group(1), m.group(2), float(m.group(3))))
+    return sorted(out, key=lambda r: -abs(r[2]))
+
+
+def _fit_statistics(doc: dict) -> dict:
+    """The fit statistics of a stage in the manner of lmfit's fit report; "—" for what
+    the stage did not record."""
+    fit = doc.get("fit") or {}
+    params = [p for p in (doc.get("parameters") or {}).values() if isinstance(p, dict)]
+    n_varys = sum(1 for p in params if not p.get("fixed")) if params else None
+    rows = [["fitting method", fit.get("method") or "—"],
+            ["converged", "—" if fit.get("success") is None else ("yes" if fit.get("success") else "NO")],
+            ["function evaluations", fmt_int(fit.get("nfev"))],
+            ["data points (n_data)", fmt_int(fit.get("n_data", fit.get("ndata")))],
+            ["effective data points (n_eff)", _n(fit.get("n_eff"))],
+            ["variables", fmt_int(n_varys)],
+            ["χ²", _n(fit.get("chisqr"))], ["reduced χ²", _n(fit.get("redchi"))],
+            ["AIC", _n(fit.get("aic"))], ["BIC", _n(fit.get("bic"))]]
+    return {"header": ["fit statistic", "value"], "rows": rows, "align": ["left", "left"],
+            "caption": "Fit statistics as the stage recorded them (— where it did not)."}
 
 
 def _clipped_note(p: dict) -> str:
@@ -576,7 +709,8 @@ def _input_rows(doc: dict) -> list[list]:
             continue
         note = "input from an earlier stage" + (", clipped to its physical range: " if p.get("clipped") else ": ")
         note += "; ".join(str(f) for f in p.get("flags") or [])
-        rows.append([_code(name), _n(p.get("value")), unit_text(p.get("unit")) or "—", note, {"flag": "FLAG"}])
+        rows.append([_code(name), "—", "—", _n(p.get("value")), "—", unit_text(p.get("unit")) or "—", note,
+                     {"flag": "FLAG"}])
     return rows
 
 
@@ -684,13 +818,22 @@ def _stage_section(res: Results, name: str, doc: dict | None, ds_filter: str | N
     base["summary"] = summary
     base["flags"] = flags
     base["parameters_table"] = {
-        "header": ["parameter", "value ± std. error", "unit", "note", "FLAG"],
+        "header": ["parameter", "start", "bounds", "value ± std. error", "rel. error", "unit", "note",
+                   "FLAG"],
         "rows": _param_rows(doc) + _input_rows(doc),
-        "align": ["left", "right", "left", "left", "center"],
-        "caption": f"Parameters of the {name} stage (identified/{name}.json): value and standard error; "
-                   "FLAG marks a parameter named in a flag of the fit or clipped to its physical range "
-                   "(the note gives the raw estimate and the value used).",
+        "align": ["left", "right", "right", "right", "right", "left", "left", "center"],
+        "caption": f"Parameters of the {name} stage (identified/{name}.json), as in lmfit's fit report: "
+                   "start and bounds where the stage recorded them (— where it did not), value and "
+                   "standard error, relative error |σ/value|; FLAG marks a parameter named in a flag of "
+                   "the fit or clipped to its physical range (the note gives the raw estimate and the "
+                   "value used).",
     }
+    base["fit_table"] = _fit_statistics(doc)
+    corr = _correlations(doc)
+    base["correlations_table"] = ({
+        "header": ["parameters", "correlation"],
+        "rows": [[f"{a} – {b}", _n(c)] for a, b, c in corr], "align": ["left", "right"],
+        "caption": "Correlations between fitted parameters that the stage recorded."} if corr else None)
     base["tables"] = _stage_tables(res, name, ds_filter)
     figs, missing = _figures_for(name, stems, ds_filter, known_ids, build_dir)
     base["figures"], base["figures_not_embedded"] = figs, missing
@@ -700,7 +843,7 @@ def _stage_section(res: Results, name: str, doc: dict | None, ds_filter: str | N
 def _figures_for(stage: str, stems: dict[str, dict[str, Path]], ds_filter: str | None,
                  known_ids: list[str], build_dir: Path) -> tuple[list[dict], list[str]]:
     figs, missing = [], []
-    for stem, files in stems.items():
+    for stem, files in sorted(stems.items(), key=lambda kv: _natural_key(kv[0])):
         if Path(stem).name.startswith("data-") or figure_stage(stem) != stage:
             continue
         named = _named_ids(stem, known_ids)
@@ -712,6 +855,12 @@ def _figures_for(stage: str, stems: dict[str, dict[str, Path]], ds_filter: str |
             continue
         figs.append(_stage_figure(src, build_dir, figure_caption(stem, files)))
     return figs, missing
+
+
+def _natural_key(stem: str) -> list:
+    """Sort key of a file name with its numbers as numbers (800 rpm before 1400 rpm)."""
+    return [(0, float(t), "") if re.fullmatch(r"\d+(?:\.\d+)?", t) else (1, 0.0, t)
+            for t in re.split(r"(\d+(?:\.\d+)?)", stem) if t]
 
 
 def _named_ids(stem: str, known_ids: list[str]) -> list[str]:
@@ -960,11 +1109,11 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
             words = _metric_words(m)
             line = [f"{words[:1].upper()}{words[1:]} from ", _n(b), " before to ", _n(f), " after"]
             if b and f is not None:
-                line += [" (", _n(100 * (f - b) / b, "%"), ")"]
+                line += [" (", _n(_difference_pct((f - b) / b), "%"), ")"]
             line.append(".")
             sel.append(line)
     ba_rows = [[_metric_words(m), _n(_float(bm.get(m))), _n(_float(fm.get(m))),
-                _n(100 * (_float(fm[m]) - _float(bm[m])) / _float(bm[m]), "%")
+                _n(_difference_pct((_float(fm[m]) - _float(bm[m])) / _float(bm[m])), "%")
                 if _float(bm.get(m)) and _float(fm.get(m)) is not None else "—"]
                for m in dict.fromkeys([*bm, *fm])]
     un = doc.get("unexplained") or {}
@@ -993,7 +1142,86 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
         "unexplained": unexplained,
         "selected_effects": selected,
         "steps_table": _steps_table(doc),
+        "answer": _answer(doc, whose, selected, ba_rows, unexplained),
     }
+
+
+def _answer(doc: dict, whose: str | None, selected: list[str], ba_rows: list, unexplained: list) -> dict:
+    """What the first page says of one diagnosis: whether to trust it, the error before and
+    after, the selected effects with their intervals, what stays unexplained and what to
+    record next -- every number from the diagnosis document."""
+    trust = doc.get("trust")
+    if not isinstance(trust, dict):
+        trust_s = [["diagnosis.json records no trust judgement (", {"code": "trust"}, ")."]]
+    elif trust.get("trusted"):
+        trust_s = [[{"b": "The diagnosis trusts its conclusion"},
+                    ": no nuisance parameter ended on its bound or far from what the lab states."]]
+    else:
+        trust_s = [[{"b": "Do not trust the selection yet: "}, _sentence(r)] for r in trust.get("reasons") or []]
+        trust_s = trust_s or [[{"b": "The diagnosis does not trust its conclusion"}, " (no reason recorded)."]]
+    final_params = (doc.get("final") or {}).get("parameters") or {}
+    accepted = {c.get("effect"): c for c in doc.get("candidates") or [] if c.get("accepted")}
+    rows = []
+    for e in selected:
+        mine = {k.split(".", 1)[1]: v for k, v in final_params.items()
+                if k.startswith(f"{e}.") and isinstance(v, dict)}
+        for k, v in ((accepted.get(e) or {}).get("parameters") or {}).items():
+            if isinstance(v, dict) and (k not in mine or v.get("fixed")):
+                mine.setdefault(k, v)
+        if not mine:
+            rows.append([_code(e), "—", "—", "—", "—"])
+        for k, v in mine.items():
+            val, se = _float(v.get("value")), _float(v.get("stderr"))
+            if v.get("fixed"):
+                interval = "fixed (set from the runs)"
+            elif val is not None and se is not None:
+                interval = f"[{fmt_text(fmt(val - 1.96 * se))}, {fmt_text(fmt(val + 1.96 * se))}]"
+            else:
+                interval = "—"
+            rows.append([_code(e), _code(k), _n(val, pm=None if v.get("fixed") else se), interval,
+                         unit_text(v.get("unit")) or "—"])
+    effects_table = ({"header": ["effect", "parameter", "value ± std. error", "95 % interval (± 1.96 σ)", "unit"],
+                      "rows": rows, "align": ["left", "left", "right", "right", "left"],
+                      "caption": "Selected effects with their fitted parameters (final model of the diagnosis)."}
+                     if rows else None)
+    rivals = [[_sentence(f"{' or '.join(r.get('effects') or [])}: {r.get('reason') or 'no reason recorded'}")]
+              for r in doc.get("rivals") or [] if isinstance(r, dict)]
+    return {"dataset": whose or "", "trust": trust_s, "before_after_table": {
+                "header": ["metric (held-out mean)", "before (baseline)", "after (final)", "change"],
+                "rows": ba_rows, "caption": "Error before and after the selected effects."},
+            "selected": (["Selected effects: ", {"b": ", ".join(selected)}, "."] if selected else
+                         ["No effect was selected: the final model is the baseline."]),
+            "effects_table": effects_table, "unexplained": unexplained, "rivals": rivals,
+            "next": _record_next(doc)}
+
+
+def _record_next(doc: dict) -> list[list]:
+    """What to record next: the diagnosis's ``advice`` when it gives one, else what its
+    ``rivals`` and ``channels_note`` say, in words (no number is made up)."""
+    advice = doc.get("advice")
+    if advice:
+        items = advice if isinstance(advice, list) else [advice]
+        out = []
+        for a in items:
+            if isinstance(a, dict):
+                out.append([_sentence(a.get("text") or a.get("advice") or a.get("record")
+                                      or json.dumps(a, ensure_ascii=False))])
+            else:
+                out.append([_sentence(a)])
+        return out
+    out = []
+    for r in doc.get("rivals") or []:
+        if isinstance(r, dict) and len(r.get("effects") or []) == 2:
+            a, b = r["effects"]
+            out.append(["Record what tells ", {"code": a}, " from ", {"code": b},
+                        " apart: the recorded channels cannot separate them (a channel or an operating "
+                        "point where the two predict different signals)."])
+    if doc.get("channels_note"):
+        out.append(["Use what is already recorded: ", _sentence(doc["channels_note"])])
+    if not out:
+        out.append(["diagnosis.json names nothing further to record (no advice, no rivals, no unused "
+                    "channels)."])
+    return out
 
 
 def _steps_table(doc: dict) -> dict | None:
@@ -1115,6 +1343,9 @@ def _assemble(res: Results, ids: list[str], config: dict, title: str, subtitle: 
     data = {
         "title": title,
         "subtitle": subtitle,
+        "answer": {"verdict": metrics.get("verdict") if metrics.get("ran") else metrics.get("not_run"),
+                   "diagnoses": [{**g["answer"], "many": len(diagnoses) > 1} if g.get("ran")
+                                 else {"not_run": g["not_run"]} for g in diagnoses]},
         "provenance": provenance,
         "data_intro": ["The ingested data: runs, samples and the range of each main channel after "
                        "calibration to SI (processed/<id>/ingest.json and the run parquet files). The "
@@ -1129,7 +1360,8 @@ def _assemble(res: Results, ids: list[str], config: dict, title: str, subtitle: 
         "limitations": _limitations(stages, stage_sections, metrics, diagnoses, infos),
         # the benchmark of the diagnosis belongs to the validation report only
         "benchmark": _benchmark_section(config, build_dir) if ds_filter is None else None,
-        "design": (_design_section(res) if ds_filter is None or ds_kind == "gait"
+        "design": (_design_section(res, build_dir, stems, ds_filter, known_ids)
+                   if ds_filter is None or ds_kind == "gait"
                    else {"ran": False, "not_run": ["The design study concerns the gait dataset."]}),
     }
     # the figures section lists the diagnosis figures after the stages'
@@ -1217,13 +1449,36 @@ def _benchmark_section(config: dict, build_dir: Path) -> dict:
             "notes": [[str(n)] for n in doc.get("notes") or []], "figure": fig}
 
 
-def _design_section(res: Results) -> dict:
-    """The design study (issue: inverse method, optimisation), from its tables."""
+#: a relative difference below this is rounding in the stored numbers, printed as 0
+DIFFERENCE_NOISE = 1e-9
+
+
+def _difference_pct(rel: Any) -> float | None:
+    """A relative difference in percent; 0 when it is floating-point noise (|rel| < 1e-9:
+    two stored values that are the same number up to their last bits)."""
+    v = _float(rel)
+    if v is None:
+        return None
+    return 0.0 if abs(v) < DIFFERENCE_NOISE else 100.0 * v
+
+
+def _design_section(res: Results, build_dir: Path | None = None, stems: dict | None = None,
+                    ds_filter: str | None = None, known_ids: list[str] | None = None) -> dict:
+    """The design study (issue: inverse method, optimisation), from its tables, with the
+    design figures (figures/design/: Figs 3.2-3.7 of the reference thesis, Pareto front)."""
     peaks = res.table("design_peak_requirements.csv")
     summary = res.design_summary()
-    if peaks is None and summary is None:
+    figs: tuple[list, list] = ([], [])
+    if build_dir is not None and stems is not None:
+        figs = _figures_for("design", stems, ds_filter, known_ids or [], build_dir)
+    if peaks is None and summary is None and not any(figs):
         return {"ran": False, "not_run": ["The design stage has not run (no design tables)."]}
-    out: dict[str, Any] = {"ran": True, "paragraphs": [], "tables": []}
+    out: dict[str, Any] = {"ran": True, "paragraphs": [], "tables": [], "figures": figs[0],
+                           "figures_not_embedded": figs[1]}
+    if peaks is None and summary is None:
+        out["paragraphs"].append(["The design tables (tables/design_peak_requirements.csv, "
+                                  "design_optimisation_summary.json) do not exist; only the design "
+                                  "figures are shown."])
     if peaks is not None:
         rows = [[r["comparison"].replace("_", " "), r["configuration"], r["quantity"].replace("_", " "),
                  _n(_float(r["peak_value"]), r["unit"]), fmt_int(r["gait_percent_at_peak"])]
@@ -1249,8 +1504,8 @@ def _design_section(res: Results) -> dict:
             for key, v in vs.items():
                 label, unit = _DESIGN_QUANTITIES.get(key, (key.replace("_", " "), ""))
                 rows.append([label, _n(v.get("value"), unit), _n(v.get("thesis"), unit),
-                             _n(100 * v["relative_difference"], "%") if v.get("relative_difference") is not None
-                             else "—"])
+                             _n(_difference_pct(v["relative_difference"]), "%")
+                             if v.get("relative_difference") is not None else "—"])
             out["tables"].append({"header": ["quantity", "optimum found", "thesis §4.5", "difference"],
                                   "rows": rows, "align": ["left", "right", "right", "right"],
                                   "caption": "Constrained as the thesis was (0.5 in bore, 0.4 cc/rev, 6000 rpm, "

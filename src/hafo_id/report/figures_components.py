@@ -19,6 +19,31 @@ from hafo_id.identify.pump import cluster_pressures, model_flow, model_torque
 from hafo_id.io.units import PSI_PA, RPM_RAD_S
 from hafo_id.report import style
 
+#: file stem -> caption: what each component figure shows (the PNG's Description; the
+#: reports' caption, also for a figure drawn before captions were written)
+CAPTIONS = {
+    "fig_pump_torque_pressure": "Pump shaft torque against outlet pressure at each shaft speed: the pump "
+                                "stand's steady plateaus (markers) and the identified pump model (lines), "
+                                "as Fig. 3.11 of the reference thesis.",
+    "fig_pump_flow_speed": "Pump outlet flow (left) and volumetric efficiency Q / (D w) (right) against "
+                           "shaft speed at each pressure level: plateaus (markers) and the identified "
+                           "model (lines), as Fig. 3.12 of the reference thesis.",
+    "fig_pump_efficiency_power": "Pump total efficiency against hydraulic output power: plateaus "
+                                 "(markers), the identified model at the nominal speed and the mean "
+                                 "efficiencies the stage reports, as Fig. 3.13 of the reference thesis.",
+    "fig_motor_torque_speed": "Motor shaft speed against brake torque at each commanded speed, cw (left) "
+                              "and ccw (right) rotation: dynamometer plateaus (markers) and the identified "
+                              "motor and speed-controller model (lines), as Fig. 3.14 of the reference "
+                              "thesis.",
+    "fig_motor_efficiency": "Motor and speed-controller efficiency w T / (V I) (eq. 2.23) against brake "
+                            "torque at each commanded speed, cw (left) and ccw (right): dynamometer "
+                            "plateaus (markers) and the identified model (lines).",
+}
+
+
+def _save(fig, out: str | Path) -> list[Path]:
+    return style.save(fig, out, caption=CAPTIONS.get(Path(out).name))
+
 
 def _values(doc: dict) -> dict[str, float]:
     return {k: v["value"] for k, v in doc["parameters"].items() if isinstance(v, dict) and v.get("value") is not None}
@@ -40,7 +65,7 @@ def pump_torque_pressure(doc: dict, points: pd.DataFrame, out: str | Path) -> li
     ax.set_ylabel("shaft torque T [N m]")
     ax.set_title("Pump torque versus pressure")
     ax.legend()
-    return style.save(fig, out)
+    return _save(fig, out)
 
 
 def pump_flow_speed(doc: dict, points: pd.DataFrame, out: str | Path) -> list[Path]:
@@ -68,7 +93,7 @@ def pump_flow_speed(doc: dict, points: pd.DataFrame, out: str | Path) -> list[Pa
     ax2.set_xlabel("shaft speed n [rpm]")
     ax2.set_ylabel("volumetric efficiency Q / (D w) [1]")
     ax2.set_title("Volumetric efficiency")
-    return style.save(fig, out)
+    return _save(fig, out)
 
 
 def pump_efficiency_power(doc: dict, points: pd.DataFrame, out: str | Path) -> list[Path]:
@@ -93,7 +118,7 @@ def pump_efficiency_power(doc: dict, points: pd.DataFrame, out: str | Path) -> l
     ax.set_ylim(0.0, 1.0)
     ax.set_title("Pump total efficiency versus output power")
     ax.legend(loc="lower right")
-    return style.save(fig, out)
+    return _save(fig, out)
 
 
 # ------------------------------------------------------------------ motor
@@ -125,7 +150,7 @@ def motor_torque_speed(doc: dict, points: pd.DataFrame, out: str | Path) -> list
     axes[0].set_ylabel("shaft speed n [rpm]")
     axes[0].plot([], [], style.LINESTYLE_MODEL_AFTER, color=style.DATA, label="identified model")
     axes[0].legend(loc="upper center", bbox_to_anchor=(1.05, -0.16), ncol=4)
-    return style.save(fig, out)
+    return _save(fig, out)
 
 
 def motor_efficiency(doc: dict, points: pd.DataFrame, out: str | Path) -> list[Path]:
@@ -151,7 +176,7 @@ def motor_efficiency(doc: dict, points: pd.DataFrame, out: str | Path) -> list[P
     axes[0].set_ylabel("efficiency w T / (V I) [1]")
     axes[0].plot([], [], style.LINESTYLE_MODEL_AFTER, color=style.DATA, label="identified model")
     axes[0].legend(loc="upper center", bbox_to_anchor=(1.05, -0.16), ncol=4)
-    return style.save(fig, out)
+    return _save(fig, out)
 
 
 def all_component_figures(motor: tuple[dict, pd.DataFrame] | None, pump: tuple[dict, pd.DataFrame] | None, out_dir: str | Path) -> list[Path]:

@@ -126,22 +126,28 @@ def save_data_overview(processed_dataset_dir: str | Path, figures_dir: str | Pat
     ``figures_dir/data-<id>.pdf`` and ``.png``; return the two paths."""
     dataset = load_processed(processed_dataset_dir)
     fig = data_overview(dataset)
+    from hafo_id.report import style
+
+    style.fit_for_print(fig)
     figures_dir = Path(figures_dir)
     figures_dir.mkdir(parents=True, exist_ok=True)
     out = []
     for ext, kw in (("pdf", {}), ("png", {"dpi": 200})):
         path = figures_dir / f"data-{dataset.id}.{ext}"
         tmp = path.with_name(f".{path.name}.tmp")
-        fig.savefig(tmp, format=ext, metadata=_metadata(dataset, ext), **kw)
+        fig.savefig(tmp, format=ext, metadata=_metadata(dataset, ext, fig), **kw)
         tmp.replace(path)
         out.append(path)
     return out
 
 
-def _metadata(dataset: Dataset, ext: str) -> dict:
+def _metadata(dataset: Dataset, ext: str, fig: Figure) -> dict:
     title = f"Data overview: {dataset.id}"
     if ext == "png":
-        return {"Title": title, "Description": overview_caption(dataset)}
+        from hafo_id.report import style
+
+        return {"Title": title, "Description": overview_caption(dataset),
+                style.MIN_FONT_KEY: f"{style.smallest_font_pt(fig):.2f}"}
     return {"Title": title, "Subject": overview_caption(dataset), "CreationDate": None}
 
 

@@ -143,13 +143,20 @@ def component_figure(
     return fig
 
 
-def save_figure(fig: Figure, stem: str | Path, dpi: int = 150) -> list[Path]:
-    """Write ``<stem>.pdf`` and ``<stem>.png``; returns the paths."""
+def save_figure(fig: Figure, stem: str | Path, dpi: int = 150, caption: str | None = None) -> list[Path]:
+    """Write ``<stem>.pdf`` and ``<stem>.png`` fitted for print (``report.style``);
+    ``caption`` (or the thesis figure's title) goes into the PNG's ``Description``.
+    Returns the paths."""
+    from hafo_id.report import style
+
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
+    style.fit_for_print(fig)
+    if caption is None and stem.name in THESIS_FIGURES:
+        caption = THESIS_FIGURES[stem.name][2]
     pdf, png = stem.with_suffix(".pdf"), stem.with_suffix(".png")
     fig.savefig(pdf, metadata={"CreationDate": None, "ModDate": None})
-    fig.savefig(png, dpi=dpi, metadata={"Software": None})
+    fig.savefig(png, dpi=dpi, metadata=style.png_metadata(fig, caption))
     return [pdf, png]
 
 

@@ -187,7 +187,7 @@ def plot_validation_speed(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis
                         ha="center", va="center", transform=axes[0, 0].transAxes)
     fig.legend(handles=_overlay_handles(per_run, final_effects), loc="lower center", ncol=4, fontsize=7)
     fig.suptitle(f"{ds}: {label} at {speed_label(speed_rpm)} rpm commanded")
-    fig.tight_layout(rect=(0, 0.07, 1, 1))
+    fig.set_layout_engine("tight", rect=(0, 0.07, 1, 1))  # laid out again when fitted for print
 
     held_runs = [_lbf_text(r["load_N"]) for r, h, _, _ in per_run if h]
     run_words = "; ".join(f"{_lbf_text(r['load_N'])}{' (held out)' if h else ''} "
@@ -380,7 +380,7 @@ def plot_features(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis: dict):
     handles, labels = axes[0, 0].get_legend_handles_labels()
     fig.legend(handles, labels, loc="lower center", ncol=3, fontsize=7)
     fig.suptitle(f"{ds}: residual features per run (model − record) against load and speed")
-    fig.tight_layout(rect=(0, 0.07, 1, 0.97))
+    fig.set_layout_engine("tight", rect=(0, 0.07, 1, 0.97))  # laid out again when fitted for print
 
     def rtxt(col, setting, model):
         v = detail.get(f"{col}~{setting}") if model == "baseline" else None

@@ -5,6 +5,12 @@ nominal model (dashed), ``MODEL_AFTER`` for the identified / final model (solid)
 ``series_colors(n)`` for several series in one axes (e.g. one per speed).  Use
 ``apply()`` once before plotting (or the ``figure()`` helper) and ``save()`` to
 write PDF and PNG side by side.
+
+Print size: the reports place a figure at its own size, scaled down only when it is
+wider than the text (``PRINT_WIDTH_IN``, the width of the Typst template's text
+block).  ``fit_for_print`` (called by ``save``) makes every figure fit that width
+and raises any text below ``MIN_PRINT_PT``, so figure text is at least 7 pt on the
+printed page; the PNG records its smallest font (``MIN_FONT_KEY``) for the reports.
 """
 
 from __future__ import annotations
@@ -16,6 +22,7 @@ import matplotlib
 matplotlib.use("Agg")
 
 import matplotlib.pyplot as plt  # noqa: E402
+from matplotlib.text import Text  # noqa: E402
 
 DATA = "#333333"
 MODEL_BEFORE = "#d95f02"
@@ -49,6 +56,56 @@ RCPARAMS = {
 }
 
 
+#: width of the reports' text block (A4, 2.2 cm margins: 16.6 cm), inches
+PRINT_WIDTH_IN = 16.6 / 2.54
+#: the smallest figure text on the printed page, points
+MIN_PRINT_PT = 7.0
+#: PNG text chunk holding the smallest font of the saved figure (points, at its own size)
+MIN_FONT_KEY = "hafo-id min font pt"
+#: PNG resolution
+PNG_DPI = 200
+
+
+def _texts(fig) -> list[Text]:
+    return [t for t in fig.findobj(Text) if t.get_visible() and t.get_text().strip()]
+
+
+def smallest_font_pt(fig) -> float | None:
+    """The smallest visible text of ``fig`` in points (tick labels included)."""
+    fig.draw_without_rendering()
+    sizes = [t.get_fontsize() for t in _texts(fig)]
+    return min(sizes) if sizes else None
+
+
+def fit_for_print(fig, width_in: float = PRINT_WIDTH_IN, min_pt: float = MIN_PRINT_PT):
+    """Make ``fig`` print at its own size within ``width_in`` with no text below ``min_pt``:
+    raise small text (tick labels through ``tick_params``), then shrink the figure (its
+    fonts keep their size) until its tight bounding box fits the width.  A figure without
+    a layout engine gets matplotlib's tight layout so that it is laid out again."""
+    if fig.get_layout_engine() is None:
+        fig.set_layout_engine("tight")
+    fig.draw_without_rendering()
+    for ax in fig.axes:
+        for which, axis in (("x", ax.xaxis), ("y", ax.yaxis)):
+            labels = [t for t in axis.get_ticklabels() if t.get_text()]
+            if labels and min(t.get_fontsize() for t in labels) < min_pt:
+                ax.tick_params(axis=which, labelsize=min_pt)
+    for t in _texts(fig):
+        if t.get_fontsize() < min_pt:
+            t.set_fontsize(min_pt)
+    for _ in range(6):
+        fig.draw_without_rendering()
+        w, h = fig.get_size_inches()
+        # the width of the saved file: the tight box and its padding (savefig.bbox "tight"), else the figure
+        pad = float(plt.rcParams["savefig.pad_inches"])
+        saved = max(w, fig.get_tightbbox().width + 2 * pad)
+        if saved <= width_in:
+            break
+        s = width_in / saved * 0.995
+        fig.set_size_inches(w * s, h * s)
+    return fig
+
+
 def apply() -> None:
     """Set the house rcParams (idempotent)."""
     plt.rcParams.update(RCPARAMS)
@@ -63,15 +120,28 @@ def figure(nrows: int = 1, ncols: int = 1, **kw):
     return plt.subplots(nrows, ncols, **kw)
 
 
-def save(fig, stem: str | Path, formats: tuple[str, ...] = ("pdf", "png")) -> list[Path]:
-    """Save ``fig`` as ``<stem>.pdf`` and ``<stem>.png`` (creates the folder); closes it."""
+def png_metadata(fig, caption: str | None = None) -> dict:
+    """PNG text chunks of a saved figure: its caption and smallest font."""
+    meta = {"Software": None, MIN_FONT_KEY: f"{smallest_font_pt(fig):.2f}"}
+    if caption:
+        meta["Description"] = " ".join(caption.split())
+    return meta
+
+
+def save(fig, stem: str | Path, formats: tuple[str, ...] = ("pdf", "png"),
+         caption: str | None = None) -> list[Path]:
+    """Save ``fig`` as ``<stem>.pdf`` and ``<stem>.png`` (creates the folder), fitted
+    for print (:func:`fit_for_print`); ``caption`` goes into the PNG's ``Description``
+    (the reports' caption). Closes the figure."""
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
+    fit_for_print(fig)
     paths = []
     for fmt in formats:
         path = stem.with_suffix(f".{fmt}")
-        meta = {"CreationDate": None} if fmt == "pdf" else ({"Software": None} if fmt == "png" else None)
-        fig.savefig(path, format=fmt, metadata=meta)
+        meta = ({"CreationDate": None} if fmt == "pdf"
+                else (png_metadata(fig, caption) if fmt == "png" else None))
+        fig.savefig(path, format=fmt, metadata=meta, **({"dpi": PNG_DPI} if fmt == "png" else {}))
         paths.append(path)
     plt.close(fig)
     return paths

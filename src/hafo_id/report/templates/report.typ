@@ -98,9 +98,10 @@
 
 #let note(s) = block(fill: luma(240), inset: 6pt, radius: 2pt, width: 100%, text(size: 9pt, s))
 
-#let fig(f) = figure(image(f.path, width: f.at("width", default: 80%)), caption: f.caption)
+// a figure at its own size, scaled down only to the text width (its text is then >= 7 pt)
+#let fig(f) = figure(image(f.path, width: f.at("width_frac", default: 1.0) * 100%), caption: f.caption)
 
-// ---------------------------------------------------------------- first page: provenance
+// ---------------------------------------------------------------- first page: the answer
 #align(center)[
   #text(size: 17pt, weight: "bold", d.title) \
   #v(0.2em)
@@ -108,32 +109,30 @@
 ]
 #v(0.6em)
 
-= Provenance
-#let p = d.provenance
-#table(
-  columns: (auto, 1fr),
-  stroke: none,
-  align: (left, left),
-  [*Datasets*], [#p.datasets.join(", ")],
-  [*Package*], [hafo-id #p.package_version],
-  [*Git commit*], [#raw(p.git_commit)#if p.git_dirty [ (working tree has uncommitted changes)]],
-  [*Build date*], [#p.build_date],
-  [*Results read*], [#set text(size: 8pt); #set par(justify: false); #p.results_read.map(raw).join(", ")],
-)
+= The answer
+#let a = d.answer
+*Verdict.* #para(a.verdict)
+#for g in a.diagnoses [
+  #if "not_run" in g { note(para(g.not_run)) } else [
+    #if g.many [*Diagnosis of #g.dataset.*]
+    #for t in g.trust [#para(t) ]
 
-#text(weight: "bold", size: 9pt)[SHA-256 of every raw file]
-#table(
-  columns: (auto, auto, 1fr),
-  align: left,
-  table.header([dataset], [file], [sha256]),
-  ..p.raw_files.map(r => ([#r.dataset], [#r.file], raw(r.sha256))).flatten(),
-)
-#for s in p.stage_checks [
-  - #para(s)
+    #para(g.selected)
+    #tbl(g.before_after_table)
+    #if g.effects_table != none { tbl(g.effects_table) }
+    *What stays unexplained.* #for u in g.unexplained [#para(u) ]
+    #if g.rivals.len() > 0 [
+
+      *Rival explanations the data do not separate:*
+      #for r in g.rivals [- #para(r)]
+    ]
+
+    *What to record next:*
+    #for n in g.next [- #para(n)]
+  ]
 ]
-
-#text(weight: "bold", size: 9pt)[Configuration of the run]
-#block(fill: luma(245), inset: 5pt, width: 100%, raw(p.config_yaml, lang: "yaml", block: true))
+#text(size: 9pt)[Datasets: #d.provenance.datasets.join(", "). The raw-file hashes, the results files
+read and the configuration of the run are in Appendix A (Provenance and configuration).]
 
 // ---------------------------------------------------------------- data
 #pagebreak(weak: true)
@@ -161,6 +160,8 @@
         #for f in st.flags [- #f]]
     ]
     #tbl(st.parameters_table)
+    #if st.at("correlations_table", default: none) != none { tbl(st.correlations_table) }
+    #if st.at("fit_table", default: none) != none { tbl(st.fit_table) }
     #for t in st.tables { tbl(t) }
   ]
 ]
@@ -232,6 +233,8 @@
 #if not de.ran { note(para(de.not_run)) } else [
   #for pp in de.paragraphs { par(para(pp)) }
   #for t in de.tables { tbl(t) }
+  #for f in de.at("figures", default: ()) { fig(f) }
+  #for f in de.at("figures_not_embedded", default: ()) [- #f]
 ]
 
 // ---------------------------------------------------------------- limitations
@@ -241,3 +244,35 @@
   *Of this run:*
   #for s in d.limitations.run [- #para(s)]
 ]
+
+// ---------------------------------------------------------------- appendix: provenance
+#pagebreak(weak: true)
+#counter(heading).update(0)
+#set heading(numbering: "A.1")
+= Provenance and configuration
+
+#let p = d.provenance
+#table(
+  columns: (auto, 1fr),
+  stroke: none,
+  align: (left, left),
+  [*Datasets*], [#p.datasets.join(", ")],
+  [*Package*], [hafo-id #p.package_version],
+  [*Git commit*], [#raw(p.git_commit)#if p.git_dirty [ (working tree has uncommitted changes)]],
+  [*Build date*], [#p.build_date],
+  [*Results read*], [#set text(size: 8pt); #set par(justify: false); #p.results_read.map(raw).join(", ")],
+)
+
+#text(weight: "bold", size: 9pt)[SHA-256 of every raw file]
+#table(
+  columns: (auto, auto, 1fr),
+  align: left,
+  table.header([dataset], [file], [sha256]),
+  ..p.raw_files.map(r => ([#r.dataset], [#r.file], raw(r.sha256))).flatten(),
+)
+#for s in p.stage_checks [
+  - #para(s)
+]
+
+#text(weight: "bold", size: 9pt)[Configuration of the run]
+#block(fill: luma(245), inset: 5pt, width: 100%, raw(p.config_yaml, lang: "yaml", block: true))
