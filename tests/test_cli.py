@@ -120,3 +120,90 @@ def test_readme_directory_tip_works_as_written(tmp_path):
                           capture_output=True, text=True)
     assert proc.returncode == 0, proc.stdout[-2000:] + proc.stderr[-2000:]
     assert (tmp_path / "run" / ".snakemake").is_dir()
+
+
+@pytest.mark.parametrize("kind", ["dynamometer", "pump_stand", "lift_test", "gait"])
+def test_new_dataset_template_has_every_key_and_validates_once_filled(tmp_path, kind):
+    """Issue #17 item 5: a commented dataset.yaml with every key of the contract and a
+    header-only CSV; with samples in the CSV it meets the contract."""
+    from hafo_id.io.contract import LEAF, SCHEMA
+
+    folder = tmp_path / f"my-{kind.replace('_', '-')}"
+    proc = hafo_id("new-dataset", "--kind", kind, folder)
+    assert proc.returncode == 0, proc.stderr
+    text = (folder / "dataset.yaml").read_text()
+
+    def keys(schema):
+        for k, sub in schema.items():
+            names = k.names() if hasattr(k, "names") else [str(k)]
+            yield names
+            if isinstance(sub, dict):
+                yield from keys(sub)
+            elif isinstance(sub, list):
+                yield from keys(sub[0])
+            else:
+                assert sub is LEAF
+
+    for names in keys(SCHEMA[kind]):
+        assert any(re.search(rf"\b{re.escape(n)}:", text) for n in names), (kind, names)
+    header = (folder / "run_01.csv").read_text().strip().split(",")
+    assert header[0] == "time_s" and len((folder / "run_01.csv").read_text().splitlines()) == 1
+    # a lift test names (or is the only one beside) its motor and pump datasets: make them too
+    folders = [folder]
+    if kind == "lift_test":
+        for other in ("dynamometer", "pump_stand"):
+            folders.append(tmp_path / f"my-{other.replace('_', '-')}")
+            assert hafo_id("new-dataset", "--kind", other, folders[-1]).returncode == 0
+    for f in folders:  # fill the CSV: small values inside any calibrated range
+        head = (f / "run_01.csv").read_text().strip().split(",")
+        rows = [",".join(head)] + [",".join([f"{i / 100:.2f}"] + [f"{0.05 + 0.001 * (i % 7):.4f}"] * (len(head) - 1))
+                                   for i in range(200)]
+        (f / "run_01.csv").write_text("\n".join(rows) + "\n")
+    check = hafo_id("validate", tmp_path)
+    assert check.returncode == 0, check.stdout + check.stderr
+    assert f"{folder.name}: ok" in check.stdout
+    again = hafo_id("new-dataset", "--kind", kind, folder)
+    assert again.returncode == 1 and "already exists" in again.stderr
+
+
+def _model_file(path: Path, with_model: bool = True) -> Path:
+    import json
+
+    from hafo_id.circuit.model_file import model_block
+    from hafo_id.parameters import load_parameters
+
+    final = {"effects": ["seal_friction"],
+             "parameters": {"cylinder_leak_area_m2": {"value": 6.0e-8, "stderr": 1e-8, "unit": "m2"},
+                            "sensor.pressure_gain_error": {"value": 0.02, "stderr": 0.01, "unit": "1"},
+                            "seal_friction.F_coulomb_N": {"value": 15.0, "stderr": 2.0, "unit": "N"}}}
+    doc = {"stage": "transient", "parameters": final["parameters"], "effects": final["effects"]}
+    if with_model:
+        doc["model"] = model_block(load_parameters("prototype"), final, [])
+        assert doc["model"]["parameters"]["cylinder_leak_area_m2"] == 6.0e-8
+        assert doc["model"]["effects"]["seal_friction"]["F_coulomb_N"] == 15.0
+        assert doc["model"]["nuisances"] == {"sensor.pressure_gain_error": 0.02}
+    path.write_text(json.dumps(doc))
+    return path
+
+
+@pytest.mark.slow
+def test_simulate_reads_an_identified_transient_json(tmp_path):
+    """`simulate --parameters transient.json` simulates the identified model with its effects
+    (the sensor.* nuisances are measurement and ignored); today's file without a model block
+    is refused in one line saying what to do."""
+    import pandas as pd
+
+    ident = _model_file(tmp_path / "transient.json")
+    out = tmp_path / "run.csv"
+    proc = hafo_id("simulate", "--parameters", ident, "--duration-s", "2", "-o", out)
+    assert proc.returncode == 0, proc.stderr
+    plain = tmp_path / "plain.csv"
+    assert hafo_id("simulate", "--duration-s", "2", "-o", plain).returncode == 0
+    a, b = pd.read_csv(out), pd.read_csv(plain)
+    assert len(a) == len(b) and not a["velocity_m_s"].equals(b["velocity_m_s"])  # leak and friction act
+    old = _model_file(tmp_path / "old.json", with_model=False)
+    proc = hafo_id("simulate", "--parameters", old, "--duration-s", "1")
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    assert "no 'model' block" in proc.stderr and len(proc.stderr.strip().splitlines()) == 1
+    helptext = hafo_id("simulate", "--help").stdout
+    assert "transient.json" in helptext and "sensor.*" in helptext and "ignored" in helptext

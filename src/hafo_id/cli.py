@@ -18,6 +18,7 @@ import sys
 COMMANDS: dict[str, tuple[str, str]] = {
     "validate": ("hafo_id.io.cli", "check raw datasets against the raw-data contract"),
     "ingest": ("hafo_id.io.cli_ingest", "convert one raw dataset to SI parquet files"),
+    "new-dataset": ("hafo_id.io.cli_new", "write a commented dataset.yaml template and a header-only CSV"),
     "simulate": ("hafo_id.circuit.cli", "simulate one lift test and write the time series as CSV"),
     "params": ("hafo_id.parameters.cli:params",
                "list the model's parameters: names, units, prototype values and ranges"),

@@ -1,4 +1,10 @@
-"""``hafo-id simulate``: one lift test from a parameter file, time series as CSV."""
+"""``hafo-id simulate``: one lift test from a parameter file, time series as CSV.
+
+``--parameters`` takes the prototype set, a parameter file, or an identified
+``transient.json``: then its ``model`` block (``hafo_id.circuit.model_file``) gives
+every parameter and the final effects with their values; the fit's ``sensor.*``
+nuisances are the transducers' calibration errors, measurement not model, and are
+not simulated."""
 
 from __future__ import annotations
 
@@ -20,7 +26,12 @@ def _effect(text: str) -> tuple[str, dict[str, float]]:
 
 
 def add_arguments(parser: argparse.ArgumentParser) -> None:
-    parser.add_argument("--parameters", default="prototype", help="parameter set: 'prototype' or a YAML/JSON file")
+    parser.add_argument("--parameters", default="prototype",
+                        help="parameter set: 'prototype', a YAML/JSON parameter file, or an identified "
+                             "transient.json (identified/transient.json or identified/transient/<id>.json): "
+                             "its model block gives every parameter and the final effects with their "
+                             "values; its sensor.* parameters (transducer calibration errors: measurement, "
+                             "not model) are ignored. --set and --effect apply on top")
     parser.add_argument("--set", action="append", default=[], metavar="NAME=VALUE",
                         help="override one parameter (SI), repeatable")
     parser.add_argument("--effect", action="append", default=[], metavar="NAME[:K=V,...]",
@@ -46,6 +57,7 @@ MAIN_COLUMNS = ["time_s", "motor_speed_command_rad_s", "motor_speed_rad_s", "mot
 
 
 def run(args: argparse.Namespace) -> int:
+    from hafo_id.circuit.model_file import is_model_file, read_model
     from hafo_id.circuit.simulation import SimulationError, simulate
     from hafo_id.io.units import LBF_N, RPM_RAD_S
     from hafo_id.parameters import load_parameters
@@ -58,14 +70,19 @@ def run(args: argparse.Namespace) -> int:
             return 2
         overrides[k.strip()] = float(v)
     try:
-        params = load_parameters(args.parameters, overrides or None)
+        effects: dict = {}
+        if is_model_file(args.parameters):
+            params, effects, _nuisances = read_model(args.parameters, overrides or None)
+        else:
+            params = load_parameters(args.parameters, overrides or None)
         load_N = args.load_N if args.load_N is not None else (args.load_lbf if args.load_lbf is not None else 105.0) * LBF_N
         exp = LiftExperiment(speed_command_rad_s=args.speed_rpm * RPM_RAD_S, load_N=load_N,
                              command_start_s=args.command_start_s, duration_s=args.duration_s,
                              sample_rate_Hz=args.sample_rate_Hz,
                              command_ramp_rate_rad_s2=None if args.ramp_rpm_s is None else args.ramp_rpm_s * RPM_RAD_S,
                              cap_relief=args.cap_relief)
-        effects = dict(_effect(e) for e in args.effect)
+        for name, values in (_effect(e) for e in args.effect):  # on top of the file's effects
+            effects[name] = {**effects.get(name, {}), **values}
         result = simulate(params, exp, effects or None, rtol=args.rtol)
     except (ValueError, KeyError, FileNotFoundError, SimulationError) as err:
         print(f"hafo-id simulate: {err}", file=sys.stderr)

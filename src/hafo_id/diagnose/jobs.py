@@ -152,9 +152,14 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
     metrics = per_run.reindex(columns=METRIC_COLUMNS + [c for c in per_run.columns if c not in METRIC_COLUMNS])
     prov = provenance([ds], cfg)
     diagnosis = {"dataset": ds.id, **doc, "input_flags": list(params.flags), "provenance": prov}
+    from hafo_id.circuit.model_file import (
+        model_block,  # the model for `hafo-id simulate --parameters`
+    )
+
     transient = {
         "stage": "transient",
         "datasets": [ds.id],
+        "model": model_block(params, doc["final"], doc.get("candidates")),
         "effects": doc["final"]["effects"],
         "parameters": doc["final"]["parameters"],
         "fit": doc["final"]["fit"],
