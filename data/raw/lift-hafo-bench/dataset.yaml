@@ -4,8 +4,8 @@ description: 'Lift tests of the HAFO transmission on the project''s emulated lif
   retraction against a hanging weight; potentiometer and pressure voltages at 100 Hz, drive speed monitor,
   supply current and oil temperature. Emulated, not measured.'
 date: '2012-07-02'
-source: hafo-id plant 1.0, seed 2013; truth in its truth document
-generator: {name: hafo_id.bench.lift_test, version: '1.0', source_sha256: 6c9a07a76b270a53e39831fdcc4512fd4562cc0445389b384973c25a60b1b86e}
+source: hafo-id plant 1.1, seed 2013; truth in its truth document
+generator: {name: hafo_id.bench.lift_test, version: '1.1', source_sha256: ae8efa2efaa4344157451a2a29b33c52fd05b86d1105a8a5a5bfba1f1dd214a0}
 characterization: {motor: dyno-maxon-370426-bench, pump: pump-tfh040-bench}
 motor: {model: 'maxon EC 45 flat 50 W, 370426', supply_voltage_V: 23}
 pump: {model: Takako TFH-040, displacement_cc_rev: 0.4}

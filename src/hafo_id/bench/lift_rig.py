@@ -422,11 +422,13 @@ class LiftRig:
         pieces: list = []
         # the command start is a discontinuity: integrate up to it first
         breaks = [cond.command_start_s, cond.duration_s]
-        guard = 0
+        # stick-slip is physical (at low speed a Stribeck seal sticks and slips about a
+        # hundred times a second); only switching without time passing is an error
+        stalled = 0
         while t0 < cond.duration_s - 1e-12:
-            guard += 1
-            if guard > 400:
-                raise RuntimeError(f"lift plant: too many stick/slip switches in run {cond} (t = {t0:.4f} s)")
+            if stalled > 50:
+                raise RuntimeError(f"lift plant: the piston switches between sticking and sliding "
+                                   f"without time passing in run {cond} (t = {t0:.6f} s)")
             t_end = next(b for b in breaks if b > t0 + 1e-12)
             if phase == 0:
                 events = [self._event_release_up(cond, y[self.i_x]), self._event_release_down(cond, y[self.i_x])]
@@ -445,6 +447,7 @@ class LiftRig:
                                    f"({cond}): {sol.message}")
             pieces.append((sol.t[0], sol.t[-1], sol.sol, phase))
             y = sol.y[:, -1].copy()
+            stalled = stalled + 1 if float(sol.t[-1]) - t0 < 1e-9 else 0
             t0 = float(sol.t[-1])
             if sol.status == 1:  # an event: switch between sticking and sliding
                 if phase == 0:

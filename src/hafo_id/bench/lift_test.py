@@ -36,7 +36,7 @@ from hafo_id.bench.writer import BenchRecord, BenchRun
 from hafo_id.io.units import PSI_PA, RPM_RAD_S
 
 #: version of the plant (lift_rig + this module); bump when its physics changes
-PLANT_VERSION = "1.0"
+PLANT_VERSION = "1.1"
 
 #: the thesis's test matrix (§2.5): commanded speeds (rpm) and loads (lbf).
 SPEEDS_RPM = (800, 1400, 2000)

@@ -12,7 +12,7 @@
 #   floor:      the frozen detectability floor of that fraction; below it, or at the
 #               plant's always-present nominal level, the mechanism is neutral
 #   balance:    where the mechanism enters the equations (for locating missing terms)
-plant_version: "1.0"
+plant_version: "1.1"
 mechanisms:
   seal_friction:
     plant: "seal preload + pressure-proportional piston/rod seal parts + Stribeck breakaway + viscous (LiftRigTruth.friction_*)"
