@@ -227,6 +227,15 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         if not todo:
             say("every candidate has been tried against this model")
             break
+        # the model to beat gets the same optimisation effort as a candidate: refit it
+        # from where it is, so a candidate is not credited with the fit's extra iterations
+        again = refit(current.spec)
+        if again.chisqr < current.chisqr:
+            current, cur_summary = again, held_out(again)
+            if at_noise_floor(cur_summary):
+                stopped_at_noise = True
+                say("held-out error at the noise floor after refitting: nothing left to explain")
+                break
         step_rows = []
         for name in todo:
             say(f"step {len(steps) + 1}: candidate {name}")
