@@ -313,20 +313,26 @@ class _FitOutcome:
     message: str
 
 
+def pooled_tau(r: np.ndarray, runs: list[RunData]) -> float:
+    """Integrated autocorrelation time of the data residuals ``r`` (velocity then
+    pressure block of each run, in order; rows after them are ignored): the median
+    over the blocks, at least 1."""
+    taus, off = [], 0
+    for run in runs:
+        m = run.t_s.size
+        for _ in range(2):
+            taus.append(integrated_autocorr_time(r[off:off + m]))
+            off += m
+    return float(max(1.0, np.median(taus)))
+
+
 def _prior_weight(r0: np.ndarray, runs: list[RunData]) -> float:
     """Scale of a prior's penalty residual against the data residuals:
     ``sqrt(s^2 tau)``, the data residuals' variance per sample times their integrated
     autocorrelation time (``N / tau`` of them are independent), at the fit's start.
     A penalty ``w (x - mu) / sd`` then weighs the prior as one Gaussian observation
     against the data's Gaussian likelihood (MAP)."""
-    taus, off = [], 0
-    for run in runs:
-        m = run.t_s.size
-        for _ in range(2):
-            taus.append(integrated_autocorr_time(r0[off:off + m]))
-            off += m
-    tau = float(max(1.0, np.median(taus)))
-    return math.sqrt(max(float(r0 @ r0) / r0.size, 1e-30) * tau)
+    return math.sqrt(max(float(r0 @ r0) / r0.size, 1e-30) * pooled_tau(r0, runs))
 
 
 def prior_residuals(spec: ModelSpec, u: np.ndarray, weight: float) -> np.ndarray:
@@ -417,15 +423,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     r = res.fun
     n = sum(2 * run.t_s.size for run in runs)  # data residuals (the priors' penalty rows follow)
     chisqr = float(r @ r)
-    # autocorrelation of the residuals, per signal block, pooled
-    taus = []
-    off = 0
-    for run in runs:
-        m = run.t_s.size
-        for _ in range(2):
-            taus.append(integrated_autocorr_time(r[off:off + m]))
-            off += m
-    tau = float(max(1.0, np.median(taus)))
+    tau = pooled_tau(r, runs)  # autocorrelation of the residuals, per signal block, pooled
     n_eff = n / tau
     k = res.x.size
     values = spec.values(res.x)
