@@ -185,9 +185,13 @@ def plot_validation_speed(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis
     if runs.empty:
         axes[0, 0].text(0.5, 0.5, f"no run at {speed_label(speed_rpm)} rpm in the traces",
                         ha="center", va="center", transform=axes[0, 0].transAxes)
-    fig.legend(handles=_overlay_handles(per_run, final_effects), loc="lower center", ncol=4, fontsize=7)
+    handles = _overlay_handles(per_run, final_effects)
+    # two columns when the labels are long (several effects in the final model): the
+    # legend must not be wider than the figure
+    ncol = 4 if sum(len(h.get_label()) for h in handles) <= 110 else 2
+    fig.legend(handles=handles, loc="lower center", ncol=ncol, fontsize=7)
     fig.suptitle(f"{ds}: {label} at {speed_label(speed_rpm)} rpm commanded")
-    fig.set_layout_engine("tight", rect=(0, 0.07, 1, 1))  # laid out again when fitted for print
+    fig.set_layout_engine("tight", rect=(0, 0.07 if ncol == 4 else 0.11, 1, 1))  # laid out again when fitted
 
     held_runs = [_lbf_text(r["load_N"]) for r, h, _, _ in per_run if h]
     run_words = "; ".join(f"{_lbf_text(r['load_N'])}{' (held out)' if h else ''} "

@@ -15,6 +15,7 @@ printed page; the PNG records its smallest font (``MIN_FONT_KEY``) for the repor
 
 from __future__ import annotations
 
+import warnings
 from pathlib import Path
 
 import matplotlib
@@ -77,6 +78,10 @@ def smallest_font_pt(fig) -> float | None:
     return min(sizes) if sizes else None
 
 
+#: a figure is not shrunk below this fraction of its drawn width by ``fit_for_print``
+MIN_SHRINK = 0.6
+
+
 def fit_for_print(fig, width_in: float = PRINT_WIDTH_IN, min_pt: float = MIN_PRINT_PT):
     """Make ``fig`` print at its own size within ``width_in`` with no text below ``min_pt``:
     raise small text (tick labels through ``tick_params``), then shrink the figure (its
@@ -93,9 +98,14 @@ def fit_for_print(fig, width_in: float = PRINT_WIDTH_IN, min_pt: float = MIN_PRI
     for t in _texts(fig):
         if t.get_fontsize() < min_pt:
             t.set_fontsize(min_pt)
+    w0 = fig.get_size_inches()[0]
     for _ in range(6):
         fig.draw_without_rendering()
         w, h = fig.get_size_inches()
+        if w < MIN_SHRINK * w0:
+            # text that does not shrink with the figure (a wide legend) keeps the box
+            # wide: shrinking further would only squash the axes
+            break
         # the width of the saved file: the tight box and its padding (savefig.bbox "tight"), else the figure
         pad = float(plt.rcParams["savefig.pad_inches"])
         saved = max(w, fig.get_tightbbox().width + 2 * pad)
@@ -135,6 +145,14 @@ def save(fig, stem: str | Path, formats: tuple[str, ...] = ("pdf", "png"),
     (the reports' caption). Closes the figure."""
     stem = Path(stem)
     stem.parent.mkdir(parents=True, exist_ok=True)
+    # shrinking a tall multi-panel figure to the print width can leave tight layout
+    # no room: the figure is then kept as laid out and saved with its tight bounding box
+    with warnings.catch_warnings():
+        warnings.filterwarnings("ignore", message="Tight layout not applied", category=UserWarning)
+        return _fit_and_save(fig, stem, formats, caption)
+
+
+def _fit_and_save(fig, stem: Path, formats: tuple[str, ...], caption: str | None) -> list[Path]:
     fit_for_print(fig)
     paths = []
     for fmt in formats:
