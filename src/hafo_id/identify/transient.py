@@ -287,6 +287,9 @@ class FitResult:
     message: str
     #: lift-test simulations the fit ran
     n_simulations: int = 0
+    #: scale ``w`` of the priors' penalty residuals in the fit's objective (0: no prior);
+    #: ``penalised_residuals`` with it reproduces the objective (``identify.profile``)
+    prior_weight: float = 0.0
 
     def parameters_doc(self) -> dict:
         units = {fp.key: fp.unit for fp in self.spec.free}
@@ -342,6 +345,22 @@ def prior_residuals(spec: ModelSpec, u: np.ndarray, weight: float) -> np.ndarray
     return np.asarray(out, dtype=float)
 
 
+def penalised_residuals(spec: ModelSpec, runs: list[RunData], u_list: list[np.ndarray], weight: float,
+                        n_jobs: int = 2, counter: SimulationCounter | None = None) -> list[np.ndarray]:
+    """Residual vectors of the fit's (MAP) objective at each point of ``u_list``: the
+    scaled data residuals (``residual_vector``), then the priors' penalty rows
+    (``prior_residuals`` with ``weight``, a ``FitResult.prior_weight``)."""
+    sims = simulate_runs(spec, list(u_list), runs, n_jobs, counter)
+    return [_with_priors(spec, u, residual_vector(row, runs), weight)
+            for u, row in zip(u_list, sims, strict=True)]
+
+
+def _with_priors(spec: ModelSpec, u: np.ndarray, r_data: np.ndarray, weight: float) -> np.ndarray:
+    if not any(fp.prior is not None for fp in spec.free):
+        return r_data
+    return np.concatenate([r_data, prior_residuals(spec, u, weight)])
+
+
 def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 2,
         progress=None, simulations: SimulationCounter | None = None) -> FitResult:
     """Least-squares fit of ``spec.free`` to ``runs`` (see module docstring).
@@ -362,7 +381,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     weight = 0.0
 
     def full(u, r_data):
-        return np.concatenate([r_data, prior_residuals(spec, u, weight)]) if has_prior else r_data
+        return _with_priors(spec, u, r_data, weight)
 
     if has_prior:
         r_start = residual_vector(simulate_runs(spec, [u0], runs, n_jobs, n_sims)[0], runs)
@@ -476,7 +495,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         simulations.add(n_sims.n)
     return FitResult(spec.with_values(values), res.x, values, stderr, corr, flags, bool(res.success),
                      counter["n"], chisqr, n, n_eff, tau, aic, bic, time.perf_counter() - t0,
-                     str(res.message), n_sims.n)
+                     str(res.message), n_sims.n, prior_weight=weight)
 
 
 # ----------------------------------------------------------------------------- metrics
