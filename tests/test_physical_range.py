@@ -78,6 +78,8 @@ def test_lift_parameters_load_from_a_clipped_pump(gain_pump, lift):
                for f in params.flags)
     # an unclipped estimate slightly above 1 (an older pump document) is clipped at loading
     raw = json.loads(json.dumps(gain_pump))
+    for newer in ("eta_vol_nominal", "eta_mech_nominal"):  # the lift model prefers them (eq. 2.15)
+        raw["parameters"].pop(newer)
     ev = raw["parameters"]["eta_vol"]
     ev["value"] = ev.pop("raw_value")
     ev.pop("clipped"), ev.pop("flags")

@@ -34,50 +34,160 @@ METRIC_COLUMNS = ["dataset", "run", "model", "split", "velocity_nrmse", "pressur
 
 
 def lift_parameters(meta_si: dict, pump_doc: dict | None = None, motor_doc: dict | None = None):
-    """The prototype parameter set specialised to a lift rig and its identified parts.
+    """The prototype parameter set specialised to a lift rig and its characterised parts.
 
-    Geometry, fluid and valves come from the lift test's ``dataset.yaml``; the pump's
-    volumetric and mechanical efficiencies from the pump stage (eqs 2.13-2.16); the
-    rest from the datasheets (Table 2.3, Appendix C).
+    Geometry, fluid and valves come from the lift test's ``dataset.yaml``; the parts
+    the dataset's ``characterization`` names come from their stages (issue #14 item 2,
+    :func:`characterised_parts`): the motor's resistance, torque constant and Coulomb
+    friction (eqs 2.11-2.12) from the motor stage, the pump's volumetric and
+    mechanical efficiencies at nominal conditions (eqs 2.13-2.16) from the pump stage;
+    the rest from the datasheets (Table 2.3, Appendix C).  An efficiency above 1 that
+    noise explains is clipped to 1 and flagged (``Parameters.flags``); farther out it
+    is refused.
     """
     from hafo_id.parameters import load_parameters
 
-    o: dict[str, float] = {}
+    o: dict[str, float | dict] = {}
     for section, key, dst, factor in LIFT_PARAMETERS:  # ingest.json "fallbacks" lists the rest
         if key in meta_si.get(section, {}):
             o[dst] = meta_si[section][key] * factor
-    o.update(_pump_efficiencies(pump_doc))
+    parts = characterised_parts(pump_doc, motor_doc)
+    o.update({k: {f: v[f] for f in ("value", "stderr", "allowance", "flags", "source")}
+              for k, v in parts["parameters"].items()})
     return load_parameters("prototype", o)
 
 
-def _pump_efficiencies(pump_doc: dict | None) -> dict[str, dict]:
-    """The lift model's pump efficiencies from the pump stage, as loader entries that
-    say what noise explains (stderr; allowance from the stand's calibration accuracy)
-    and carry the pump stage's flags (a value it clipped to its physical range)."""
-    params = (pump_doc or {}).get("parameters", {})
-    vol, mech = params.get("eta_vol"), params.get("eta_mech")
-    if not isinstance(vol, dict) or vol.get("value") is None:
-        return {}
+#: motor stage entry -> lift-model parameter (eqs 2.11-2.12); the motor stage's viscous
+#: drag and quiescent current have no parameter in the lift model: the current output
+#: equation of the transient fit takes them (``identify.transient.CurrentOutput``)
+MOTOR_PARTS = (("resistance", "motor_resistance_ohm"),
+               ("torque_constant", "motor_torque_constant_Nm_A"),
+               ("friction_coulomb", "motor_friction_torque_Nm"))
+#: pump stage entries, preferred first: the efficiencies at nominal speed and pressure
+#: (eq. 2.15), else the thesis's slope estimates (an older pump document)
+PUMP_PARTS = (("pump_volumetric_efficiency", ("eta_vol_nominal", "eta_vol")),
+              ("pump_mechanical_efficiency", ("eta_mech_nominal", "eta_mech")))
+
+
+def _stage_source(doc: dict, stage: str) -> str:
+    return f"the {stage} stage (dataset {', '.join(doc.get('datasets') or []) or 'unknown'})"
+
+
+def characterised_parts(pump_doc: dict | None, motor_doc: dict | None,
+                        characterization: dict | None = None) -> dict:
+    """What the lift model takes from the characterised motor and pump (issue #14 item 2).
+
+    Parameters
+    ----------
+    pump_doc, motor_doc : dict or None
+        The pump and motor stages' documents (``identified/pump/<id>.json``,
+        ``identified/motor/<id>.json``) of the datasets the lift test's
+        ``characterization`` names; ``None`` when there is none (datasheet values).
+    characterization : dict, optional
+        The lift test's ``characterization`` (part -> dataset id), to check that each
+        document is of the dataset it names.
+
+    Returns
+    -------
+    dict
+        ``parameters``: lift-model parameter -> loader entry ``{value, stderr,
+        allowance, flags, source}`` plus ``stage``, ``entry``, ``dataset`` and
+        ``unit``; ``not_taken``: parameter or stage entry -> why the lift model does
+        not take it; ``flags``: a document of another dataset than the one named.
+        The pump's mechanical efficiency enters as ``pump_total_efficiency`` =
+        eta_vol eta_mech (eq. 2.16), its stderr propagated.
+    """
     from hafo_id.identify import DEFAULT_GAIN_ACCURACY
 
-    # the pump stage records its instruments' accuracy; an older document does not
-    acc = (pump_doc or {}).get("instrument_accuracy_rel") or {}
-    acc = {k: acc.get(k, DEFAULT_GAIN_ACCURACY) for k in ("eta_vol", "eta_total")}
-    src = f"the pump stage (dataset {', '.join(pump_doc.get('datasets') or []) or 'unknown'})"
-
-    def entry(value, stderr, rel, flags):
-        return {"value": value, "stderr": stderr, "allowance": abs(value) * float(rel),
-                "flags": list(flags or []), "source": src}
-
-    out = {"pump_volumetric_efficiency": entry(vol["value"], vol.get("stderr"), acc.get("eta_vol"),
-                                               vol.get("flags"))}
-    if isinstance(mech, dict) and mech.get("value") is not None:
-        v, m = vol["value"], mech["value"]
-        se_v, se_m = vol.get("stderr"), mech.get("stderr")
-        se = (abs(v * m) * math.hypot(se_v / v, se_m / m)
-              if se_v is not None and se_m is not None and v and m else None)
-        out["pump_total_efficiency"] = entry(v * m, se, acc.get("eta_total"), mech.get("flags"))
+    out: dict = {"parameters": {}, "not_taken": {}, "flags": []}
+    for part, doc in (("motor", motor_doc), ("pump", pump_doc)):
+        named = (characterization or {}).get(part)
+        have = list((doc or {}).get("datasets") or [])
+        if doc is not None and named and named not in have:
+            out["flags"].append(f"the lift test's characterization names {part} dataset {named!r}, "
+                                f"but the {part} document given is of {have}")
+    if motor_doc:
+        mp = motor_doc.get("parameters", {})
+        src = _stage_source(motor_doc, "motor")
+        for entry, name in MOTOR_PARTS:
+            e = mp.get(entry)
+            if not isinstance(e, dict) or e.get("value") is None:
+                out["not_taken"][name] = f"the motor stage gives no {entry}; the datasheet value is used"
+                continue
+            if e.get("fixed"):
+                # no datasheet copies: a value the stage held at the datasheet is not a characterisation
+                out["not_taken"][name] = (f"the motor stage fixed {entry} to the {e['fixed']} value "
+                                          "(not identified from its data); the datasheet value is used")
+                continue
+            out["parameters"][name] = _part(e, src, "motor", entry, motor_doc, 0.0)
+        if "motor_resistance_ohm" in out["parameters"]:
+            # the stage's R was fitted with back-EMF constant = torque constant (SI): the
+            # lift model's speed constant is 1/k of the same k
+            k = (out["parameters"].get("motor_torque_constant_Nm_A")
+                 or {"value": (mp.get("torque_constant") or {}).get("value")})["value"]
+            if k:
+                se_k = (out["parameters"].get("motor_torque_constant_Nm_A") or {}).get("stderr")
+                out["parameters"]["motor_speed_constant_rad_s_V"] = {
+                    "value": 1.0 / k, "stderr": se_k / k**2 if se_k is not None else None,
+                    "allowance": 0.0, "flags": [], "unit": "rad/s/V", "stage": "motor",
+                    "entry": "1/torque_constant", "dataset": (motor_doc.get("datasets") or [None])[0],
+                    "source": f"{src}: 1/k, the back-EMF constant its resistance was fitted with"}
+        for entry in ("friction_viscous", "quiescent_current"):
+            if isinstance(mp.get(entry), dict):
+                out["not_taken"][f"motor stage {entry}"] = (
+                    "no lift-model parameter: used by the transient fit's current output equation")
+    if pump_doc:
+        pp = pump_doc.get("parameters", {})
+        src = _stage_source(pump_doc, "pump")
+        acc = pump_doc.get("instrument_accuracy_rel") or {}  # an older document does not record it
+        acc = {k: acc.get(k, DEFAULT_GAIN_ACCURACY) for k in ("eta_vol", "eta_mech", "eta_total")}
+        got = {}
+        for name, entries in PUMP_PARTS:
+            for entry in entries:
+                e = pp.get(entry)
+                if isinstance(e, dict) and e.get("value") is not None:
+                    got[name] = (entry, e)
+                    break
+        if "pump_volumetric_efficiency" in got:
+            entry, vol = got["pump_volumetric_efficiency"]
+            out["parameters"]["pump_volumetric_efficiency"] = _part(
+                vol, src, "pump", entry, pump_doc, acc["eta_vol"])
+            if "pump_mechanical_efficiency" in got:
+                m_entry, mech = got["pump_mechanical_efficiency"]
+                v, m = vol["value"], mech["value"]
+                se_v, se_m = vol.get("stderr"), mech.get("stderr")
+                se = (abs(v * m) * math.hypot(se_v / v, se_m / m)
+                      if se_v is not None and se_m is not None and v and m else None)
+                tot = _part({"value": v * m, "stderr": se, "flags": mech.get("flags")}, src, "pump",
+                            f"{entry} x {m_entry}", pump_doc, acc["eta_total"])
+                tot["eta_mech"] = {"value": m, "stderr": se_m, "entry": m_entry}
+                out["parameters"]["pump_total_efficiency"] = tot
     return out
+
+
+def _part(e: dict, src: str, stage: str, entry: str, doc: dict, rel_allowance: float) -> dict:
+    """A loader entry (value, stderr, allowance from the instruments' accuracy, the
+    stage's flags, source) with where it comes from."""
+    v = float(e["value"])
+    return {"value": v, "stderr": e.get("stderr"), "allowance": abs(v) * float(rel_allowance),
+            "flags": list(e.get("flags") or []), "source": f"{src}, {entry}", "unit": e.get("unit"),
+            "stage": stage, "entry": entry, "dataset": (doc.get("datasets") or [None])[0]}
+
+
+def characterization_block(params, parts: dict, ds) -> dict:
+    """Provenance of the characterised parts in the transient document's ``model`` block:
+    per lift-model parameter taken from a stage, the value used (after any clipping),
+    the stage's estimate and stderr, which entry of which dataset; what was not taken
+    and why; the datasets the lift test's ``characterization`` names."""
+    used = {}
+    for name, e in parts["parameters"].items():
+        used[name] = {"value": getattr(params, name), "estimate": e["value"], "stderr": e.get("stderr"),
+                      "unit": params.unit(name), "stage": e["stage"], "entry": e["entry"],
+                      "dataset": e["dataset"], "clipped": getattr(params, name) != e["value"]}
+        if "eta_mech" in e:
+            used[name]["eta_mech"] = e["eta_mech"]
+    return {"named": dict(ds.metadata.get("characterization") or {}), "parameters": used,
+            "not_taken": parts["not_taken"], "flags": parts["flags"]}
 
 
 def flagged_inputs(params) -> dict[str, dict]:
@@ -128,6 +238,7 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
     motor_doc = json.loads(Path(motor_json).read_text()) if motor_json else None
     leak_doc = json.loads(Path(leakage_json).read_text()) if leakage_json else None
     params = lift_parameters(ds.metadata_si, pump_doc, motor_doc)
+    parts = characterised_parts(pump_doc, motor_doc, ds.metadata.get("characterization"))
     runs = prepare_runs([ds], cfg.get("velocity_window_s", 0.25))
     settings = Settings.from_config(cfg)
     t0 = time.perf_counter()
@@ -159,11 +270,13 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
     transient = {
         "stage": "transient",
         "datasets": [ds.id],
-        "model": model_block(params, doc["final"], doc.get("candidates")),
+        "model": {**model_block(params, doc["final"], doc.get("candidates")),
+                  "characterization": characterization_block(params, parts, ds)},
         "effects": doc["final"]["effects"],
         "parameters": doc["final"]["parameters"],
         "fit": doc["final"]["fit"],
-        "flags": list(doc["final"]["flags"]) + [f"lift model input: {f}" for f in params.flags],
+        "flags": (list(doc["final"]["flags"]) + [f"lift model input: {f}" for f in params.flags]
+                  + [f"characterization: {f}" for f in parts["flags"]]),
         "inputs": flagged_inputs(params),
         "baseline": {"parameters": doc["baseline"]["parameters"], "fit": doc["baseline"]["fit"]},
         "split": doc["split"],
