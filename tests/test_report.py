@@ -108,7 +108,7 @@ def populate(root: Path, with_transient: bool = True, with_diagnosis: bool = Tru
     ident = processed / "identified"
     ident.mkdir(parents=True)
     fit = {"method": "lmfit least_squares", "success": True, "nfev": 57, "chisqr": 41.2,
-           "redchi": 1.07, "aic": -1523.3, "bic": -1490.8, "ndata": 42}
+           "redchi": 1.07, "aic": -1523.3, "bic": -1490.8, "n_data": 42, "n_varys": 3}
     (ident / "motor.json").write_text(json.dumps({
         "stage": "motor", "datasets": ["dyno-example"],
         "parameters": {
@@ -117,8 +117,10 @@ def populate(root: Path, with_transient: bool = True, with_diagnosis: bool = Tru
             "friction_viscous": {"value": 2.31e-6, "stderr": 4.2e-7, "unit": "N m s/rad"},
             "current_limit": {"value": 3.01, "stderr": None, "unit": "A"},
         },
-        "fit": fit, "provenance": {**PROV, "raw_sha256": hashes["dyno-example"]},
-        "flags": ["parameter current_limit on its upper bound (3.01)"],
+        "fit": {**fit, "correlations": {"resistance~friction_viscous": -0.934},
+                "on_bound": {"current_limit": "upper"}},
+        "provenance": {**PROV, "raw_sha256": hashes["dyno-example"]},
+        "flags": ["current_limit on its upper bound (3.01 A)"],
     }))
     (ident / "pump.json").write_text(json.dumps({
         "stage": "pump", "datasets": ["pump-example"],
@@ -311,6 +313,8 @@ def test_fit_table_in_the_manner_of_lmfit(built):
     assert f"resistance——{fmt_text(fmt(0.6214))}±{fmt_text(fmt(0.0123))}{fmt_text(fmt(100 * 0.0123 / 0.6214))}%Ω" \
         in text
     assert "datapoints(n_data)42" in text and "effectivedatapoints(n_eff)—" in text
+    # the fit block's correlations, keyed "a~b" (hafo_id.identify.correlation_key)
+    assert f"resistance–friction_viscous{fmt_text(fmt(-0.934))}" in text
 
 
 @pytest.mark.slow

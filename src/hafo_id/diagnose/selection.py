@@ -434,8 +434,7 @@ def _trust(result) -> dict:
     """Whether the conclusion can be trusted: not when a nuisance ended on its bound
     (the data pushed it past what it physically can be: some unmodelled effect is
     hiding in it)."""
-    reasons = [f for f in result.flags if "ended on its bound" in f
-               and any(f.startswith(n + " ") for n in NUISANCES)]
+    reasons = [f for k, f in result.bound_flags.items() if k in NUISANCES]
     reasons += [f for f in result.flags if "prior standard deviations" in f]
     return {"trusted": not reasons,
             "reasons": [r + ": an unmodelled effect may be hiding in it; do not trust the selection "

@@ -15,7 +15,27 @@ class NonPhysicalEstimate(IdentificationError):
     """An estimate outside its physical range by more than noise explains."""
 
 
-__all__ = ["IdentificationError", "NonPhysicalEstimate", "DEFAULT_GAIN_ACCURACY", "physical_entry", "gain_source", "offset_source", "correlations", "fit_entry", "fit_flags", "param_entry", "systematic_covariance"]
+__all__ = [
+    "DEFAULT_GAIN_ACCURACY",
+    "IdentificationError",
+    "NonPhysicalEstimate",
+    "bound_flag",
+    "calibration_sources",
+    "correlation_key",
+    "correlations",
+    "delta_method_entry",
+    "fit_block",
+    "fit_entry",
+    "fit_flags",
+    "gain_source",
+    "lmfit_name",
+    "offset_source",
+    "on_bound",
+    "param_entry",
+    "physical_entry",
+    "split_correlation_key",
+    "systematic_covariance",
+]
 
 
 def _num(x):
@@ -31,9 +51,24 @@ def _num(x):
     return v if math.isfinite(v) else None
 
 
-def param_entry(value, stderr, unit: str, **extra) -> dict:
-    """``{"value", "stderr", "unit"}`` with ``stderr`` None where not estimated."""
+def _int(x):
+    """A JSON-safe int or None (a stage that counts nothing, e.g. no evaluations)."""
+    return None if x is None else int(x)
+
+
+def param_entry(value, stderr, unit: str, *, interval95=None, **extra) -> dict:
+    """A parameter entry of the results contract: ``{"value", "stderr", "unit"}``.
+
+    ``stderr`` is ``None`` where it was not estimated (never a made-up number);
+    ``interval95`` (``(low, high)``, one side ``None`` on a bound) is written where the
+    stage knows one; ``extra`` keys follow (``fixed``, ``method``, ...).
+
+    >>> param_entry(0.7, float("nan"), "1", fixed="datasheet")
+    {'value': 0.7, 'stderr': None, 'unit': '1', 'fixed': 'datasheet'}
+    """
     out = {"value": _num(value), "stderr": _num(stderr), "unit": unit}
+    if interval95 is not None:
+        out["interval95"] = [_num(interval95[0]), _num(interval95[1])]
     out.update(extra)
     return out
 
@@ -79,55 +114,180 @@ def physical_entry(entry: dict, spec, *, name: str, stage: str, dataset: str,
     return entry
 
 
+# ------------------------------------------------------------------ the fit dialect
+# Every stage writes its fit in one dialect (docs/outputs.md, "The fit block"): the
+# ``fit`` block from :func:`fit_block`, parameter entries from :func:`param_entry`,
+# correlation keys from :func:`correlation_key`, a parameter on its bound in
+# ``fit["on_bound"]`` and as the flag :func:`bound_flag` words.
+
+#: separator of the two parameter names in a correlation key (``"a~b"``); the
+#: diagnosis's ``signature_detail`` pairs its keys the same way
+CORRELATION_SEP = "~"
+
+
+def lmfit_name(key: str) -> str:
+    """The lmfit parameter name of a model key (lmfit names are Python identifiers).
+
+    The one mapping of the package: the dot between an effect and its parameter
+    becomes a double underscore.
+
+    Examples
+    --------
+    >>> lmfit_name("seal_friction.F_coulomb_N")
+    'seal_friction__F_coulomb_N'
+    >>> lmfit_name("fluid_bulk_modulus_Pa")
+    'fluid_bulk_modulus_Pa'
+    """
+    if "__" in key:
+        raise ValueError(f"parameter key {key!r} contains '__', which lmfit_name reserves for '.'")
+    return key.replace(".", "__")
+
+
+def correlation_key(a: str, b: str) -> str:
+    """The key of the correlation between parameters ``a`` and ``b`` (``"a~b"``)."""
+    return f"{a}{CORRELATION_SEP}{b}"
+
+
+def split_correlation_key(key: str) -> tuple[str, str]:
+    """The two parameter names of a :func:`correlation_key`.
+
+    >>> split_correlation_key("seal_friction.F_coulomb_N~fluid_bulk_modulus_Pa")
+    ('seal_friction.F_coulomb_N', 'fluid_bulk_modulus_Pa')
+    """
+    a, sep, b = key.partition(CORRELATION_SEP)
+    if not sep or not a or not b:
+        raise ValueError(f"{key!r} is not a correlation key 'a{CORRELATION_SEP}b'")
+    return a, b
+
+
+def bound_flag(name: str, side: str, bound: float, unit: str = "") -> str:
+    """The flag of a parameter that ended on its ``side`` ("lower"/"upper") bound.
+
+    >>> bound_flag("controller_ki_V_rad", "lower", 0.02, "V/rad")
+    'controller_ki_V_rad on its lower bound (0.02 V/rad)'
+    """
+    if side not in ("lower", "upper"):
+        raise ValueError(f"bound side must be 'lower' or 'upper', got {side!r}")
+    return f"{name} on its {side} bound ({float(bound):.4g}{' ' + unit if unit else ''})"
+
+
+def fit_block(method: str, *, success: bool, nfev: int, chisqr, redchi, aic, bic, n_data: int,
+              n_varys: int, message: str, correlations: dict | None = None,
+              on_bound: dict[str, str] | None = None, **extra) -> dict:
+    """The results contract's ``fit`` block, the same for every stage.
+
+    Parameters
+    ----------
+    method : str
+        What was minimised and how (optimizer, weighting, covariance).
+    success, nfev, chisqr, redchi, aic, bic
+        The contract's required keys (docs/outputs.md); non-finite numbers become
+        ``None``, as does ``nfev`` of a stage that does not iterate.
+    n_data : int
+        Number of data residuals the fit used (penalty rows of priors excluded).
+    n_varys : int
+        Number of varied parameters.
+    message : str
+        The optimizer's closing message.
+    correlations : dict, optional
+        ``{correlation_key(a, b): r}`` of the varied parameters.
+    on_bound : dict, optional
+        ``{name: "lower" | "upper"}``: the parameters that ended on a bound.
+    **extra
+        Stage-specific statistics (``n_eff``, ``tau_int``, ``elapsed_s``, ...).
+
+    Returns
+    -------
+    dict
+        JSON-safe ``fit`` block.
+    """
+    out = {"method": method, "success": bool(success), "nfev": _int(nfev), "chisqr": _num(chisqr),
+           "redchi": _num(redchi), "aic": _num(aic), "bic": _num(bic), "n_data": _int(n_data),
+           "n_varys": _int(n_varys), "message": str(message),
+           "correlations": {k: _num(v) for k, v in (correlations or {}).items()},
+           "on_bound": dict(on_bound or {})}
+    out.update(extra)
+    return out
+
+
 def fit_entry(result, method: str) -> dict:
-    """The results contract's ``fit`` block from an lmfit ``MinimizerResult``."""
-    return {
-        "method": method,
-        "success": bool(result.success),
-        "nfev": int(result.nfev),
-        "chisqr": _num(result.chisqr),
-        "redchi": _num(result.redchi),
-        "aic": _num(result.aic),
-        "bic": _num(result.bic),
-        "ndata": int(result.ndata),
-        "nvarys": int(result.nvarys),
-        "message": str(result.message),
-    }
+    """The ``fit`` block (:func:`fit_block`) of an lmfit ``MinimizerResult``."""
+    return fit_block(method, success=result.success, nfev=result.nfev, chisqr=result.chisqr,
+                     redchi=result.redchi, aic=result.aic, bic=result.bic, n_data=result.ndata,
+                     n_varys=result.nvarys, message=result.message,
+                     correlations=correlations(result), on_bound=on_bound(result))
+
+
+def on_bound(result, rel: float = 1e-6) -> dict[str, str]:
+    """``{name: "lower" | "upper"}`` of the varied lmfit parameters that ended on a bound.
+
+    On it means within ``rel`` of the bound's scale, or within 1 % of the standard
+    error (a bound of 0 has no relative scale)."""
+    import math
+
+    out: dict[str, str] = {}
+    for name, p in result.params.items():
+        if not p.vary:
+            continue
+        span = max(abs(p.value), 1e-12)
+        se = p.stderr if p.stderr is not None and math.isfinite(p.stderr) else 0.0
+        for bound, side in ((p.min, "lower"), (p.max, "upper")):
+            if bound is None or not math.isfinite(bound):
+                continue
+            if abs(p.value - bound) <= max(rel * max(span, abs(bound)), 0.01 * se):
+                out[name] = side
+    return out
 
 
 def fit_flags(result, rel: float = 1e-6) -> list[str]:
-    """Flags for a fit that did not converge, a parameter on its bound, or
-    uncertainties that could not be estimated."""
-    import math
-
+    """Flags for a fit that did not converge, a parameter on its bound
+    (:func:`bound_flag`), or uncertainties that could not be estimated."""
     flags: list[str] = []
     if not result.success:
         flags.append(f"fit did not converge: {result.message}")
     if not getattr(result, "errorbars", False):
         flags.append("covariance not available: standard errors could not be estimated")
-    for name, p in result.params.items():
-        if not p.vary:
-            continue
-        span = max(abs(p.value), 1e-12)
-        # a bound of 0 has no relative scale: within 1 % of the standard error is on it too
-        se = p.stderr if p.stderr is not None and math.isfinite(p.stderr) else 0.0
-        for bound, label in ((p.min, "lower"), (p.max, "upper")):
-            tol = max(rel * max(span, abs(bound)), 0.01 * se) if bound is not None else 0.0
-            if bound is not None and math.isfinite(bound) and abs(p.value - bound) <= tol:
-                flags.append(f"parameter {name} on its {label} bound ({bound})")
+    for name, side in on_bound(result, rel).items():
+        p = result.params[name]
+        flags.append(bound_flag(name, side, p.min if side == "lower" else p.max))
     return flags
 
 
 def correlations(result, threshold: float = 0.0) -> dict:
-    """Pairwise correlations of the varied parameters (upper triangle)."""
+    """Pairwise correlations of the varied parameters (upper triangle), keyed by
+    :func:`correlation_key`."""
     out: dict = {}
     names = [n for n, p in result.params.items() if p.vary]
     for i, a in enumerate(names):
         cor = result.params[a].correl or {}
         for b in names[i + 1 :]:
             if b in cor and abs(cor[b]) >= threshold:
-                out[f"{a}:{b}"] = _num(cor[b])
+                out[correlation_key(a, b)] = _num(cor[b])
     return out
+
+
+def delta_method_entry(fun, values: dict[str, float], names: list[str], cov, unit: str,
+                       min_step: float, **extra) -> dict:
+    """Parameter entry of a quantity derived from fitted parameters, with its standard
+    error by the delta method: ``se = sqrt(g^T C g)``, ``g`` the forward-difference
+    gradient of ``fun(values)`` over ``names`` (step ``max(1e-6 |x|, min_step)``).
+
+    ``cov`` is the covariance of ``names`` (``None``: stderr not estimated)."""
+    import math
+
+    import numpy as np
+
+    val = float(fun(values))
+    if cov is None:
+        return param_entry(val, None, unit, **extra)
+    g = []
+    for n in names:
+        h = max(abs(values[n]) * 1e-6, min_step)
+        q = dict(values)
+        q[n] += h
+        g.append((float(fun(q)) - val) / h)
+    g = np.asarray(g)
+    return param_entry(val, math.sqrt(max(float(g @ cov @ g), 0.0)), unit, **extra)
 
 
 def systematic_covariance(resid, theta, data, sources: dict):
@@ -173,3 +333,21 @@ def gain_source(col: str):
 def offset_source(col: str, run: str):
     """A zero offset on column ``col`` of one run (tared per run): ``x + s``."""
     return lambda d, s: d | {col: d[col] + s * (d["run"] == run)}
+
+
+def calibration_sources(a: dict, cal: dict[str, float], gains: dict[str, str],
+                        offsets: dict[str, tuple[str, str]]) -> dict:
+    """The systematic sources of :func:`systematic_covariance` for plateau arrays ``a``.
+
+    ``gains`` maps a source name to the column its gain error scales (sigma
+    ``cal[name]``, a fraction of the reading); ``offsets`` maps a source name to
+    ``(column, calibration key)``: a zero offset of that column, one source per run
+    (``"<name>:<run>"``, tared per run), sigma ``cal[key]`` in the column's unit.
+    A calibration entry that is missing counts as 0 (the source is then skipped).
+    """
+    src = {name: (gain_source(col), cal.get(name, 0.0)) for name, col in gains.items()}
+    for run in sorted(set(a["run"])):
+        for name, (col, key) in offsets.items():
+            src[f"{name}:{run}"] = (offset_source(col, run), cal.get(key, 0.0))
+    return src
+

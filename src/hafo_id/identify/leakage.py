@@ -37,6 +37,7 @@ from hafo_id.identify import (
     DEFAULT_GAIN_ACCURACY,
     IdentificationError,
     NonPhysicalEstimate,
+    fit_block,
     param_entry,
     physical_entry,
 )
@@ -323,10 +324,11 @@ def identify_leakage(datasets: list[Dataset], pump_docs: dict[str, dict],
         "stage": "leakage",
         "datasets": sorted({ds.id for ds in datasets}),
         "parameters": params,
-        "fit": {"method": "steady-state flow balance (eq 2.19) and orifice law (eq 2.24), "
-                          f"C_d = {c_d:g}; per-speed mean over loads",
-                "success": True, "nfev": None, "chisqr": None, "redchi": None, "aic": None,
-                "bic": None},
+        "fit": fit_block("steady-state flow balance (eq 2.19) and orifice law (eq 2.24), "
+                         f"C_d = {c_d:g}; per-speed mean over loads",
+                         success=True, nfev=None, chisqr=None, redchi=None, aic=None, bic=None,
+                         n_data=len(table), n_varys=len(by_speed),
+                         message="closed form: one area per run, averaged per speed"),
         "flags": flags,
         "c_d": c_d,
         "calibration_uncertainty_rel": calibration_rel,

@@ -36,11 +36,10 @@ import pandas as pd
 
 from hafo_id.identify import (
     IdentificationError,
-    correlations,
+    calibration_sources,
+    delta_method_entry,
     fit_entry,
     fit_flags,
-    gain_source,
-    offset_source,
     param_entry,
     physical_entry,
     systematic_covariance,
@@ -250,18 +249,10 @@ DEFAULT_CALIBRATION = {
 
 
 def _calibration_sources(a: dict[str, np.ndarray], cal: dict[str, float]) -> dict:
-    gain, offset = gain_source, offset_source
-    src = {
-        "speed_gain": (gain("w"), cal.get("speed_gain", 0.0)),
-        "torque_gain": (gain("T"), cal.get("torque_gain", 0.0)),
-        "voltage_gain": (gain("V"), cal.get("voltage_gain", 0.0)),
-        "current_gain": (gain("I"), cal.get("current_gain", 0.0)),
-    }
-    for run in sorted(set(a["run"])):
-        src[f"torque_offset:{run}"] = (offset("T", run), cal.get("torque_offset_Nm", 0.0))
-        src[f"voltage_offset:{run}"] = (offset("V", run), cal.get("voltage_offset_V", 0.0))
-        src[f"current_offset:{run}"] = (offset("I", run), cal.get("current_offset_A", 0.0))
-    return src
+    return calibration_sources(
+        a, cal, {"speed_gain": "w", "torque_gain": "T", "voltage_gain": "V", "current_gain": "I"},
+        {"torque_offset": ("T", "torque_offset_Nm"), "voltage_offset": ("V", "voltage_offset_V"),
+         "current_offset": ("I", "current_offset_A")})
 
 
 def _weighted_residual(pv: dict[str, float], a: dict[str, np.ndarray], sig: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
@@ -416,17 +407,7 @@ def identify_motor(
             params[name] = param_entry(p.value, math.sqrt(cov[j, j]), unit, stderr_statistical=math.sqrt(cov_stat[j, j]))
 
     def derived(fun, unit: str) -> dict:
-        val = fun(pv)
-        if cov is None:
-            return param_entry(val, None, unit)
-        grad = []
-        for n in names:
-            h = max(abs(pv[n]) * 1e-6, 1e-12)
-            pv2 = dict(pv)
-            pv2[n] += h
-            grad.append((fun(pv2) - val) / h)
-        grad = np.asarray(grad)
-        return param_entry(val, math.sqrt(max(float(grad @ cov @ grad), 0.0)), unit)
+        return delta_method_entry(fun, pv, names, cov, unit, min_step=1e-12)
 
     params["u_max_cw_24V"] = derived(lambda q: q["modulation_max_cw"] * 24.0, "V")
     params["u_max_ccw_24V"] = derived(lambda q: q["modulation_max_ccw"] * 24.0, "V")
@@ -458,7 +439,6 @@ def identify_motor(
         "parameters": params,
         "fit": fit_entry(result, "lmfit least_squares (trust region), weighted by autocorrelation-corrected plateau standard errors propagated to effective variances; covariance scaled by reduced chi-square plus calibration systematics (one-at-a-time refits)"),
         "calibration_uncertainty": dict(DEFAULT_CALIBRATION if calibration is None else calibration),
-        "correlations": correlations(result),
         "envelope": env,
         "max_continuous_torque_by_speed_Nm": knees,
         "model": {

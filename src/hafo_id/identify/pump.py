@@ -33,11 +33,10 @@ import pandas as pd
 from hafo_id.identify import (
     DEFAULT_GAIN_ACCURACY,
     IdentificationError,
-    correlations,
+    calibration_sources,
+    delta_method_entry,
     fit_entry,
     fit_flags,
-    gain_source,
-    offset_source,
     param_entry,
     physical_entry,
     systematic_covariance,
@@ -340,21 +339,15 @@ def _initial(pts: pd.DataFrame) -> lmfit.Parameters:
 
 
 def _calibration_sources(a: dict[str, np.ndarray], cal: dict[str, float]) -> dict:
-    gain, offset = gain_source, offset_source
     def drift(col: str, run: str, length: float):
         # a random walk over the run, approximated by a linear trend of the same end-to-end spread
         return lambda d, s: d | {col: d[col] + s * math.sqrt(length) * (d["run"] == run) * (d["t"] / length - 0.5)}
 
-    src = {
-        "speed_gain": (gain("w"), cal.get("speed_gain", 0.0)),
-        "torque_gain": (gain("T"), cal.get("torque_gain", 0.0)),
-        "flow_gain": (gain("Q"), cal.get("flow_gain", 0.0)),
-        "pressure_gain": (gain("p"), cal.get("pressure_gain", 0.0)),
-    }
+    src = calibration_sources(
+        a, cal, {"speed_gain": "w", "torque_gain": "T", "flow_gain": "Q", "pressure_gain": "p"},
+        {"torque_offset": ("T", "torque_offset_Nm"), "flow_offset": ("Q", "flow_offset_m3_s"),
+         "pressure_offset": ("p", "pressure_offset_Pa")})
     for run in sorted(set(a["run"])):
-        src[f"torque_offset:{run}"] = (offset("T", run), cal.get("torque_offset_Nm", 0.0))
-        src[f"flow_offset:{run}"] = (offset("Q", run), cal.get("flow_offset_m3_s", 0.0))
-        src[f"pressure_offset:{run}"] = (offset("p", run), cal.get("pressure_offset_Pa", 0.0))
         length = float(max(a["t"][a["run"] == run].max(), 1.0))
         src[f"torque_drift:{run}"] = (drift("T", run, length), cal.get("torque_drift_Nm_sqrt_s", 0.0))
         src[f"flow_drift:{run}"] = (drift("Q", run, length), cal.get("flow_drift_m3_s_sqrt_s", 0.0))
@@ -434,17 +427,7 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
         return param_entry(p.value, math.sqrt(cov[j, j]), PARAM_UNITS[name], stderr_statistical=math.sqrt(cov_stat[j, j]))
 
     def derived(fun, unit: str, **extra) -> dict:
-        val = float(fun(pv))
-        if cov is None:
-            return param_entry(val, None, unit, **extra)
-        g = []
-        for n in names:
-            h = max(abs(pv[n]) * 1e-6, 1e-18)
-            q = dict(pv)
-            q[n] += h
-            g.append((float(fun(q)) - val) / h)
-        g = np.asarray(g)
-        return param_entry(val, math.sqrt(max(float(g @ cov @ g), 0.0)), unit, **extra)
+        return delta_method_entry(fun, pv, names, cov, unit, min_step=1e-18, **extra)
 
     w_nom, p_nom = NOMINAL_SPEED_RPM * RPM_RAD_S, NOMINAL_PRESSURE_PSI * PSI_PA
     nu, rho = _fluid(datasets[0])
@@ -522,7 +505,6 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
         "datasets": [d.id for d in datasets],
         "parameters": params,
         "fit": fit_entry(result, "lmfit least_squares (trust region), weighted by autocorrelation-corrected plateau standard errors propagated to effective variances; covariance scaled by reduced chi-square plus calibration systematics"),
-        "correlations": correlations(result),
         "calibration_uncertainty": dict(DEFAULT_CALIBRATION if calibration is None else calibration),
         "thesis_method": {k: v for k, v in th.items() if k in ("per_speed", "per_pressure")},
         "model": {

@@ -33,7 +33,14 @@ from dataclasses import dataclass, field
 import lmfit
 import numpy as np
 
-from hafo_id.identify import IdentificationError
+from hafo_id.identify import (
+    IdentificationError,
+    bound_flag,
+    correlation_key,
+    fit_block,
+    lmfit_name,
+    param_entry,
+)
 from hafo_id.identify.plateaus import integrated_autocorr_time
 from hafo_id.io.dataset import Dataset
 from hafo_id.io.ingest import differentiate
@@ -291,18 +298,37 @@ class FitResult:
     #: ``penalised_residuals`` with it reproduces the objective (``identify.profile``)
     prior_weight: float = 0.0
 
+    #: ``{key: "lower" | "upper"}``: the free parameters that ended on a bound
+    on_bound: dict[str, str] = field(default_factory=dict)
+
+    @property
+    def bound_flags(self) -> dict[str, str]:
+        """``{key: flag}`` of the parameters on a bound, in the one wording
+        (:func:`hafo_id.identify.bound_flag`; the same text is in ``flags``)."""
+        fps = {fp.key: fp for fp in self.spec.free}
+        return {k: bound_flag(k, side, fps[k].lower if side == "lower" else fps[k].upper, fps[k].unit)
+                for k, side in self.on_bound.items()}
+
     def parameters_doc(self) -> dict:
+        """The parameter entries (:func:`hafo_id.identify.param_entry`) of the free
+        parameters, keyed as in the model (``<effect>.<parameter>`` for an effect's);
+        one on a bound carries ``on_bound``."""
         units = {fp.key: fp.unit for fp in self.spec.free}
-        return {k: {"value": v, "stderr": self.stderr.get(k), "unit": units[k]} for k, v in self.values.items()}
+        return {k: param_entry(v, self.stderr.get(k), units[k],
+                               **({"on_bound": self.on_bound[k]} if k in self.on_bound else {}))
+                for k, v in self.values.items()}
 
     def fit_doc(self) -> dict:
+        """The ``fit`` block (:func:`hafo_id.identify.fit_block`), with the effective
+        number of data ``n_eff``, the residuals' ``tau_int`` and ``elapsed_s``."""
         k = len(self.values)
-        return {"method": "lmfit least_squares (trust region reflective) on scaled velocity and pressure residuals; "
-                          "covariance scaled by the residuals' integrated autocorrelation time",
-                "success": self.success, "nfev": self.nfev, "chisqr": self.chisqr,
-                "redchi": self.chisqr / max(self.n_data - k, 1), "aic": self.aic, "bic": self.bic,
-                "n_data": self.n_data, "n_eff": self.n_eff, "tau_int": self.tau_int,
-                "message": self.message, "elapsed_s": self.elapsed_s}
+        return fit_block(
+            "lmfit least_squares (trust region reflective) on scaled velocity and pressure residuals; "
+            "covariance scaled by the residuals' integrated autocorrelation time",
+            success=self.success, nfev=self.nfev, chisqr=self.chisqr,
+            redchi=self.chisqr / max(self.n_data - k, 1), aic=self.aic, bic=self.bic,
+            n_data=self.n_data, n_varys=k, message=self.message, correlations=self.correlations,
+            on_bound=self.on_bound, n_eff=self.n_eff, tau_int=self.tau_int, elapsed_s=self.elapsed_s)
 
 
 @dataclass
@@ -415,11 +441,11 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         return J
 
     # lmfit drives scipy's trust-region reflective least squares; the parameters are
-    # the fitted coordinates u (log of positive quantities), named u0, u1, ... because
-    # the model's keys contain dots.  lmfit's budget counts residual evaluations and
-    # ends the fit by aborting: the best point evaluated (for trf, the last accepted
-    # iterate) is then taken, with its Jacobian.
-    names = [f"u{j}" for j in range(u0.size)]
+    # the fitted coordinates u (log of positive quantities), named after the model's
+    # keys (``lmfit_name``: the dots of effect keys become "__").  lmfit's budget counts
+    # residual evaluations and ends the fit by aborting: the best point evaluated (for
+    # trf, the last accepted iterate) is then taken, with its Jacobian.
+    names = [lmfit_name(fp.key) for fp in spec.free]
     params = lmfit.Parameters()
     for name, x0, a, b in zip(names, u0, lo, hi, strict=True):
         params.add(name, value=float(x0), min=float(a), max=float(b))
@@ -472,15 +498,18 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         for i in range(len(live)):
             for j in range(i + 1, len(live)):
                 c = float(cn[i, j])
-                corr[f"{keys[i]}~{keys[j]}"] = c
+                corr[correlation_key(keys[i], keys[j])] = c
                 if abs(c) > 0.95:
                     flags.append(f"{keys[i]} and {keys[j]} correlated ({c:+.3f}): not separately identifiable")
     except np.linalg.LinAlgError:
         flags.append("covariance singular: standard errors not estimated")
+    on_bound: dict[str, str] = {}
     for fp, x in zip(spec.free, res.x, strict=True):
         a, b = fp.bounds_u()
         if min(x - a, b - x) < 1e-6 * max(1.0, abs(b - a)):
-            flags.append(f"{fp.key} ended on its bound ({fp.from_u(x):.4g} {fp.unit})")
+            side = "lower" if x - a <= b - x else "upper"
+            on_bound[fp.key] = side
+            flags.append(bound_flag(fp.key, side, fp.lower if side == "lower" else fp.upper, fp.unit))
         if fp.prior is not None:
             z = (fp.from_u(x) - fp.prior[0]) / fp.prior[1]
             if abs(z) > 3.0:
@@ -495,7 +524,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         simulations.add(n_sims.n)
     return FitResult(spec.with_values(values), res.x, values, stderr, corr, flags, bool(res.success),
                      counter["n"], chisqr, n, n_eff, tau, aic, bic, time.perf_counter() - t0,
-                     str(res.message), n_sims.n, prior_weight=weight)
+                     str(res.message), n_sims.n, prior_weight=weight, on_bound=on_bound)
 
 
 # ----------------------------------------------------------------------------- metrics

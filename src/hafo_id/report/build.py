@@ -649,30 +649,13 @@ def _rel_error(value: Any, stderr: Any) -> float | None:
     return 100.0 * abs(e / v)
 
 
-_CORRELATION_FLAG = re.compile(r"^(\S+) and (\S+) correlated \(([+-]?\d*\.?\d+)\)")
-
-
 def _correlations(doc: dict) -> list[tuple[str, str, float]]:
-    """Correlations between fitted parameters: the fit's ``correlations`` (``{"a|b": c}``,
-    ``{"a": {"b": c}}`` or ``[[a, b, c]]``) when the stage wrote them, else those its flags
-    name ("a and b correlated (+0.957)")."""
-    fit = doc.get("fit") or {}
-    raw = fit.get("correlations", doc.get("correlations"))
-    out: list[tuple[str, str, float]] = []
-    if isinstance(raw, dict):
-        for k, v in raw.items():
-            if isinstance(v, dict):
-                out += [(k, k2, float(c)) for k2, c in v.items() if _float(c) is not None and k < k2]
-            elif _float(v) is not None:
-                a, _, b = str(k).partition("|") if "|" in str(k) else str(k).partition(",")
-                out.append((a, b, float(v)))
-    elif isinstance(raw, list):
-        out = [(str(r[0]), str(r[1]), float(r[2])) for r in raw if len(r) == 3 and _float(r[2]) is not None]
-    else:
-        for f in doc.get("flags") or []:
-            m = _CORRELATION_FLAG.match(str(f))
-            if m:
-                out.append((m.group(1), m.group(2), float(m.group(3))))
+    """Correlations between fitted parameters: the fit block's ``correlations``
+    (``{"a~b": c}``, :func:`hafo_id.identify.correlation_key`), largest first."""
+    from hafo_id.identify import split_correlation_key
+
+    raw = (doc.get("fit") or {}).get("correlations") or {}
+    out = [(*split_correlation_key(str(k)), float(v)) for k, v in raw.items() if _float(v) is not None]
     return sorted(out, key=lambda r: -abs(r[2]))
 
 
@@ -681,11 +664,13 @@ def _fit_statistics(doc: dict) -> dict:
     the stage did not record."""
     fit = doc.get("fit") or {}
     params = [p for p in (doc.get("parameters") or {}).values() if isinstance(p, dict)]
-    n_varys = sum(1 for p in params if not p.get("fixed")) if params else None
+    n_varys = fit.get("n_varys")
+    if n_varys is None and params:  # a stage that did not count them: its non-fixed entries
+        n_varys = sum(1 for p in params if not p.get("fixed"))
     rows = [["fitting method", fit.get("method") or "—"],
             ["converged", "—" if fit.get("success") is None else ("yes" if fit.get("success") else "NO")],
             ["function evaluations", fmt_int(fit.get("nfev"))],
-            ["data points (n_data)", fmt_int(fit.get("n_data", fit.get("ndata")))],
+            ["data points (n_data)", fmt_int(fit.get("n_data"))],
             ["effective data points (n_eff)", _n(fit.get("n_eff"))],
             ["variables", fmt_int(n_varys)],
             ["χ²", _n(fit.get("chisqr"))], ["reduced χ²", _n(fit.get("redchi"))],
@@ -812,8 +797,8 @@ def _stage_section(res: Results, name: str, doc: dict | None, ds_filter: str | N
                     {"num": fmt_int(fit.get("nfev"))}, " function evaluations; χ² = ", _n(fit.get("chisqr")),
                     ", reduced χ² = ", _n(fit.get("redchi")), ", AIC = ", _n(fit.get("aic")),
                     ", BIC = ", _n(fit.get("bic"))]
-        if fit.get("ndata") is not None:
-            summary += [", ", {"num": fmt_int(fit.get("ndata"))}, " data points"]
+        if fit.get("n_data") is not None:
+            summary += [", ", {"num": fmt_int(fit.get("n_data"))}, " data points"]
         summary.append(".")
     base["summary"] = summary
     base["flags"] = flags
@@ -1155,7 +1140,7 @@ def _answer(doc: dict, whose: str | None, selected: list[str], ba_rows: list, un
         trust_s = [["diagnosis.json records no trust judgement (", {"code": "trust"}, ")."]]
     elif trust.get("trusted"):
         trust_s = [[{"b": "The diagnosis trusts its conclusion"},
-                    ": no nuisance parameter ended on its bound or far from what the lab states."]]
+                    ": no nuisance parameter is on its bound or far from what the lab states."]]
     else:
         trust_s = [[{"b": "Do not trust the selection yet: "}, _sentence(r)] for r in trust.get("reasons") or []]
         trust_s = trust_s or [[{"b": "The diagnosis does not trust its conclusion"}, " (no reason recorded)."]]
