@@ -26,6 +26,9 @@ class LiftExperiment:
     ``cap_relief`` selects the cap-side circuit: ``"check_valve"`` (the prototype,
     Fig 3.8), ``"tank"`` (cap side open to the tank, Fig 3.9) or ``"blocked"``
     (no relief, Fig 3.10).  ``command_ramp_rate_rad_s2 = None`` is a step.
+    ``fluid_viscosity_m2_s``: the oil's kinematic viscosity during this run (from its
+    recorded temperature, ``components.fluid.viscosity_at_temperature_m2_s``); ``None``
+    keeps the parameter set's ``fluid_viscosity_m2_s``.
     """
 
     speed_command_rad_s: float
@@ -35,6 +38,7 @@ class LiftExperiment:
     sample_rate_Hz: float = 100.0
     command_ramp_rate_rad_s2: float | None = None
     cap_relief: str = "check_valve"
+    fluid_viscosity_m2_s: float | None = None
 
     def __post_init__(self) -> None:
         for name in ("speed_command_rad_s", "load_N", "command_start_s", "duration_s", "sample_rate_Hz"):
@@ -49,6 +53,10 @@ class LiftExperiment:
             raise ValueError("LiftExperiment: command_start_s must lie in [0, duration_s)")
         if self.command_ramp_rate_rad_s2 is not None and not self.command_ramp_rate_rad_s2 > 0:
             raise ValueError("LiftExperiment: command_ramp_rate_rad_s2 must be > 0 or None")
+        if self.fluid_viscosity_m2_s is not None and not (
+                math.isfinite(self.fluid_viscosity_m2_s) and self.fluid_viscosity_m2_s > 0):
+            raise ValueError("LiftExperiment.fluid_viscosity_m2_s must be finite and > 0 or None, "
+                             f"got {self.fluid_viscosity_m2_s!r}")
         if self.cap_relief not in CAP_RELIEFS:
             raise ValueError(f"LiftExperiment.cap_relief must be one of {CAP_RELIEFS}")
 

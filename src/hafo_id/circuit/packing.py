@@ -51,7 +51,9 @@ def pack(params: Parameters, experiment: LiftExperiment, effects: EffectsSpec = 
     """The float64 parameter vector for ``params`` + ``effects`` + ``experiment``."""
     if not isinstance(params, Parameters):
         raise TypeError(f"params must be a hafo_id.parameters.Parameters, got {type(params).__name__}")
-    s = base_slots(params)
+    if experiment.fluid_viscosity_m2_s is not None:  # the run's oil (its temperature)
+        params = params.replace(fluid_viscosity_m2_s=experiment.fluid_viscosity_m2_s)
+    s = base_slots(params)  # the pump's k_leak (eqs 2.14-2.15) and the pipe with the run's viscosity
     # the experiment first: an effect may depend on the test point (entrained_air_by_load)
     s["cap_mode"] = float(_CAP_MODES[experiment.cap_relief])
     s["load_N"] = experiment.load_N
