@@ -17,7 +17,9 @@ the registry effects that name it), and summarises:
 - ``coverage95``: the fraction of 95 % intervals of mapped effect parameters (of
   truth mechanisms whose effect was selected) that contain the plant's value, and
   the median relative width ``(hi - lo) / |truth|``.  The interval is the
-  diagnosis's ``interval95`` where it gives one, else ``value ± 1.96 stderr``;
+  diagnosis's ``interval95`` where it gives one (profile likelihood; a side
+  ``None`` is open up to the parameter's bound: it covers on that side and has no
+  width, and ``n_one_sided`` counts such intervals), else ``value ± 1.96 stderr``;
   which one was used is recorded per parameter;
 - the held-out error before (baseline, the thesis's model) and after (the final
   model): the mean of the velocity and pressure NRMSE on the held-out runs;
@@ -82,13 +84,13 @@ def _rival_effects(diagnosis: dict) -> tuple[list[dict], set[str]]:
     return list(rivals), names
 
 
-def interval95(param: dict) -> tuple[list[float] | None, str | None]:
+def interval95(param: dict) -> tuple[list[float | None] | None, str | None]:
     """A fitted parameter's 95 % interval and where it comes from:
-    (``interval95``, "interval95") when the diagnosis gives one, else
-    (value ± 1.96 stderr, "stderr"), else (None, None)."""
+    (``interval95``, "interval95") when the diagnosis gives one (a side ``None``:
+    open up to the bound), else (value ± 1.96 stderr, "stderr"), else (None, None)."""
     iv = param.get("interval95")
-    if isinstance(iv, list | tuple) and len(iv) == 2 and None not in iv:
-        return [float(iv[0]), float(iv[1])], "interval95"
+    if isinstance(iv, list | tuple) and len(iv) == 2 and iv != [None, None]:
+        return [None if x is None else float(x) for x in iv], "interval95"
     value, se = param.get("value"), param.get("stderr")
     if value is None or se is None or not math.isfinite(float(se)):
         return None, None
@@ -159,8 +161,10 @@ def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None)
             entry["parameters"][key] = {
                 "mechanism": m, "truth": t, "value": p.get("value"), "stderr": p.get("stderr"),
                 "interval95": iv, "interval_source": source,
-                "covered": (iv[0] <= t <= iv[1]) if iv is not None else None,
-                "width_rel": ((iv[1] - iv[0]) / abs(t)) if iv is not None and t != 0 else None,
+                "covered": ((iv[0] is None or iv[0] <= t) and (iv[1] is None or t <= iv[1]))
+                if iv is not None else None,
+                "width_rel": ((iv[1] - iv[0]) / abs(t))
+                if iv is not None and None not in iv and t != 0 else None,
             }
     return entry
 
@@ -195,7 +199,8 @@ def summarise(entries: list[dict]) -> dict[str, Any]:
     sources = sorted({p["interval_source"] for p in with_iv})
     coverage = proportion(sum(1 for p in with_iv if p["covered"]), len(with_iv))
     coverage.update({"median_width_rel": statistics.median(widths) if widths else None,
-                     "n_without_interval": len(params) - len(with_iv), "interval_source": sources})
+                     "n_without_interval": len(params) - len(with_iv), "interval_source": sources,
+                     "n_one_sided": sum(1 for p in with_iv if None in p["interval95"])})
     before = [e["error_before"] for e in done if e["error_before"] is not None]
     after = [e["error_after"] for e in done if e["error_after"] is not None]
     paired = [e for e in done if e["error_before"] is not None and e["error_after"] is not None]

@@ -1,0 +1,533 @@
+"""Profile-likelihood 95 % intervals of fitted parameters, one-sided at bounds.
+
+The transient fit (``identify.transient.fit``) minimises a sum of squares
+``S(u) = ||r(u)||²`` of scaled residuals (velocity and rod pressure of every run,
+plus the priors' penalty rows: a MAP objective) over the fitted coordinates ``u``
+(``log`` of a log-scaled parameter).  Its Gauss–Newton standard errors are the
+curvature of ``S`` at the optimum: symmetric in ``u``, blind to the bounds, and
+exact only for a model linear in ``u``.  The profile of parameter ``k``,
+
+    S_p(t) = min { S(u) : u_k = t },
+
+re-optimises every other parameter at each value ``t`` and so follows the
+objective's real shape: it is asymmetric where the model is not linear, it is
+taken in ``u`` (log space where the fit is log-scaled, so the interval is
+asymmetric in value space), and it stops at the parameter's bound.
+
+Threshold, with autocorrelated residuals.  Write the data residuals as
+``e_i`` of variance ``σ²`` (in the scaled units of ``r``) with an integrated
+autocorrelation time ``τ`` (samples).  Near the optimum ``S_p(t) - S_min ≈
+(t - û_k)² / [(JᵀJ)⁻¹]_kk``, and the estimate's variance is
+``Var û_k = σ² τ [(JᵀJ)⁻¹]_kk``: the score ``Jᵀe`` sums ``N`` correlated terms
+whose variance is ``τ σ² JᵀJ`` (the sandwich covariance for sensitivities that
+vary slowly against the correlation length; the same effective sample size
+``N / τ`` that ``transient.pooled_tau`` gives the fit's covariance).  Hence
+
+    D(t) = (S_p(t) - S_min) / (s² τ)  ~  χ²₁,
+
+with ``s² = ||r_data||² / (N - p)`` the fit's noise variance estimate and ``τ``
+the fit's ``tau_int``; the 95 % interval is ``{t : D(t) <= 3.84}``
+(``χ²₁(0.95)``).  The priors' rows enter ``S`` as ``w² z²`` with
+``w² = s₀² τ₀`` (``transient._prior_weight``), so in ``D`` a prior counts as
+``z²``: one Gaussian observation, as it should.  For a linear model with Gaussian
+noise and ``τ = 1`` the interval is exactly ``û_k ± 1.96 s sqrt([(JᵀJ)⁻¹]_kk)``
+(tests/test_profile.py).  Treating the residuals as independent (``τ = 1``)
+would shrink every interval by ``sqrt(τ)``.
+
+Algorithm (per side of each profiled parameter): step ``t`` away from ``û_k``,
+first by the Gauss–Newton standard error in ``u``, then by steps predicted from
+the curvature seen so far so that the next point lands just past the threshold
+(growth 1.5–4x a step); at each ``t`` re-optimise the others with scipy's
+``least_squares`` (trust-region reflective within their bounds, forward-difference
+Jacobian with the fit's step in ``u``, a few evaluations), warm-started from the
+previous point shifted by the linear prediction ``-(H_oo)⁻¹ H_ok Δt`` of the
+conditional optimum (``H = JᵀJ`` at the optimum).  Once a point is past the
+threshold, the crossing is found with ``brentq`` on a monotone (PCHIP)
+interpolation of the signed root ``sqrt(D)`` (linear in ``t`` for a linear
+model), refined by profiling at that crossing until ``D`` there is within
+``tol_dev`` of the threshold (a few points; more where the optimum is on a bound and
+``sqrt(D)`` starts as a square root).  A side whose profile stays
+below the threshold up to the parameter's bound is ``None``: the data do not
+exclude the bound (one-sided interval; a parameter whose optimum sits on its bound
+gets that side ``None`` without any evaluation).  A point of the profile that
+beats the fit's own optimum (a fit stopped by its evaluation budget) becomes the
+reference ``S_min`` for every interval, with a note.
+
+Why not pyPESTO: it installs on Python 3.11 here (0.7.0, with h5py, pandas,
+seaborn and matplotlib), and its ``profile.parameter_profile`` with
+``ProfileOptions`` and ``calculate_approximate_ci`` does the same walk.  But it
+profiles a negative log-likelihood with general-purpose optimisers of its own;
+the τ-correction would have to be folded into the objective's scale, the
+least-squares structure (a Jacobian, warm-started trust-region steps of a few
+simulations each) set up again through its objective classes, and the bound case
+read back out of its result object.  About 150 lines here reuse the fit's own
+residual function and optimiser, and cost one dependency less.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from collections.abc import Callable, Sequence
+from dataclasses import dataclass, field
+
+import numpy as np
+from scipy.interpolate import PchipInterpolator
+from scipy.optimize import brentq, least_squares
+
+from hafo_id.identify import IdentificationError
+
+log = logging.getLogger(__name__)
+
+#: χ²₁ 0.95 quantile: the rise of the scaled profile that bounds a 95 % interval
+CHI2_1_95 = 3.841458820694124
+
+#: a batched residual function: points ``u`` -> residual vectors (one simulation batch)
+Residuals = Callable[[list[np.ndarray]], list[np.ndarray]]
+
+
+@dataclass
+class Profile:
+    """One parameter's profile and its interval in the fitted coordinate ``u``.
+
+    ``low_u`` / ``high_u``: the interval's ends, ``None`` on a side where the
+    profile stays below the threshold up to the bound.  ``points``: ``(t, S_p(t))``
+    of every profiled point, the optimum included.
+    """
+
+    index: int
+    u_hat: float
+    low_u: float | None
+    high_u: float | None
+    points: list[tuple[float, float]]
+    n_evaluations: int
+    notes: list[str] = field(default_factory=list)
+
+
+class _Objective:
+    """Cached, counted residual function with a batched forward-difference Jacobian."""
+
+    def __init__(self, residuals: Residuals, lower: np.ndarray, upper: np.ndarray, fd_step: float):
+        self.residuals, self.lower, self.upper, self.h = residuals, lower, upper, fd_step
+        self.cache: dict[bytes, np.ndarray] = {}
+        self.n = 0
+
+    def many(self, us: list[np.ndarray]) -> list[np.ndarray]:
+        todo = [u for u in us if u.tobytes() not in self.cache]
+        if todo:
+            for u, r in zip(todo, self.residuals(todo), strict=True):
+                r = np.asarray(r, dtype=float)
+                if not np.all(np.isfinite(r)):
+                    raise IdentificationError(f"profile: non-finite residuals at u = {u.tolist()}")
+                self.cache[u.tobytes()] = r
+            self.n += len(todo)
+        return [self.cache[u.tobytes()] for u in us]
+
+    def one(self, u: np.ndarray) -> np.ndarray:
+        return self.many([np.asarray(u, dtype=float)])[0]
+
+    def jac(self, u: np.ndarray, cols: Sequence[int]) -> np.ndarray:
+        """Forward differences (backward at an upper bound) in the columns ``cols``."""
+        pts, steps = [], []
+        for j in cols:
+            step = self.h if u[j] + self.h <= self.upper[j] else -self.h
+            uj = u.copy()
+            uj[j] += step
+            pts.append(uj)
+            steps.append(step)
+        f0 = self.one(u)
+        rows = self.many(pts)
+        return (
+            np.column_stack([(r - f0) / s for r, s in zip(rows, steps, strict=True)])
+            if cols
+            else np.empty((f0.size, 0))
+        )
+
+
+def scaled_deviance_unit(r_data: np.ndarray, n_params: int, tau: float) -> float:
+    """``s² τ``: the unit in which a rise of the objective is a χ² (module docstring)."""
+    n = r_data.size
+    s2 = float(r_data @ r_data) / max(n - n_params, 1)
+    if not (s2 > 0 and math.isfinite(s2) and tau >= 1.0):
+        raise IdentificationError(f"profile: noise variance {s2!r} or tau {tau!r} unusable")
+    return s2 * float(tau)
+
+
+def profile_intervals(
+    residuals: Residuals,
+    u_hat: np.ndarray,
+    lower: np.ndarray,
+    upper: np.ndarray,
+    indices: Sequence[int],
+    unit: float | Callable[[np.ndarray], float],
+    *,
+    fd_step: float = 1e-3,
+    max_nfev: int = 10,
+    max_points: int = 12,
+    max_refine: int = 6,
+    tol_dev: float = 1e-4,
+    threshold: float = CHI2_1_95,
+) -> list[Profile]:
+    """Profile-likelihood intervals of the coordinates ``indices`` (module docstring).
+
+    Parameters
+    ----------
+    residuals : callable
+        Batched residual function, ``[u, ...] -> [r(u), ...]``; ``S = r @ r``.
+    u_hat : array
+        The fit's optimum in the fitted coordinates.
+    lower, upper : array
+        Bounds of every coordinate (``±inf`` allowed).
+    indices : sequence of int
+        The coordinates to profile.
+    unit : float or callable
+        ``s² τ`` (``scaled_deviance_unit``): ``D = ΔS / unit`` is compared with
+        ``threshold``; a callable gets the residuals at ``u_hat`` and returns it.
+    fd_step, max_nfev, max_points : optional
+        Forward-difference step in ``u``; evaluation budget of each inner fit;
+        points per side before giving up (the side is then ``None``, with a note).
+    max_refine, tol_dev : optional
+        Profiled points at the interpolated crossing, at most, until ``D`` there is
+        within ``tol_dev`` of ``threshold``.
+    threshold : float
+        ``χ²₁(0.95)`` by default.
+
+    Returns
+    -------
+    list of Profile
+        One per index, in order.
+    """
+    u_hat = np.asarray(u_hat, dtype=float)
+    lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
+    obj = _Objective(residuals, lower, upper, fd_step)
+    r_hat = obj.one(u_hat)
+    if callable(unit):
+        unit = float(unit(r_hat))
+    s_ref = [float(r_hat @ r_hat)]
+    J = obj.jac(u_hat, range(u_hat.size))
+    H = J.T @ J
+    walks = []
+    for k in indices:
+        n0 = obj.n
+        others = [j for j in range(u_hat.size) if j != k]
+        # linear prediction of the conditional optimum's shift per unit step of u_k
+        slope = (
+            -np.linalg.lstsq(H[np.ix_(others, others)], H[others, k], rcond=1e-10)[0]
+            if others
+            else np.empty(0)
+        )
+        hkk = H[k, k] - (H[k, others] @ -slope if others else 0.0)
+        sd = math.sqrt(unit / hkk) if hkk > 1e-300 else math.inf
+        sides, notes = {}, []
+        for d in (-1.0, 1.0):
+            sides[d] = _walk(
+                obj,
+                u_hat,
+                k,
+                d,
+                others,
+                slope,
+                sd,
+                s_ref,
+                unit,
+                threshold,
+                max_nfev,
+                max_points,
+                max_refine,
+                tol_dev,
+                notes,
+            )
+        walks.append((k, sides, notes, n0))
+    profiles = []
+    for k, sides, notes, n0 in walks:
+        if s_ref[0] < float(r_hat @ r_hat) * (1 - 1e-9):
+            notes.append(
+                f"the profile found a lower objective than the fit's optimum (ΔS / s²τ = "
+                f"{(s_ref[0] - float(r_hat @ r_hat)) / unit:.2f}): the fit had not converged"
+            )
+        ends = {
+            d: _crossing(u_hat[k], pts, s_ref[0], unit, threshold) if reached else None
+            for d, (pts, reached) in sides.items()
+        }
+        pts_all = sorted(
+            {(t, s) for pts, _ in sides.values() for t, s in pts} | {(u_hat[k], s_ref[0])}
+        )
+        profiles.append(
+            Profile(k, float(u_hat[k]), ends[-1.0], ends[1.0], pts_all, obj.n - n0, notes)
+        )
+    return profiles
+
+
+def _walk(
+    obj: _Objective,
+    u_hat,
+    k,
+    d,
+    others,
+    slope,
+    sd,
+    s_ref,
+    unit,
+    threshold,
+    max_nfev,
+    max_points,
+    max_refine,
+    tol_dev,
+    notes,
+) -> tuple[list[tuple[float, float]], bool]:
+    """Profile points along one side; ``(points, crossed)``."""
+    bound = obj.upper[k] if d > 0 else obj.lower[k]
+    span = abs(bound - u_hat[k])
+    width = obj.upper[k] - obj.lower[k]
+    if span <= 1e-6 * max(1.0, width if math.isfinite(width) else abs(u_hat[k])):
+        return [], False  # the optimum sits on this bound (the fit's test): one-sided, no look
+    dist = min(sd if math.isfinite(sd) and sd > 0 else 0.1 * min(span, 10.0), span)
+    pts: list[tuple[float, float]] = [(float(u_hat[k]), s_ref[0])]
+    u_prev = u_hat.copy()
+    for _ in range(max_points):
+        at_bound = dist >= span * (1 - 1e-12)
+        t = float(bound) if at_bound else float(u_hat[k] + d * dist)
+        u_prev, s = _inner(obj, u_prev, k, t, others, slope, max_nfev)
+        pts.append((t, s))
+        if s < s_ref[0]:
+            s_ref[0] = s
+        dev = (s - s_ref[0]) / unit
+        if dev >= threshold:
+            # refine: profile at the interpolated crossing until it is where D = threshold
+            for _ in range(max_refine):
+                t_hit = _crossing(u_hat[k], pts, s_ref[0], unit, threshold)
+                _, s_hit = _inner(obj, u_prev, k, t_hit, others, slope, max_nfev)
+                pts.append((t_hit, s_hit))
+                s_ref[0] = min(s_ref[0], s_hit)
+                if abs((s_hit - s_ref[0]) / unit - threshold) <= tol_dev:
+                    break
+            return pts, True
+        if at_bound:
+            return pts, False
+        c = dev / dist**2
+        step = math.sqrt(1.25 * threshold / c) if c > 0 else 4 * dist
+        dist = min(min(max(step, 1.5 * dist), 4 * dist), span)
+    notes.append(
+        f"u[{k}] side {d:+.0f}: below the threshold after {max_points} points "
+        f"(up to u = {pts[-1][0]:.4g}); taken as one-sided"
+    )
+    return pts, False
+
+
+def _inner(obj: _Objective, u_start, k, t, others, slope, max_nfev) -> tuple[np.ndarray, float]:
+    """Minimise over the other coordinates with ``u_k = t``: (u, S)."""
+    u0 = u_start.copy()
+    if others:
+        u0[others] = np.clip(
+            u0[others] + slope * (t - u_start[k]), obj.lower[others], obj.upper[others]
+        )
+    u0[k] = t
+    if not others:
+        r = obj.one(u0)
+        return u0, float(r @ r)
+
+    def full(x):
+        u = u0.copy()
+        u[others] = x
+        return u
+
+    res = least_squares(
+        lambda x: obj.one(full(x)),
+        u0[others],
+        jac=lambda x: obj.jac(full(x), others),
+        bounds=(obj.lower[others], obj.upper[others]),
+        method="trf",
+        x_scale="jac",
+        max_nfev=max_nfev,
+        xtol=1e-8,
+        ftol=1e-10,
+        gtol=1e-10,
+    )
+    u = full(res.x)
+    r = obj.one(u)
+    return u, float(r @ r)
+
+
+def _crossing(u_hat_k, pts, s_ref, unit, threshold) -> float:
+    """``t`` where ``sqrt(D)`` crosses ``sqrt(threshold)``: brentq on a PCHIP of the points."""
+    dist = np.array([abs(t - u_hat_k) for t, _ in pts])
+    order = np.argsort(dist, kind="stable")
+    dist, z = dist[order], np.sqrt(np.maximum([(pts[i][1] - s_ref) / unit for i in order], 0.0))
+    z = np.maximum.accumulate(z)  # the profile is non-decreasing away from the optimum
+    keep = np.concatenate([[True], np.diff(dist) > 0])
+    dist, z = dist[keep], z[keep]
+    zc = math.sqrt(threshold)
+    hit = int(np.argmax(z >= zc))
+    if z[hit] < zc:
+        raise IdentificationError("profile: no point past the threshold to bracket the crossing")
+    if hit == 0:
+        return float(u_hat_k)
+    a, b = dist[hit - 1], dist[hit]
+    if z[hit] - z[hit - 1] <= 0:
+        x = b
+    else:
+        f = (
+            PchipInterpolator(dist, z - zc)
+            if dist.size > 2
+            else (lambda s: np.interp(s, dist, z - zc))
+        )
+        x = b if f(a) >= 0 else brentq(lambda s: float(f(s)), a, b, xtol=1e-12 * max(1.0, b))
+    sign = 1.0 if pts[order[-1]][0] >= u_hat_k else -1.0
+    return float(u_hat_k + sign * x)
+
+
+# ----------------------------------------------------------------------------- transient fits
+
+
+def fit_intervals(
+    result,
+    runs,
+    keys: Sequence[str],
+    n_jobs: int = 2,
+    counter=None,
+    max_nfev: int = 6,
+    max_points: int = 10,
+) -> dict[str, dict]:
+    """95 % profile-likelihood intervals of parameters ``keys`` of a transient fit.
+
+    Parameters
+    ----------
+    result : transient.FitResult
+        The fit; its objective is rebuilt with ``transient.penalised_residuals``
+        and ``result.prior_weight``, its unit ``s² τ`` from the data residuals at
+        ``result.u`` and ``result.tau_int`` (module docstring).
+    runs : list of RunData
+        The runs the fit was made on.
+    keys : sequence of str
+        Free-parameter keys (``<effect>.<name>`` or a model parameter's name).
+    n_jobs, counter : optional
+        Simulation processes; a ``SimulationCounter`` advanced by the simulations.
+    max_nfev, max_points : optional
+        Inner-fit budget and points per side (``profile_intervals``).
+
+    Returns
+    -------
+    dict
+        ``key -> {"interval95": [low, high], "n_evaluations", "notes"}`` in the
+        parameter's unit; a side is ``None`` where the profile reaches the bound.
+    """
+    from hafo_id.identify.transient import penalised_residuals
+
+    spec = result.spec
+    index = {fp.key: j for j, fp in enumerate(spec.free)}
+    missing = [k for k in keys if k not in index]
+    if missing:
+        raise IdentificationError(
+            f"profile: {missing} are not free parameters of the fit (free: {sorted(index)})"
+        )
+    lo, hi = np.array([fp.bounds_u() for fp in spec.free]).T
+    u_hat = np.clip(np.asarray(result.u, dtype=float), lo, hi)
+    n_data, n_par = result.n_data, u_hat.size
+
+    def residuals(us):
+        return penalised_residuals(spec, runs, us, result.prior_weight, n_jobs, counter)
+
+    t0 = time.perf_counter()
+    profiles = profile_intervals(
+        residuals,
+        u_hat,
+        lo,
+        hi,
+        [index[k] for k in keys],
+        lambda r: scaled_deviance_unit(r[:n_data], n_par, result.tau_int),
+        max_nfev=max_nfev,
+        max_points=max_points,
+        max_refine=3,
+        tol_dev=0.02,
+    )
+    out = {}
+    for key, prof in zip(keys, profiles, strict=True):
+        fp = spec.free[prof.index]
+        ends = [None if x is None else float(fp.from_u(x)) for x in (prof.low_u, prof.high_u)]
+        out[key] = {
+            "interval95": ends,
+            "n_evaluations": prof.n_evaluations,
+            "notes": list(prof.notes),
+        }
+    log.info(
+        "profile intervals of %d parameters: %d objective evaluations, %.1f s",
+        len(keys),
+        sum(v["n_evaluations"] for v in out.values()),
+        time.perf_counter() - t0,
+    )
+    return out
+
+
+def interval_keys(result, effects: Sequence[str]) -> list[str]:
+    """What the diagnosis gives intervals for: the parameters of ``effects`` and every
+    nuisance that carries a prior."""
+    return [fp.key for fp in result.spec.free if fp.effect in set(effects) or fp.prior is not None]
+
+
+def parameters_with_intervals(
+    result, runs, effects: Sequence[str], n_jobs: int = 2, counter=None
+) -> dict:
+    """``result.parameters_doc()`` with ``interval95`` (``fit_intervals``) on the
+    parameters of ``effects`` and the nuisances with priors; notes of a profile, if
+    any, as ``interval_notes``."""
+    doc = result.parameters_doc()
+    for key, iv in fit_intervals(
+        result, runs, interval_keys(result, effects), n_jobs, counter
+    ).items():
+        doc[key]["interval95"] = iv["interval95"]
+        if iv["notes"]:
+            doc[key]["interval_notes"] = iv["notes"]
+    return doc
+
+
+def block_bootstrap(
+    result,
+    runs,
+    keys: Sequence[str],
+    n_boot: int = 40,
+    seed: int = 0,
+    max_nfev: int = 20,
+    n_jobs: int = 2,
+    counter=None,
+) -> dict[str, dict]:
+    """Cross-check of the profile intervals: a block bootstrap over runs.
+
+    Each replicate draws ``len(runs)`` runs with replacement (a run is one block:
+    its residuals are correlated within, independent between runs), refits from the
+    fit's optimum (``transient.fit``, priors kept), and the 2.5 / 97.5 % percentiles
+    of the refitted values are the interval.  Costly (``n_boot`` fits): for the
+    reference data, not the pipeline.  With few runs it is crude: a replicate may
+    miss a load or a speed altogether.
+
+    Returns
+    -------
+    dict
+        ``key -> {"interval95", "median", "n", "failed"}`` in the parameter's unit.
+    """
+    from hafo_id.identify.transient import fit
+
+    rng = np.random.default_rng(seed)
+    draws: dict[str, list[float]] = {k: [] for k in keys}
+    failed = 0
+    for _ in range(n_boot):
+        sample = [runs[i] for i in rng.integers(0, len(runs), len(runs))]
+        try:
+            res = fit(result.spec, sample, max_nfev, n_jobs, simulations=counter)
+        except IdentificationError as exc:
+            failed += 1
+            log.warning("bootstrap replicate failed: %s", exc)
+            continue
+        for k in keys:
+            draws[k].append(res.values[k])
+    out = {}
+    for k, v in draws.items():
+        if len(v) < 10:
+            raise IdentificationError(f"bootstrap: only {len(v)} of {n_boot} replicates fitted")
+        out[k] = {
+            "interval95": [float(np.quantile(v, 0.025)), float(np.quantile(v, 0.975))],
+            "median": float(np.median(v)),
+            "n": len(v),
+            "failed": failed,
+        }
+    return out

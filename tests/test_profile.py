@@ -1,0 +1,276 @@
+"""Profile-likelihood intervals (identify.profile) against known answers: the exact
+interval of a linear-Gaussian problem, coverage of a log-scaled decay
+time (asymmetric in value space), the closed-form one-sided interval of an optimum
+on its bound, the autocorrelation correction on AR(1) noise, and the transient fit's
+own objective."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from scipy.optimize import least_squares
+
+from hafo_id.identify.plateaus import integrated_autocorr_time
+from hafo_id.identify.profile import (
+    CHI2_1_95,
+    fit_intervals,
+    profile_intervals,
+    scaled_deviance_unit,
+)
+
+Z = math.sqrt(CHI2_1_95)  # 1.95996...
+INF = np.inf
+
+
+def _linear(A, y):
+    def residuals(us):
+        return [A @ u - y for u in us]
+
+    return residuals
+
+
+def test_linear_gaussian_profile_equals_the_exact_interval():
+    rng = np.random.default_rng(1)
+    n, sigma = 60, 0.3
+    x = np.linspace(0, 2, n)
+    A = np.column_stack([np.ones(n), x, x**2])
+    y = A @ np.array([1.0, -0.5, 0.25]) + rng.normal(0, sigma, n)
+    u_hat = np.linalg.lstsq(A, y, rcond=None)[0]
+    r = A @ u_hat - y
+    s2 = float(r @ r) / (n - 3)
+    sd = np.sqrt(s2 * np.diag(np.linalg.inv(A.T @ A)))
+    profs = profile_intervals(
+        _linear(A, y),
+        u_hat,
+        np.full(3, -INF),
+        np.full(3, INF),
+        [0, 1, 2],
+        scaled_deviance_unit(r, 3, 1.0),
+    )
+    for k, p in enumerate(profs):
+        assert p.low_u == pytest.approx(u_hat[k] - Z * sd[k], rel=1e-6, abs=1e-9)
+        assert p.high_u == pytest.approx(u_hat[k] + Z * sd[k], rel=1e-6, abs=1e-9)
+        assert p.notes == []
+
+
+def test_a_bound_inside_the_interval_makes_that_side_none():
+    # the same linear problem with the slope's lower bound half a standard error below
+    # its optimum: the profile reaches the bound below 3.84, the upper side is exact
+    rng = np.random.default_rng(2)
+    n = 40
+    x = np.linspace(-1, 1, n)
+    A = np.column_stack([np.ones(n), x])
+    y = A @ np.array([0.2, 1.0]) + rng.normal(0, 0.2, n)
+    u_hat = np.linalg.lstsq(A, y, rcond=None)[0]
+    r = A @ u_hat - y
+    sd = math.sqrt(float(r @ r) / (n - 2) * np.linalg.inv(A.T @ A)[1, 1])
+    lo, hi = np.array([-INF, u_hat[1] - 0.5 * sd]), np.array([INF, 10.0])
+    (p,) = profile_intervals(_linear(A, y), u_hat, lo, hi, [1], scaled_deviance_unit(r, 2, 1.0))
+    assert p.low_u is None
+    assert p.high_u == pytest.approx(u_hat[1] + Z * sd, rel=1e-6)
+
+
+@pytest.mark.parametrize("side", [-1.0, 1.0])
+def test_an_optimum_on_its_bound_gives_a_one_sided_interval_with_the_closed_form_end(side):
+    """y = a x + b with a >= 0 (side -1) or a <= 0 (side +1), data made with a on the
+    wrong side: the optimum is a = 0 on the bound.  The unconstrained profile is
+    S_min + (a - a_u)² / c with c = [(AᵀA)⁻¹]_aa, so the interval's free end solves
+    (a - a_u)² = a_u² + 3.84 s² c: a = a_u - side * sqrt(a_u² + 3.84 s² c)."""
+    rng = np.random.default_rng(3)
+    n = 50
+    x = np.linspace(0, 1, n)
+    A = np.column_stack([x, np.ones(n)])
+    y = A @ np.array([0.3 * side, 1.0]) + rng.normal(0, 0.1, n)
+    a_u = np.linalg.lstsq(A, y, rcond=None)[0][0]
+    assert a_u * side > 0  # the unconstrained optimum is outside the bound
+    u_hat = np.array([0.0, float(np.mean(y))])  # the constrained optimum: a on its bound
+    r = A @ u_hat - y
+    unit = scaled_deviance_unit(r, 2, 1.0)
+    lo = np.array([0.0, -INF]) if side < 0 else np.array([-5.0, -INF])
+    hi = np.array([5.0, INF]) if side < 0 else np.array([0.0, INF])
+    (p,) = profile_intervals(_linear(A, y), u_hat, lo, hi, [0], unit)
+    c = np.linalg.inv(A.T @ A)[0, 0]
+    end = a_u - side * math.sqrt(a_u**2 + CHI2_1_95 * unit * c)
+    if side < 0:
+        assert p.low_u is None and p.high_u == pytest.approx(end, rel=1e-4)
+    else:
+        assert p.high_u is None and p.low_u == pytest.approx(end, rel=1e-4)
+
+
+def _decay_fit(rng, t, amp, tau_s, sigma):
+    y = amp * np.exp(-t / tau_s) + rng.normal(0, sigma, t.size)
+
+    def residuals(us):
+        return [np.exp(u[0]) * np.exp(-t / np.exp(u[1])) - y for u in us]
+
+    lo, hi = np.log([1e-3, 1e-3]), np.log([1e3, 1e3])
+    fit = least_squares(
+        lambda u: residuals([u])[0],
+        np.log([1.0, 1.0]),
+        bounds=(lo, hi),
+        xtol=1e-12,
+        ftol=1e-12,
+        gtol=1e-12,
+    )
+    r = fit.fun
+    return residuals, fit.x, lo, hi, fit.jac, r
+
+
+def test_log_scaled_decay_time_interval_is_asymmetric_and_covers_about_95_percent():
+    """y = A exp(-t/T) + noise, fitted in (log A, log T): the interval of T is
+    asymmetric in value space and contains the truth in about 95 % of 100 draws."""
+    rng = np.random.default_rng(4)
+    t = np.linspace(0, 1.0, 30)
+    amp, tau_s, sigma = 2.0, 0.4, 0.15
+    covered, ratios, width_vs_wald = 0, [], []
+    for _ in range(100):
+        residuals, u_hat, lo, hi, J, r = _decay_fit(rng, t, amp, tau_s, sigma)
+        unit = scaled_deviance_unit(r, 2, 1.0)
+        (p,) = profile_intervals(residuals, u_hat, lo, hi, [1], unit)
+        low, high = math.exp(p.low_u), math.exp(p.high_u)
+        T = math.exp(u_hat[1])
+        covered += low <= tau_s <= high
+        ratios.append((high - T) / (T - low))
+        sd_u = math.sqrt(unit * np.linalg.inv(J.T @ J)[1, 1])
+        width_vs_wald.append((p.high_u - p.low_u) / (2 * Z * sd_u))
+    assert 0.89 <= covered / 100 <= 1.0, covered
+    assert np.median(ratios) > 1.1 and min(ratios) > 1.0  # longer towards long decay times
+    assert 0.8 < np.median(width_vs_wald) < 1.4  # a likelihood interval, not a blown-up one
+
+
+def test_autocorrelated_noise_naive_interval_undercovers_tau_corrected_covers():
+    """AR(1) noise (phi = 0.9, tau = 19): treating the residuals as independent makes
+    the intercept's and slope's intervals sqrt(tau) too narrow; dividing the rise by
+    s² tau (tau from the residuals) restores the coverage."""
+    rng = np.random.default_rng(5)
+    n, phi = 2000, 0.9
+    x = np.linspace(0, 1, n)
+    A = np.column_stack([np.ones(n), x])
+    naive = corrected = total = 0
+    for _ in range(60):
+        e = np.empty(n)
+        e[0] = rng.normal(0, 1 / math.sqrt(1 - phi**2))
+        for i in range(1, n):
+            e[i] = phi * e[i - 1] + rng.normal()
+        y = A @ np.array([1.0, 2.0]) + 0.1 * e
+        u_hat = np.linalg.lstsq(A, y, rcond=None)[0]
+        r = A @ u_hat - y
+        tau = integrated_autocorr_time(r)
+        lo, hi = np.full(2, -INF), np.full(2, INF)
+        for kind, unit in (
+            ("naive", scaled_deviance_unit(r, 2, 1.0)),
+            ("tau", scaled_deviance_unit(r, 2, tau)),
+        ):
+            for p, truth in zip(
+                profile_intervals(_linear(A, y), u_hat, lo, hi, [0, 1], unit),
+                (1.0, 2.0),
+                strict=True,
+            ):
+                hit = p.low_u <= truth <= p.high_u
+                if kind == "naive":
+                    naive += hit
+                    total += 1
+                else:
+                    corrected += hit
+    assert naive / total < 0.6, naive / total
+    assert corrected / total >= 0.85, corrected / total
+
+
+# ------------------------------------------------------------------ the transient fit
+
+
+def _lift_runs(seed: int):
+    from hafo_id.circuit import LiftExperiment
+    from hafo_id.circuit.simulation import simulate
+    from hafo_id.identify.transient import RunData
+    from hafo_id.io.ingest import differentiate
+    from hafo_id.parameters import load_parameters
+
+    p = load_parameters(
+        "prototype",
+        {
+            "cylinder_stroke_m": 0.0508,
+            "cylinder_leak_area_m2": 8e-8,
+            "fluid_bulk_modulus_Pa": 1.2e9,
+        },
+    )
+    rng = np.random.default_rng(seed)
+    out = []
+    for rpm, lbf in ((800, 55), (2000, 105)):
+        exp = LiftExperiment.from_test_point(rpm, lbf, duration_s=1.6, sample_rate_Hz=100.0)
+        res = simulate(p, exp)
+        t = res.time_s
+        x = res["position_m"] + rng.normal(0, 2e-6, t.size)
+        pr = res["pressure_rod_Pa"] + rng.normal(0, 3e3, t.size)
+        keep = t >= exp.command_start_s - 0.1
+        out.append(
+            RunData(
+                "synthetic",
+                f"s{rpm}_l{lbf}",
+                exp,
+                t[keep],
+                differentiate(t, x, 0.25)[keep],
+                pr[keep],
+                float(rpm),
+                exp.load_N,
+                0.25,
+                2e-6,
+                t,
+            )
+        )
+    return out
+
+
+@pytest.mark.slow
+def test_transient_fit_profile_reuses_the_fit_objective_and_covers_the_truth():
+    from hafo_id.identify.transient import (
+        SENSOR,
+        FreeParameter,
+        ModelSpec,
+        SimulationCounter,
+        fit,
+        penalised_residuals,
+    )
+    from hafo_id.parameters import load_parameters
+
+    free = (
+        FreeParameter("cylinder_leak_area_m2", 1.5e-7, 1e-10, 2e-6, "m2"),
+        FreeParameter("fluid_bulk_modulus_Pa", 0.7e9, 5e7, 2.5e9, "Pa"),
+        FreeParameter("pressure_gain_error", 0.0, -0.03, 0.03, "1", effect=SENSOR, log=False),
+    )
+    spec = ModelSpec(load_parameters("prototype", {"cylinder_stroke_m": 0.0508}), {}, free)
+    spec = spec.with_priors({"sensor.pressure_gain_error": (0.0, 0.005)})
+    runs = _lift_runs(7)
+    res = fit(spec, runs, max_nfev=40)
+    assert res.success and res.prior_weight > 0
+    r = penalised_residuals(res.spec, runs, [res.u], res.prior_weight)[0]
+    assert float(r @ r) == pytest.approx(res.chisqr, rel=1e-9)  # the same objective
+    counter = SimulationCounter()
+    keys = ["cylinder_leak_area_m2", "fluid_bulk_modulus_Pa", "sensor.pressure_gain_error"]
+    ivs = fit_intervals(res, runs, keys, counter=counter)
+    assert counter.n > 0
+    truth = {
+        "cylinder_leak_area_m2": 8e-8,
+        "fluid_bulk_modulus_Pa": 1.2e9,
+        "sensor.pressure_gain_error": 0.0,
+    }
+    for key in keys:
+        low, high = ivs[key]["interval95"]
+        value, sd = res.values[key], res.stderr[key]
+        assert low < value < high, (key, low, value, high)
+        assert low <= truth[key] <= high, (key, low, high)
+        # near-linear here: the profile is close to the Gauss-Newton interval
+        assert (high - low) == pytest.approx(2 * Z * sd, rel=0.35), (key, high - low, 2 * Z * sd)
+
+
+def test_benchmark_scores_a_one_sided_interval_as_open_on_its_bound_side():
+    from hafo_id.diagnose.benchmark import interval95
+
+    iv, source = interval95({"value": 1e-10, "stderr": 8.6e-10, "interval95": [None, 3e-10]})
+    assert source == "interval95" and iv == [None, 3e-10]
+    iv, source = interval95({"value": 2.0, "stderr": 0.1})
+    assert source == "stderr" and iv == pytest.approx(
+        [2.0 - 1.96 * 0.1, 2.0 + 1.96 * 0.1], rel=1e-3
+    )
