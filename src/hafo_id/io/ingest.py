@@ -11,6 +11,7 @@ never leaves a half-written dataset that looks complete.
 
 from __future__ import annotations
 
+import functools
 import json
 import os
 import shutil
@@ -58,7 +59,19 @@ def differentiate(t_s: np.ndarray, x: np.ndarray, window_s: float = VELOCITY_WIN
     win += 1 - win % 2
     if win > n:
         win = n - (1 - n % 2)
-    return savgol_filter(x, win, polyorder, deriv=1, delta=dt, mode="interp")
+    return _savgol_derivative_operator(n, win, polyorder, dt) @ np.asarray(x, dtype=float)
+
+
+@functools.lru_cache(maxsize=64)
+def _savgol_derivative_operator(n: int, win: int, polyorder: int, dt: float) -> np.ndarray:
+    """The ``n x n`` matrix of ``savgol_filter(x, win, polyorder, deriv=1, delta=dt,
+    mode="interp")``: the filter is linear in ``x``, so its matrix (the filter applied
+    to the identity) gives the same derivative as one product.  The transient fit
+    differentiates every simulated position; building the filter's edge polynomials
+    anew for each of tens of thousands of simulations cost more than integrating them."""
+    op = savgol_filter(np.eye(n), win, polyorder, deriv=1, delta=dt, mode="interp", axis=0)
+    op.setflags(write=False)
+    return op
 
 
 def _frame(checked: Checked, run: dict, table: Table, settings: dict) -> pd.DataFrame:
