@@ -102,6 +102,22 @@ def simulate(params: Parameters, experiment: LiftExperiment, effects: EffectsSpe
     ------
     SimulationError
         On solver failure, with the time, the state and the parameters.
+
+    Examples
+    --------
+    The prototype lifting 55 lbf at 800 rpm: at the end the oil carries the weight
+    and the rod-side flow balance holds (pump flow less leakage fills the annulus):
+
+    >>> from hafo_id.circuit import LiftExperiment
+    >>> from hafo_id.parameters import load_parameters
+    >>> params = load_parameters("prototype")
+    >>> lift = LiftExperiment.from_test_point(800, 55, duration_s=1.0, command_start_s=0.1)
+    >>> end = simulate(params, lift).frame.iloc[-1]
+    >>> float(round(end["hydraulic_force_N"] / lift.load_N, 2))
+    1.0
+    >>> q_net_m3_s = end["pump_flow_m3_s"] - end["flow_leak_m3_s"]
+    >>> bool(abs(q_net_m3_s / params.cylinder_area_rod_m2 - end["velocity_m_s"]) < 1e-6)
+    True
     """
     integrate = lift_integrator().integrate
     pvec = pack(params, experiment, effects)

@@ -391,12 +391,64 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         progress=None, simulations: SimulationCounter | None = None) -> FitResult:
     """Least-squares fit of ``spec.free`` to ``runs`` (see module docstring).
 
-    Free parameters with a ``prior`` are fitted MAP: the priors' penalty residuals
-    (``prior_residuals``, weighed by ``_prior_weight``) are appended to the data
-    residuals, and ``chisqr``, the information criteria and the covariance are those
-    of the penalised objective (the covariance is then the Laplace posterior's).
-    ``simulations`` (a :class:`SimulationCounter`, optional) is advanced by the
-    lift-test simulations the fit runs; the result's ``n_simulations`` holds them too."""
+    The lift model (eqs 2.9-2.22 of the reference thesis) is simulated for every run
+    and compared on the piston velocity and the rod pressure, each scaled by its
+    spread; lmfit's trust-region reflective least squares varies the fitted
+    coordinates (log of positive quantities), its parameters named after the model's
+    keys (:func:`hafo_id.identify.lmfit_name`).  Free parameters with a ``prior`` are
+    fitted MAP: the priors' penalty residuals (``prior_residuals``, weighed by
+    ``_prior_weight``) are appended to the data residuals, and ``chisqr``, the
+    information criteria and the covariance are those of the penalised objective (the
+    covariance is then the Laplace posterior's).
+
+    Parameters
+    ----------
+    spec : ModelSpec
+        Base parameters, fixed effects and the free parameters with their starting
+        values, bounds and priors.
+    runs : list of RunData
+        The lift runs to fit (:func:`prepare_runs`).
+    max_nfev : int
+        Budget of residual evaluations; a fit that uses it up takes the best point
+        evaluated and is flagged as not converged.
+    n_jobs : int
+        Processes for the simulations (1: in this process).
+    progress : callable, optional
+        Called as ``progress(evaluations, chisqr)`` at every Jacobian.
+    simulations : SimulationCounter, optional
+        Advanced by the lift-test simulations the fit runs.
+
+    Returns
+    -------
+    FitResult
+        Values, standard errors (covariance scaled by the residuals' integrated
+        autocorrelation time), correlations (keys ``"a~b"``), the parameters on a
+        bound (``on_bound``), flags, and the statistics of the ``fit`` block
+        (:meth:`FitResult.fit_doc`); ``n_simulations`` counts the simulations.
+
+    Raises
+    ------
+    ValueError
+        A free parameter's key cannot be named in lmfit (it contains ``"__"``).
+
+    Examples
+    --------
+    Recover the oil's effective bulk modulus from a noise-free simulated lift run:
+
+    >>> from hafo_id.circuit import LiftExperiment, simulate
+    >>> from hafo_id.io.ingest import differentiate
+    >>> from hafo_id.parameters import load_parameters
+    >>> truth = load_parameters("prototype", {"fluid_bulk_modulus_Pa": 1.2e9})
+    >>> lift = LiftExperiment.from_test_point(1400, 80, duration_s=1.0, command_start_s=0.1)
+    >>> sim = simulate(truth, lift)
+    >>> t = sim.time_s
+    >>> run = RunData("synthetic", "s1400_l080", lift, t, differentiate(t, sim["position_m"], 0.25),
+    ...               sim["pressure_rod_Pa"], 1400.0, lift.load_N, 0.25, 0.0, t)
+    >>> start = FreeParameter("fluid_bulk_modulus_Pa", 0.6e9, 5e7, 2.5e9, "Pa")
+    >>> result = fit(ModelSpec(load_parameters("prototype"), {}, (start,)), [run], n_jobs=1)
+    >>> round(result.values["fluid_bulk_modulus_Pa"] / 1e9, 3), result.success, result.on_bound
+    (1.2, True, {})
+    """
     t0 = time.perf_counter()
     n_sims = SimulationCounter()
     lo, hi = np.array([fp.bounds_u() for fp in spec.free]).T

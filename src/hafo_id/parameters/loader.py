@@ -185,6 +185,42 @@ def load_parameters(path_or_name: str | Path = "prototype",
     from the instruments' calibration accuracy): outside its physical range by no
     more than ``max(3 stderr, allowance)`` it is clipped to the bound and flagged in
     ``Parameters.flags``.  Other non-physical values are refused with a message.
+
+    Parameters
+    ----------
+    path_or_name : str or Path
+        ``"prototype"`` (or another set bundled with the package) or a YAML/JSON file.
+    overrides : mapping, optional
+        ``name -> value`` (SI) or ``name -> {"value", "unit", ...}``; applied after the
+        file, their source recorded as ``"override"``.
+
+    Returns
+    -------
+    Parameters
+        Every model parameter in SI, with ``sources`` (where each value comes from)
+        and ``flags`` (what loading clipped).
+
+    Raises
+    ------
+    FileNotFoundError
+        ``path_or_name`` is neither a file nor a bundled set.
+    KeyError
+        A parameter name the model does not know, or a set that lacks some.
+    ValueError
+        A value not in SI (its ``unit`` is not the parameter's), an entry without a
+        value, or a non-physical value that noise does not explain.
+
+    Examples
+    --------
+    >>> p = load_parameters("prototype", {"cylinder_leak_area_m2": 8e-8})
+    >>> p.cylinder_leak_area_m2, p.unit("cylinder_leak_area_m2"), p.sources["cylinder_leak_area_m2"]
+    (8e-08, 'm2', 'override')
+    >>> p.fluid_bulk_modulus_Pa, p.sources["fluid_bulk_modulus_Pa"]
+    (1800000000.0, 'Table 2.3 bulk modulus 1.8e9 Pa')
+    >>> load_parameters("prototype", {"cylinder_leak_area_m2": {"value": 80.0, "unit": "mm2"}})
+    Traceback (most recent call last):
+    ...
+    ValueError: override: parameter cylinder_leak_area_m2 is given in 'mm2'; it must be SI ('m2')
     """
     doc = _read(path_or_name)
     origin = str(path_or_name)
