@@ -1,0 +1,375 @@
+"""The drive identified on its own, against the recorded motor speed (issue #14).
+
+When a lift record carries the speed monitor, the hydraulic model is driven by the
+recorded speed (:mod:`hafo_id.identify.speed_input`) and the drive — speed
+controller, current limit, motor — is identified separately, against the same
+channel.  The drive model is the thesis's (eqs 2.11–2.12 with the PI loop of §2.4.1,
+supply saturation and the optional current limit of effect ``motor_torque_limit``;
+the kernels of :mod:`hafo_id.components.motor`), loaded by the pump's torque
+
+``T_pump(t) = D_p Δp_pump(t) / η_mech``  (eq. 2.16)
+
+where ``Δp_pump(t)`` is a given series: the pump's pressure difference from the
+hydraulic fit (it includes the pipe's drop, which the rod transducer does not see),
+or the measured rod-minus-cap pressure.  The series enters as a table
+(:mod:`hafo_id.circuit.recorded_input`).
+
+States ``[i, w, z]`` (motor current, speed, PI integral term); the electrical time
+constant ``L/R`` (≈ 0.7 ms) is far below the 10-ms sampling, so the system is stiff and
+is integrated by the project's compiled RODAS4 (:func:`hafo_id.solvers.make_rodas4`)
+with the analytic Jacobian below.
+
+The fit (:func:`fit_drive`) is least squares on the speed residual, scaled by the
+monitor's noise, with the PI gains free (log-scaled) and, as a candidate, the
+current limit; it is chosen by ΔBIC with the effective number of samples of
+autocorrelated residuals (``n / τ``).  Threshold effects start from several points
+across their active range (a start where the limit is never reached is flat).
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass, field
+from functools import cache
+
+import numpy as np
+
+from hafo_id._jit import kernel
+from hafo_id.circuit.recorded_input import table_input
+from hafo_id.components.motor import (
+    current_rate_A_s,
+    drive_voltage_V,
+    friction_torque_Nm,
+    integrator_rate_V_s,
+    pi_controller_output_V,
+    speed_rate_rad_s2,
+)
+
+# ---- parameter vector of the drive problem
+D_RESISTANCE_OHM = 0
+D_INDUCTANCE_H = 1
+D_BACK_EMF_V_S_RAD = 2
+D_TORQUE_CONSTANT_NM_A = 3
+D_INERTIA_KG_M2 = 4
+D_FRICTION_TORQUE_NM = 5
+D_FRICTION_SPEED_SCALE_RAD_S = 6
+D_KP_V_S_RAD = 7
+D_KI_V_RAD = 8
+D_ANTIWINDUP_1_S = 9
+D_SATURATION_SMOOTHING_V = 10
+D_SUPPLY_VOLTAGE_V = 11
+D_LIMIT_ON = 12
+D_LIMIT_A = 13
+D_LIMIT_GAIN_V_A = 14
+D_LIMIT_SMOOTHING_A = 15
+D_COMMAND_RAD_S = 16
+D_COMMAND_START_S = 17
+D_TORQUE_PER_PA_M3 = 18
+N_DRIVE = 19  # the load table follows
+
+#: parameters of :class:`hafo_id.parameters.Parameters` the drive problem reads
+_FROM_PARAMETERS = {
+    D_RESISTANCE_OHM: "motor_resistance_ohm", D_INDUCTANCE_H: "motor_inductance_H",
+    D_TORQUE_CONSTANT_NM_A: "motor_torque_constant_Nm_A", D_INERTIA_KG_M2: "motor_inertia_kg_m2",
+    D_FRICTION_TORQUE_NM: "motor_friction_torque_Nm",
+    D_FRICTION_SPEED_SCALE_RAD_S: "motor_friction_speed_scale_rad_s",
+    D_KP_V_S_RAD: "controller_kp_V_s_rad", D_KI_V_RAD: "controller_ki_V_rad",
+    D_ANTIWINDUP_1_S: "controller_antiwindup_gain_1_s",
+    D_SATURATION_SMOOTHING_V: "controller_saturation_smoothing_V", D_SUPPLY_VOLTAGE_V: "supply_voltage_V",
+}
+#: the current limiter's gain and corner when the limit is on (effect motor_torque_limit's values)
+LIMIT_GAIN_V_A = 10.0
+LIMIT_SMOOTHING_A = 0.05
+
+
+@kernel
+def _drive(t, t_seg, y, p, dy, jac, dfdt):
+    i = y[0]
+    w = y[1]
+    z = y[2]
+    wc = p[D_COMMAND_RAD_S] if t_seg >= p[D_COMMAND_START_S] else 0.0
+    kp = p[D_KP_V_S_RAD]
+    ki = p[D_KI_V_RAD]
+    kaw = p[D_ANTIWINDUP_1_S]
+    res = p[D_RESISTANCE_OHM]
+    ind = p[D_INDUCTANCE_H]
+    kb = p[D_BACK_EMF_V_S_RAD]
+    kt = p[D_TORQUE_CONSTANT_NM_A]
+    jm = p[D_INERTIA_KG_M2]
+    e = wc - w
+    u = pi_controller_output_V(e, z, kp)
+    volt, dv_du, dv_di = drive_voltage_V(u, i, p[D_SUPPLY_VOLTAGE_V], p[D_SATURATION_SMOOTHING_V],
+                                         p[D_LIMIT_ON], p[D_LIMIT_A], p[D_LIMIT_GAIN_V_A], p[D_LIMIT_SMOOTHING_A])
+    dp, ddp, _ = table_input(t, p, N_DRIVE)
+    c = p[D_TORQUE_PER_PA_M3]
+    tf, dtf = friction_torque_Nm(w, p[D_FRICTION_TORQUE_NM], p[D_FRICTION_SPEED_SCALE_RAD_S])
+    dy[0] = current_rate_A_s(volt, w, i, res, ind, kb)
+    dy[1] = speed_rate_rad_s2(i, tf, c * dp, kt, jm)
+    dy[2] = integrator_rate_V_s(e, u, volt, ki, kaw)
+    if jac is not None:
+        dv_dw = -dv_du * kp
+        jac[0, 0] = (dv_di - res) / ind
+        jac[0, 1] = (dv_dw - kb) / ind
+        jac[0, 2] = dv_du / ind
+        jac[1, 0] = kt / jm
+        jac[1, 1] = -dtf / jm
+        jac[1, 2] = 0.0
+        jac[2, 0] = kaw * dv_di
+        jac[2, 1] = -ki + kaw * (dv_dw + kp)
+        jac[2, 2] = kaw * (dv_du - 1.0)
+        dfdt[0] = 0.0
+        dfdt[1] = -c * ddp / jm
+        dfdt[2] = 0.0
+
+
+@kernel
+def drive_rhs(t, t_seg, y, p, dy):
+    """``dy = f(t, y; p)`` of the drive problem (the integrator's ``fun``)."""
+    _drive(t, t_seg, y, p, dy, None, None)
+
+
+@kernel
+def drive_jacobian(t, t_seg, y, p, dy, dfdy, dfdt):
+    """``f``, ``df/dy`` and ``df/dt`` of the drive problem (the integrator's ``jac``)."""
+    _drive(t, t_seg, y, p, dy, dfdy, dfdt)
+
+
+@cache
+def drive_integrator():
+    """The compiled RODAS4 of the drive problem (built once per process)."""
+    from hafo_id.solvers import make_rodas4
+
+    return make_rodas4(drive_rhs, drive_jacobian, 3)
+
+
+class DriveIdentificationError(RuntimeError):
+    """The drive could not be simulated or fitted; the message names the run."""
+
+
+@dataclass
+class DriveRun:
+    """One run's data for the drive fit.
+
+    Attributes
+    ----------
+    name : str
+        ``dataset/run``, for messages.
+    t_s, speed_rad_s : ndarray
+        Sample instants and the monitor's reading.
+    speed_command_rad_s, command_start_s : float
+        The command (a step).
+    pump_dp_table : ndarray
+        The pump's pressure difference [Pa] as a table
+        (:mod:`hafo_id.circuit.recorded_input`); :meth:`from_series` smooths a series.
+    noise_rad_s : float
+        The monitor's noise (standard deviation) used to scale the residual.
+    """
+
+    name: str
+    t_s: np.ndarray
+    speed_rad_s: np.ndarray
+    speed_command_rad_s: float
+    command_start_s: float
+    pump_dp_table: np.ndarray
+    noise_rad_s: float = 0.3
+
+    @classmethod
+    def from_series(cls, name: str, t_s, speed_rad_s, speed_command_rad_s: float, command_start_s: float,
+                    pump_dp_Pa, noise_rad_s: float = 0.3) -> DriveRun:
+        """A run whose pump pressure difference is a sampled series (measured or simulated
+        at ``t_s``), smoothed into the load table like the speed record
+        (:func:`hafo_id.identify.speed_input.smoothed_speed_input`)."""
+        from hafo_id.identify.speed_input import smoothed_speed_input
+
+        t = np.asarray(t_s, dtype=float)
+        load = smoothed_speed_input(t, np.asarray(pump_dp_Pa, dtype=float), command_start_s,
+                                    where=f"{name} (pump pressure difference)")
+        return cls(name, t, np.asarray(speed_rad_s, dtype=float), float(speed_command_rad_s),
+                   float(command_start_s), load.table(), float(noise_rad_s))
+
+
+def drive_vector(params, run: DriveRun, current_limit_A: float | None = None,
+                 changes: dict[str, float] | None = None) -> np.ndarray:
+    """The drive problem's parameter vector for ``params`` (a
+    :class:`~hafo_id.parameters.Parameters`), one run, and an optional current limit."""
+    base = params.replace(**changes) if changes else params
+    p = np.zeros(N_DRIVE)
+    for idx, name in _FROM_PARAMETERS.items():
+        p[idx] = float(getattr(base, name))
+    p[D_BACK_EMF_V_S_RAD] = 1.0 / base.motor_speed_constant_rad_s_V
+    eta_mech = base.pump_total_efficiency / base.pump_volumetric_efficiency
+    p[D_TORQUE_PER_PA_M3] = base.pump_displacement_m3_rad / eta_mech
+    p[D_LIMIT_ON] = 0.0 if current_limit_A is None else 1.0
+    p[D_LIMIT_A] = 1e9 if current_limit_A is None else float(current_limit_A)
+    p[D_LIMIT_GAIN_V_A] = LIMIT_GAIN_V_A
+    p[D_LIMIT_SMOOTHING_A] = LIMIT_SMOOTHING_A
+    p[D_COMMAND_RAD_S] = run.speed_command_rad_s
+    p[D_COMMAND_START_S] = run.command_start_s
+    return np.concatenate([p, run.pump_dp_table])
+
+
+def simulate_drive(pvec: np.ndarray, run: DriveRun, rtol: float = 1e-5) -> np.ndarray:
+    """States ``[i, w, z]`` at the run's sample instants (from rest).
+
+    Raises
+    ------
+    DriveIdentificationError
+        When the integrator fails; the message names the run and the time.
+    """
+    from hafo_id.solvers import STATUS_TEXT
+
+    integ = drive_integrator().integrate
+    t = np.asarray(run.t_s, dtype=float)
+    out = np.empty((t.size, 3))
+    info = np.zeros(5, dtype=np.int64)
+    fail = np.empty(3)
+    breaks = np.array([run.command_start_s]) if t[0] < run.command_start_s < t[-1] else np.empty(0)
+    atol = rtol * np.array([1.0, 100.0, 10.0])
+    t_fail = integ(pvec, np.zeros(3), t, breaks, float(rtol), atol, 1e-5, 200_000, out, info, fail)
+    if info[0] != 0 or not np.all(np.isfinite(out)):
+        raise DriveIdentificationError(
+            f"{run.name}: drive simulation failed at t = {t_fail:.4g} s "
+            f"({STATUS_TEXT.get(int(info[0]), 'non-finite state')}; state i, w, z = {fail.tolist()})")
+    return out
+
+
+@dataclass
+class DriveFit:
+    """Result of :func:`fit_drive`.
+
+    ``values``/``stderr`` are keyed by parameter name (SI); ``bic`` uses the effective
+    number of samples ``n / tau``; ``current_limit`` says whether the limit was fitted.
+    """
+
+    values: dict[str, float]
+    stderr: dict[str, float | None]
+    units: dict[str, str]
+    chisqr: float
+    n_data: int
+    tau: float
+    bic: float
+    nfev: int
+    success: bool
+    current_limit: bool
+    flags: list[str] = field(default_factory=list)
+    rms_rad_s: float = float("nan")
+
+
+_GAINS = (("controller_kp_V_s_rad", "V s/rad", 1e-3, 10.0), ("controller_ki_V_rad", "V/rad", 1e-3, 100.0))
+_LIMIT = ("current_limit_A", "A", 0.2, 60.0)
+
+
+def _tau(r: np.ndarray) -> float:
+    """Integrated autocorrelation time of a residual series (samples; >= 1),
+    summed up to the first non-positive autocorrelation."""
+    r = r - r.mean()
+    den = float(r @ r)
+    if den <= 0 or r.size < 4:
+        return 1.0
+    tau = 1.0
+    for k in range(1, min(r.size // 4, 200)):
+        rho = float(r[:-k] @ r[k:]) / den
+        if rho <= 0:
+            break
+        tau += 2.0 * rho
+    return tau
+
+
+def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
+              limit_starts_A=(1.5, 2.5, 3.5, 5.0), max_nfev: int = 60) -> DriveFit:
+    """Fit the PI gains (and, with ``current_limit``, the current limit) to the
+    recorded speed of ``runs``.
+
+    Parameters
+    ----------
+    params : Parameters
+        The hardware set (motor, drive, pump efficiencies from their stages).
+    runs : list of DriveRun
+    current_limit : bool
+        Also fit effect ``motor_torque_limit``'s current limit, from each of
+        ``limit_starts_A`` (the best start is kept).
+    max_nfev : int
+        Budget of residual evaluations per start.
+
+    Returns
+    -------
+    DriveFit
+    """
+    from scipy.optimize import least_squares
+
+    names = [g[0] for g in _GAINS] + ([_LIMIT[0]] if current_limit else [])
+    units = {g[0]: g[1] for g in _GAINS} | ({_LIMIT[0]: _LIMIT[1]} if current_limit else {})
+    lo = np.log([g[2] for g in _GAINS] + ([_LIMIT[2]] if current_limit else []))
+    hi = np.log([g[3] for g in _GAINS] + ([_LIMIT[3]] if current_limit else []))
+    x_base = [float(getattr(params, g[0])) for g in _GAINS]
+
+    def residual(x):
+        kp, ki = math.exp(x[0]), math.exp(x[1])
+        lim = math.exp(x[2]) if current_limit else None
+        out = []
+        for run in runs:
+            pv = drive_vector(params, run, lim, {"controller_kp_V_s_rad": kp, "controller_ki_V_rad": ki})
+            w = simulate_drive(pv, run)[:, 1]
+            out.append((w - run.speed_rad_s) / run.noise_rad_s)
+        return np.concatenate(out)
+
+    starts = [np.log(x_base + [s]) for s in limit_starts_A] if current_limit else [np.log(x_base)]
+    best = None
+    for x0 in starts:
+        x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
+        res = least_squares(residual, x0, bounds=(lo, hi), x_scale=1.0, diff_step=1e-4, max_nfev=max_nfev)
+        if best is None or res.cost < best.cost:
+            best = res
+    r = best.fun
+    n = r.size
+    tau = float(np.mean([_tau(part) for part in np.split(r, np.cumsum([run.t_s.size for run in runs])[:-1])]))
+    chisqr = float(r @ r)
+    k = len(names)
+    n_eff = n / tau
+    sigma2 = chisqr / max(n - k, 1)
+    bic = n_eff * math.log(chisqr / n) + k * math.log(n_eff)
+    values = {nm: float(math.exp(v)) for nm, v in zip(names, best.x, strict=True)}
+    stderr: dict[str, float | None] = dict.fromkeys(names)
+    flags = []
+    try:
+        jac = best.jac
+        cov = np.linalg.inv(jac.T @ jac) * sigma2 * tau
+        for j, nm in enumerate(names):
+            if cov[j, j] > 0:
+                stderr[nm] = float(values[nm] * math.sqrt(cov[j, j]))
+    except np.linalg.LinAlgError:
+        flags.append("the speed record does not determine the drive's parameters (singular information)")
+    for j, nm in enumerate(names):
+        if best.x[j] <= lo[j] + 1e-6 or best.x[j] >= hi[j] - 1e-6:
+            flags.append(f"{nm} ended on its bound ({values[nm]:.4g} {units[nm]})")
+            stderr[nm] = None
+    rms = float(np.sqrt(np.mean((r * np.concatenate([np.full(run.t_s.size, run.noise_rad_s) for run in runs]))**2)))
+    return DriveFit(values, stderr, units, chisqr, n, tau, bic, int(best.nfev), bool(best.success),
+                    current_limit, flags, rms)
+
+
+def identify_drive(params, runs: list[DriveRun], min_delta_bic: float = 10.0) -> dict:
+    """Fit the drive without and with the current limit and keep the limit only when
+    it lowers the BIC by at least ``min_delta_bic`` (effective samples).
+
+    Returns
+    -------
+    dict
+        ``{"selected": ["motor_torque_limit"] or [], "fits": {"without": ..., "with": ...},
+        "delta_bic": float}`` with each fit's values, stderr, units, rms and flags.
+    """
+    without = fit_drive(params, runs, current_limit=False)
+    with_limit = fit_drive(params, runs, current_limit=True)
+    # compare on one residual scale: both BICs use the same n and tau (the simpler model's)
+    n_eff = without.n_data / without.tau
+    bic0 = n_eff * math.log(without.chisqr / without.n_data) + 2 * math.log(n_eff)
+    bic1 = n_eff * math.log(with_limit.chisqr / with_limit.n_data) + 3 * math.log(n_eff)
+    delta = bic0 - bic1
+    doc = lambda f: {"values": f.values, "stderr": f.stderr, "units": f.units, "rms_rad_s": f.rms_rad_s,  # noqa: E731
+                     "nfev": f.nfev, "success": f.success, "flags": f.flags, "tau": f.tau}
+    return {"selected": ["motor_torque_limit"] if delta >= min_delta_bic else [],
+            "delta_bic": float(delta), "fits": {"without": doc(without), "with": doc(with_limit)}}
+
+
+__all__ = ["DriveFit", "DriveIdentificationError", "DriveRun", "drive_integrator", "drive_vector",
+           "fit_drive", "identify_drive", "simulate_drive"]

@@ -1,0 +1,111 @@
+"""The recorded speed as a smoothed model input, and the drive identified on its own
+against that channel (issue #14, item 1).
+
+The input table must reproduce a cubic exactly (closed form); the smoothing must
+recover a known spin-up from a quantised, noisy monitor; the drive fit, on plant
+records (the plant's drive is a current-mode PI with a clamp, not the model's
+voltage-mode PI), must name a current limit that clamps the start and must not name
+one when the plant has none.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+
+from hafo_id.circuit.recorded_input import make_table, table_input
+from hafo_id.identify.speed_input import smoothed_speed_input
+
+
+def test_table_reproduces_a_cubic_with_its_derivatives():
+    a, b, c, d = 2.0, -3.0, 0.5, 7.0
+
+    def y(t):
+        return a * t**3 + b * t**2 + c * t + d
+
+    def dy(t):
+        return 3 * a * t**2 + 2 * b * t + c
+
+    grid = 0.2 + 0.05 * np.arange(40)
+    tab = make_table(grid[0], 0.05, y(grid), dy(grid))
+    for t in (0.2137, 0.9, 1.4444, 2.1):
+        v, d1, d2 = table_input(t, tab, 0)
+        assert v == pytest.approx(y(t), rel=1e-12)
+        assert d1 == pytest.approx(dy(t), rel=1e-10)
+        assert d2 == pytest.approx(6 * a * t + 2 * b, rel=1e-8, abs=1e-9)
+    # held outside the grid, zero slope
+    assert table_input(0.0, tab, 0) == (pytest.approx(y(0.2)), 0.0, 0.0)
+    assert table_input(10.0, tab, 0)[0] == pytest.approx(y(grid[-1]))
+
+
+def test_smoothing_recovers_a_spin_up_from_a_quantised_noisy_monitor():
+    rng = np.random.default_rng(7)
+    t = np.arange(0.0, 3.0, 0.01) + rng.normal(0, 1e-4, 300)  # clock jitter
+    t[0] = 0.0
+    t_cmd, w_end, tau = 0.5, 180.0, 0.05
+
+    def truth(tt):
+        return np.where(tt >= t_cmd, w_end * (1 - np.exp(-(tt - t_cmd) / tau)), 0.0)
+
+    quantum, sd = 0.52, 0.2  # 5 rpm steps, 2 rpm noise
+    meas = np.round((truth(t) + rng.normal(0, sd, t.size)) / quantum) * quantum
+    si = smoothed_speed_input(t, meas, t_cmd)
+    noise = np.hypot(sd, quantum / np.sqrt(12))
+    assert 0.5 * noise < si.residual_rms_rad_s < 3 * noise
+    late = np.linspace(t_cmd + 6 * tau, 2.9, 200)
+    err = si.at(late) - truth(late)
+    assert np.sqrt(np.mean(err**2)) < noise  # smoother than the samples
+    assert np.all(si.at(np.array([0.0, 0.3, t_cmd])) == pytest.approx(0.0, abs=1e-3 * w_end))
+
+
+def test_bad_speed_records_are_named():
+    t = np.arange(0, 1, 0.01)
+    w = np.ones_like(t)
+    t_bad = t.copy()
+    t_bad[50] = t_bad[49]
+    with pytest.raises(ValueError, match=r"lift-a/s0800_l055: time does not increase at t = 0\.49"):
+        smoothed_speed_input(t_bad, w, 0.2, where="lift-a/s0800_l055")
+    w_bad = w.copy()
+    w_bad[30] = np.nan
+    with pytest.raises(ValueError, match="speed reading at t = 0.300 s is not a number"):
+        smoothed_speed_input(t, w_bad, 0.2)
+    with pytest.raises(ValueError, match="fewer than 10 speed samples"):
+        smoothed_speed_input(t, w, 0.95)
+
+
+def _drive_runs(hardware, seed):
+    from hafo_id.bench.lift_test import CHANNEL_SETS, LiftProtocol, record_lift_test
+    from hafo_id.identify.drive import DriveRun
+    from hafo_id.io.units import PSI_PA, RPM_RAD_S
+
+    protocol = LiftProtocol(channels=CHANNEL_SETS["all"], speeds_rpm=(800, 2000), loads_lbf=(55, 105))
+    rec = record_lift_test("lift-drive", hardware, seed=seed, protocol=protocol)
+    runs = []
+    for r in rec.runs:
+        c = r.columns
+        dp = (c["pressure_V"] - c["pressure_cap_V"]) * 125.0 * PSI_PA
+        runs.append(DriveRun.from_series(r.name, c["time_s"], c["motor_speed_rpm"] * RPM_RAD_S,
+                                         r.meta["speed_command_rpm"] * RPM_RAD_S, r.meta["command_start_s"], dp))
+    return rec, runs
+
+
+@pytest.mark.slow
+def test_drive_fit_names_a_current_limit_only_where_the_plant_has_one():
+    from hafo_id.bench.lift_rig import Hardware, LiftRigTruth
+    from hafo_id.bench.truth import MotorTruth
+    from hafo_id.identify.drive import identify_drive
+    from hafo_id.parameters import load_parameters
+
+    params = load_parameters("prototype")
+    rec, runs = _drive_runs(Hardware(), seed=3)  # the plant's drive clamps at 3.8 A
+    assert rec.truth["registry_terms"]["drive_current_limit"]["status"] == "truth"
+    doc = identify_drive(params, runs)
+    assert doc["selected"] == ["motor_torque_limit"], doc["delta_bic"]
+    limit = doc["fits"]["with"]["values"]["current_limit_A"]
+    # the model's limiter is proportional on a voltage-mode PI, the plant's a clamp on a
+    # current-mode PI, and the load here omits the pipe's drop: a bias, but the right scale
+    assert 2.0 < limit < 6.0
+    free = Hardware(motor=MotorTruth(current_limit=40.0), rig=LiftRigTruth(supply_current_limit_A=50.0))
+    rec, runs = _drive_runs(free, seed=3)
+    assert rec.truth["registry_terms"]["drive_current_limit"]["status"] == "absent"
+    assert identify_drive(params, runs)["selected"] == []
