@@ -170,3 +170,43 @@ def test_plant_advised_channel_shrinks_the_loose_combination_as_predicted(tmp_pa
     truth = 145 * PSI_PA
     after = refit.spec.values(refit.u)[crack]
     assert abs(after - truth) < abs(res.values[crack] - truth), (res.values[crack], after)
+
+
+# ----------------------------------------------------------------------------- report
+
+
+def _doc():
+    comb = "seal_friction.F_coulomb_N + 5.4e-04 m2 * check_valve_cracking.cracking_pressure_Pa"
+    return {
+        "identifiability": [{"combination": comb, "relative_sd": 0.48, "members": [],
+                             "words": "the records do not tell the seal preload friction and the cracking "
+                                      "pressure apart"}],
+        "advice": [
+            {"record": "supply current", "shrinks": comb, "factor": 1.37,
+             "words": "record the supply current: the uncertainty would shrink 1.4-fold"},
+            {"record": "cap-side pressure", "shrinks": comb, "factor": 6.0,
+             "words": "record the cap-side pressure: the uncertainty would shrink 6.0-fold"},
+            {"record": "lowering the weight", "shrinks": comb, "factor": None,
+             "words": "lower the weight under control as well as lifting it: friction reverses"},
+        ],
+    }
+
+
+def test_what_to_record_next_in_a_labs_words():
+    from hafo_id.report.sections_advice import record_next_section
+    from hafo_id.report.sections_diagnosis import _record_next
+
+    paras = record_next_section(_doc())
+    text = [" ".join(x if isinstance(x, str) else next(iter(x.values())) for x in p) for p in paras]
+    assert text[0].startswith("Loose:") and "relative sd 0.48" in text[0]
+    assert any(isinstance(x, dict) and x.get("code", "").startswith("seal_friction.F_coulomb_N")
+               for x in paras[0])
+    # computed advice best first, then the remark that has no computed factor
+    assert text[1].startswith("Record the cap-side pressure") and "6.0-fold" in text[1]
+    assert text[2].startswith("Record the supply current")
+    assert text[3].startswith("Lower the weight")
+    assert _record_next(_doc()) == paras  # the report's section is this builder's
+    assert record_next_section({}) == []
+    failed = record_next_section({"identifiability": None, "advice": None,
+                                  "identifiability_error": "dataset x: solver failed"})
+    assert "did not run" in failed[0][0]

@@ -46,6 +46,7 @@ block's own residual level, so that a prediction can be checked on a new record.
 
 from __future__ import annotations
 
+import logging
 import math
 import time
 from dataclasses import dataclass
@@ -60,12 +61,14 @@ from hafo_id.identify.transient import (
     ModelSpec,
     RunData,
     SimulationCounter,
+    penalised_residuals,
     pooled_tau,
-    prior_residuals,
     residual_vector,
 )
 from hafo_id.io.ingest import differentiate
 from hafo_id.io.units import LBF_N
+
+log = logging.getLogger(__name__)
 
 #: a combination is loose when its posterior sd (relative units) exceeds this
 LOOSE_RELATIVE_SD = 0.3
@@ -106,6 +109,69 @@ CHANNELS = (
             "calibration.motor_speed.accuracy_rel"),
 )
 CHANNEL_BY_KEY = {c.key: c for c in CHANNELS}
+#: the ``RunData`` fields (value, sd per sample) that hold a channel the fit already
+#: compares the model with (absent fields: the fit uses velocity and rod pressure only)
+FIT_OUTPUT_FIELDS = {"pressure_cap": ("pressure_cap_Pa", "pressure_cap_sigma_Pa"),
+                     "current": ("current_A", "current_sigma_A")}
+
+
+def in_fit(channel: str, runs: list[RunData]) -> bool:
+    """Whether the fit already compares the model with ``channel`` on these runs."""
+    fields = FIT_OUTPUT_FIELDS.get(channel)
+    return bool(fields) and any(getattr(r, fields[0], None) is not None for r in runs)
+
+
+def _without_output(runs: list[RunData], channel: str) -> list[RunData]:
+    """The runs with ``channel`` taken out of the fit's outputs (it is then a block of
+    its own in ``refit_with_channels``)."""
+    import dataclasses
+
+    fields = FIT_OUTPUT_FIELDS.get(channel)
+    if not fields or not in_fit(channel, runs):
+        return runs
+    return [dataclasses.replace(r, **dict.fromkeys(fields)) for r in runs]
+
+
+#: parameters in a lab's words (the report's "what to record next")
+LAB_WORDS = {
+    "seal_friction.F_coulomb_N": "the seal preload friction",
+    "seal_friction.pressure_coefficient_m2": "the pressure-proportional seal friction",
+    "seal_friction.viscous_N_s_m": "the viscous seal friction",
+    "check_valve_cracking.cracking_pressure_Pa": "the cap-side check valve's cracking pressure",
+    "sensor.pressure_gain_error": "the rod pressure transducer's gain",
+    "sensor.position_gain_error": "the position transducer's gain",
+    "cylinder_leak_area_m2": "the cross-piston leak",
+    "fluid_bulk_modulus_Pa": "the oil's effective stiffness (bulk modulus)",
+    "controller_kp_V_s_rad": "the speed controller's proportional gain",
+    "controller_ki_V_rad": "the speed controller's integral gain",
+    "entrained_air.alpha": "the free-gas content of the oil",
+    "entrained_air_by_load.alpha_ref": "the free-gas content of the oil",
+    "entrained_air_by_load.load_slope": "how the gas content changes with the load",
+    "laminar_leakage.coefficient_m3_s_Pa": "the laminar cross-piston leak",
+    "speed_proportional_flow_loss.loss_fraction": "the speed-proportional flow loss",
+    "speed_dependent_seal_leakage.coefficient_m3_s_Pa_per_m_s": "the speed-dependent seal leak",
+    "motor_torque_limit.current_limit_A": "the drive's current limit",
+    "pressure_dependent_leakage.reference_pressure_Pa": "the pressure dependence of the leak",
+}
+
+
+def lab_words(key: str) -> str:
+    """A parameter key in a lab's words (the key itself, humanised, when not listed)."""
+    return LAB_WORDS.get(key) or "the " + key.replace(".", " ").replace("_", " ")
+
+
+def _joined(names: list[str]) -> str:
+    return names[0] if len(names) == 1 else ", ".join(names[:-1]) + " and " + names[-1]
+
+
+def _combination_words(members: list[str], sd: float | None) -> str:
+    names = [lab_words(m) for m in members]
+    size = f"{100 * sd:.0f} % (one standard deviation)" if sd is not None else "without bound"
+    if len(names) == 1:
+        return f"the records leave {names[0]} loose: uncertain by {size}"
+    joined = _joined(names)
+    return (f"the records do not tell {joined} apart: they fix one sum of them, and along the "
+            f"trade-off the parameters are uncertain by {size}")
 
 
 def _robust_sigma(x: np.ndarray) -> float:
@@ -233,6 +299,7 @@ def loose_combinations(info: np.ndarray, keys: list[str], values: list[float], l
         if not determined:
             members = [int(j) for j in np.argsort(-np.abs(v))[:MAX_TERMS] if abs(v[j]) >= 0.2]
         out.append({
+            "words": _combination_words([keys[j] for j in members], sd if determined else None),
             "combination": name_combination(v, cov if determined else np.eye(v.size), keys, values,
                                             logs, units, members),
             "relative_sd": sd if determined else None,
@@ -244,6 +311,7 @@ def loose_combinations(info: np.ndarray, keys: list[str], values: list[float], l
         })
     for key in flat or []:
         out.append({"combination": key, "relative_sd": None, "members": [key], "direction": {},
+                    "words": f"the records do not depend on {lab_words(key)} at all",
                     "eigenvalue": 0.0, "note": "the data do not depend on it (flat profile)"})
     return out
 
@@ -354,27 +422,25 @@ def sensitivities(result: FitResult, runs: list[RunData], signals: tuple[str, ..
     spec, u = result.spec, np.asarray(result.u, float)
     counter = SimulationCounter()
     pts = _steps(spec, u)
-    sims = simulate_signals(spec, [u] + [p for p, _ in pts], runs, signals, n_jobs, counter)
+    points = [u] + [p for p, _ in pts]
+    # the fit's own objective, by the fit's own functions (whatever outputs the runs have)
+    obj = penalised_residuals(spec, runs, points, result.prior_weight, n_jobs, counter)
+    sims = simulate_signals(spec, points, runs, signals, n_jobs, counter)
     if any(s is None for s in sims[0]):
         raise _failed("at the fitted point", spec, u)
-
-    def full(uu, row):
-        vp = [(s["velocity"], s["pressure"]) if s is not None else None for s in row]
-        rd = residual_vector(vp, runs)
-        pr = prior_residuals(spec, uu, result.prior_weight)
-        return rd, np.concatenate([rd, pr])
-
-    r_data, r0 = full(u, sims[0])
+    n_prior = sum(1 for fp in spec.free if fp.prior is not None)
+    r0 = obj[0]
     jac = np.empty((r0.size, u.size))
     d_sig = [{name: np.empty((r.t_s.size, u.size)) for name in signals} for r in runs]
     for j, ((uj, step), row) in enumerate(zip(pts, sims[1:], strict=True)):
         if any(s is None for s in row):
             raise _failed(f"with {spec.free[j].key} stepped", spec, uj)
-        jac[:, j] = (full(uj, row)[1] - r0) / step
+        jac[:, j] = (obj[1 + j] - r0) / step
         for i, s in enumerate(row):
             for name in signals:
                 d_sig[i][name][:, j] = (s[name] - sims[0][i][name]) / step
-    n = r_data.size
+    n = r0.size - n_prior
+    r_data = r0[:n]
     s2 = float(r_data @ r_data) / max(n - u.size, 1)
     tau = pooled_tau(r_data, runs)
     return Sensitivities(u, jac, r0, n, s2, tau, sims[0], d_sig, counter.n, time.perf_counter() - t0)
@@ -521,7 +587,9 @@ def analyse(result: FitResult, runs: list[RunData], metadata: dict | None = None
     # w^2 / (s^2 tau) / acc^2 (1 / acc^2 when the fit has no prior and hence no w)
     w = result.prior_weight
     prior_scale = w * w / (sens.s2 * sens.tau) if w > 0 else 1.0
-    for ch in CHANNELS:
+    # a channel the fit already compares the model with adds nothing new
+    candidates = [ch for ch in CHANNELS if not in_fit(ch.key, runs)]
+    for ch in candidates:
         acc = lift_option(meta, ch.accuracy_key)
         extra[ch.key] = (channel_information(sens, runs, ch, live), acc)
     runs_info = {}
@@ -532,21 +600,22 @@ def analyse(result: FitResult, runs: list[RunData], metadata: dict | None = None
         if comb.get("relative_sd") is None:
             continue
         v = comb["_v"]
+        about = _joined([lab_words(m) for m in comb["members"]])
         rows = []
-        for ch in CHANNELS:
+        for ch in candidates:
             add, acc = extra[ch.key]
             f = shrink_factor(info, v, add, 1, [prior_scale / max(acc, 1e-9) ** 2])
-            verb = "use the recorded" if ch.key in recorded else "record"
+            what = (f"compare the model with the {ch.label} already recorded" if ch.key in recorded
+                    else f"record the {ch.label}")
             rows.append({"record": ch.label, "kind": "channel", "channel": ch.key, "factor": f,
                          "already_recorded": ch.key in recorded,
-                         "words": f"{verb} {ch.label}: the sd of {comb['combination']} shrinks "
-                                  f"{f:.1f}-fold"})
+                         "words": f"{what}: the uncertainty of {about} would shrink {f:.1f}-fold"})
         for (label, speed, load), add in runs_info.items():
             f = shrink_factor(info, v, add)
             rows.append({"record": f"one more run, {label}: {speed:.0f} rpm, {load / LBF_N:.0f} lbf",
                          "kind": "run", "speed_command_rpm": speed, "load_N": load, "factor": f,
-                         "words": f"add one lift at {load / LBF_N:.0f} lbf and {speed:.0f} rpm: the sd "
-                                  f"of {comb['combination']} shrinks {f:.1f}-fold"})
+                         "words": f"add one lift with {load / LBF_N:.0f} lbf at {speed:.0f} rpm: the "
+                                  f"uncertainty of {about} would shrink {f:.1f}-fold"})
         rows.sort(key=lambda r: -r["factor"])
         kept = [r for r in rows if r["factor"] >= MIN_FACTOR] or rows[:1]
         for r in kept:
@@ -558,7 +627,7 @@ def analyse(result: FitResult, runs: list[RunData], metadata: dict | None = None
     return {"identifiability": ident, "advice": advice, "_loose": loose,
             "cost": {"simulations": counter.n, "elapsed_s": time.perf_counter() - t0},
             "basis": {"s2": sens.s2, "tau": sens.tau, "threshold_relative_sd": threshold,
-                      "parameters": keys,
+                      "parameters": keys, "channels_in_fit": [c.key for c in CHANNELS if c not in candidates],
                       "channel_noise": {c.key: (c.noise if c.noise is not None else "rod transducer, measured")
                                         for c in CHANNELS}}}
 
@@ -633,6 +702,8 @@ def refit_with_channels(result: FitResult, runs: list[RunData], measured: dict[s
     spec = result.spec
     k = len(spec.free)
     chans = [CHANNEL_BY_KEY[c] for c in measured]
+    for ch in chans:
+        runs = _without_output(runs, ch.key)
     acc = [lift_option(metadata or {}, ch.accuracy_key) for ch in chans]
     s2_0 = result.chisqr / max(result.n_data, 1)  # the fit's row level: weights the new rows alike
     w = result.prior_weight if result.prior_weight > 0 else math.sqrt(s2_0 * max(result.tau_int, 1.0))
@@ -645,15 +716,11 @@ def refit_with_channels(result: FitResult, runs: list[RunData], measured: dict[s
     lo, hi = np.array([fp.bounds_u() for fp in spec.free]).T
     lo = np.concatenate([lo, [-5 * a for a in acc]])
     hi = np.concatenate([hi, [5 * a for a in acc]])
-    n_data = sum(2 * r.t_s.size for r in runs)
+    n_prior = sum(1 for fp in spec.free if fp.prior is not None)
 
-    def blocks(z, row):
-        u, g = z[:k], z[k:]
-        vp = [(s["velocity"], s["pressure"]) if s is not None else None for s in row]
-        rd = residual_vector(vp, runs)
-        pr = prior_residuals(spec, u, result.prior_weight)
+    def channel_rows(z, row):
         rc = []
-        for ch, gc, a in zip(chans, g, acc, strict=True):
+        for ch, gc, a in zip(chans, z[k:], acc, strict=True):
             for i, (s, r) in enumerate(zip(row, runs, strict=True)):
                 y = measured[ch.key][i]
                 if s is None:
@@ -661,16 +728,19 @@ def refit_with_channels(result: FitResult, runs: list[RunData], measured: dict[s
                 else:
                     rc.append(((1.0 + gc) * s[ch.signal] - y) / sig[ch.key][i] * math.sqrt(s2_0))
             rc.append(np.array([w * gc / a]))
-        return rd, pr, np.concatenate(rc) if rc else np.zeros(0)
+        return np.concatenate(rc) if rc else np.zeros(0)
 
     cache: dict[bytes, np.ndarray] = {}
 
     def evaluate(points):
         todo = [p for p in points if p.tobytes() not in cache]
         if todo:
-            rows = simulate_signals(spec, [p[:k] for p in todo], runs, signals, n_jobs, counter)
-            for p, row in zip(todo, rows, strict=True):
-                cache[p.tobytes()] = np.concatenate(blocks(p, row))
+            us = [p[:k] for p in todo]
+            # the fit's objective by the fit's functions (data rows, then the priors' rows)
+            objs = penalised_residuals(spec, runs, us, result.prior_weight, n_jobs, counter)
+            rows = simulate_signals(spec, us, runs, signals, n_jobs, counter)
+            for p, obj, row in zip(todo, objs, rows, strict=True):
+                cache[p.tobytes()] = np.concatenate([obj, channel_rows(p, row)])
         return [cache[p.tobytes()] for p in points]
 
     def fun(z):
@@ -694,7 +764,7 @@ def refit_with_channels(result: FitResult, runs: list[RunData], measured: dict[s
     z = out.x
     J = jac(z)
     r = fun(z)
-    n_prior = sum(1 for fp in spec.free if fp.prior is not None)
+    n_data = evaluate([z0])[0].size - n_prior - sum(sum(rr.t_s.size for rr in runs) + 1 for _ in chans)
     rd = r[:n_data]
     J_d = J[:n_data + n_prior]  # data rows and the priors' rows: scaled like the fit
     s2_d = float(rd @ rd) / max(n_data - k, 1)
@@ -720,3 +790,39 @@ def refit_with_channels(result: FitResult, runs: list[RunData], measured: dict[s
     new_spec = spec.with_values(spec.values(z[:k]))
     return Refit(new_spec, z[:k], {ch.key: float(g) for ch, g in zip(chans, z[k:], strict=True)},
                  cov, s2, taus, int(out.nfev), counter.n)
+
+
+# ----------------------------------------------------------------------------- the diagnosis's block
+
+
+def analysis_block(final, dataset, n_jobs: int = 2) -> dict:
+    """``diagnosis.json``'s ``identifiability`` and ``advice`` for the diagnosis's final fit.
+
+    Parameters
+    ----------
+    final : (FitResult, list of RunData) or None
+        The final model's fit and the runs it was fitted on (None: nothing to add).
+    dataset : Dataset
+        The lift dataset (its metadata's calibration accuracies, its recorded channels).
+    n_jobs : int
+        Simulation threads.
+
+    Returns
+    -------
+    dict
+        ``identifiability``, ``advice``, ``identifiability_cost`` (simulations, seconds)
+        and ``identifiability_basis``; when the analysis fails, ``identifiability`` and
+        ``advice`` are None and ``identifiability_error`` says why (the diagnosis stands).
+    """
+    if final is None:
+        return {}
+    result, runs = final
+    recorded = sorted({c for r in dataset.runs for c in (getattr(r, "channels", None) or [])})
+    try:
+        out = analyse(result, runs, dataset.metadata_si, recorded, n_jobs)
+    except (IdentificationError, np.linalg.LinAlgError) as exc:
+        msg = f"dataset {dataset.id}: identifiability analysis of the final model failed: {exc}"
+        log.warning(msg)
+        return {"identifiability": None, "advice": None, "identifiability_error": msg}
+    return {"identifiability": out["identifiability"], "advice": out["advice"],
+            "identifiability_cost": out["cost"], "identifiability_basis": out["basis"]}
