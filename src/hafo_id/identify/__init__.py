@@ -27,12 +27,14 @@ __all__ = [
     "fit_block",
     "fit_entry",
     "fit_flags",
+    "fit_systematic_covariance",
     "gain_source",
     "lmfit_name",
     "offset_source",
     "on_bound",
     "param_entry",
     "physical_entry",
+    "reweighted_fit",
     "split_correlation_key",
     "systematic_covariance",
 ]
@@ -323,6 +325,39 @@ def systematic_covariance(resid, theta, data, sources: dict):
         d = -pinv @ (resid(theta, apply(data, sigma)) - r0)
         cov += np.outer(d, d)
     return cov
+
+
+def reweighted_fit(params, sigmas, minimize, passes: int = 2):
+    """Least squares with effective-variance weights re-estimated at the fit.
+
+    ``sigmas(values)`` gives the residuals' standard deviations at parameter values
+    ``values`` (errors in both variables propagated through the model's slope);
+    ``minimize(start, sig)`` fits from the lmfit ``Parameters`` ``start`` with those
+    weights.  The first pass weighs at the starting values, each further pass at the
+    previous fit.  Returns ``(result, sig)``: the last fit and the weights it used.
+    """
+    result, sig = None, None
+    for _ in range(passes):
+        start = result.params if result is not None else params
+        sig = sigmas(start.valuesdict())
+        result = minimize(start, sig)
+    return result, sig
+
+
+def fit_systematic_covariance(result, residual, data, sources: dict):
+    """:func:`systematic_covariance` of an lmfit fit's varied parameters
+    (``result.var_names``), the others held at their fitted values;
+    ``residual(values, data)`` is the fit's weighted residual at a dict of values."""
+    import numpy as np
+
+    names = list(result.var_names)
+    fixed = result.params.valuesdict()
+
+    def resid(theta, d):
+        return residual(dict(fixed) | dict(zip(names, theta, strict=True)), d)
+
+    base = np.array([result.params[n].value for n in names])
+    return systematic_covariance(resid, base, data, sources)
 
 
 def gain_source(col: str):

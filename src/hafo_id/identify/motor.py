@@ -40,9 +40,10 @@ from hafo_id.identify import (
     delta_method_entry,
     fit_entry,
     fit_flags,
+    fit_systematic_covariance,
     param_entry,
     physical_entry,
-    systematic_covariance,
+    reweighted_fit,
 )
 from hafo_id.identify.plateaus import find_plateaus
 from hafo_id.io.dataset import Dataset
@@ -289,24 +290,13 @@ def fit_motor(
     params = _initial(pts, torque_constant)
     for j, T in enumerate(a["T"][limited]):
         params.add(f"tau_{j}", value=float(T))
-    result = None
-    sig = None
-    for _ in range(2):
-        start = result.params if result is not None else params
-        sig = _effective_sigmas(start.valuesdict(), a)
-        result = _minimize(a, start, sig)
+    result, sig = reweighted_fit(params, lambda pv: _effective_sigmas(pv, a),
+                                 lambda start, sig: _minimize(a, start, sig))
     cov_stat = result.covar
     if cov_stat is None:
         return result, limited, None, None
-    names = list(result.var_names)
-    base = np.array([result.params[n].value for n in names])
-    fixed = result.params.valuesdict()
-
-    def resid(theta: np.ndarray, data: dict) -> np.ndarray:
-        pv = dict(fixed) | dict(zip(names, theta, strict=True))
-        return _weighted_residual(pv, data, sig)
-
-    cov_sys = systematic_covariance(resid, base, a, _calibration_sources(a, cal))
+    cov_sys = fit_systematic_covariance(result, lambda pv, d: _weighted_residual(pv, d, sig), a,
+                                        _calibration_sources(a, cal))
     return result, limited, cov_stat, cov_stat + cov_sys
 
 

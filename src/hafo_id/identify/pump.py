@@ -37,9 +37,10 @@ from hafo_id.identify import (
     delta_method_entry,
     fit_entry,
     fit_flags,
+    fit_systematic_covariance,
     param_entry,
     physical_entry,
-    systematic_covariance,
+    reweighted_fit,
 )
 from hafo_id.identify.plateaus import find_plateaus
 from hafo_id.io.dataset import Dataset
@@ -363,24 +364,15 @@ def fit_pump(pts: pd.DataFrame, calibration: dict[str, float] | None = None):
     if pts.run.nunique() < 3:
         params["friction_stribeck_speed"].set(vary=False)
         params["friction_pressure_stribeck"].set(value=0.0, vary=False)
-    result = None
-    sig = None
-    for _ in range(2):
-        start = result.params if result is not None else params
-        sig = _sigmas(start.valuesdict(), a)
-        result = lmfit.minimize(
-            lambda p, sig=sig: _resid(p.valuesdict(), a, sig), start, method="least_squares", scale_covar=True, x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12
-        )
+    def minimize(start, sig):
+        return lmfit.minimize(lambda p: _resid(p.valuesdict(), a, sig), start, method="least_squares",
+                              scale_covar=True, x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12)
+
+    result, sig = reweighted_fit(params, lambda pv: _sigmas(pv, a), minimize)
     if result.covar is None:
         return result, None, None
-    names = list(result.var_names)
-    base = np.array([result.params[n].value for n in names])
-    fixed = result.params.valuesdict()
-
-    def resid(theta: np.ndarray, data: dict) -> np.ndarray:
-        return _resid(dict(fixed) | dict(zip(names, theta, strict=True)), data, sig)
-
-    cov_sys = systematic_covariance(resid, base, a, _calibration_sources(a, cal))
+    cov_sys = fit_systematic_covariance(result, lambda pv, d: _resid(pv, d, sig), a,
+                                        _calibration_sources(a, cal))
     return result, result.covar, result.covar + cov_sys
 
 

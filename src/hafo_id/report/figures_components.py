@@ -128,29 +128,32 @@ def _motor_model_curve(pv: dict[str, float], w_cmd: float, direction: str, V: fl
     return T, w
 
 
-def motor_torque_speed(doc: dict, points: pd.DataFrame, out: str | Path) -> list[Path]:
-    """Speed versus brake torque at each commanded speed, cw and ccw (Fig 3.14)."""
-    pv = _values(doc)
-    fig, axes = style.figure(1, 2, figsize=(9.0, 3.8), sharey=True)
-    tmax = float(points.torque_Nm.max()) * 1.1
+def _motor_series(axes, points: pd.DataFrame, pv: dict[str, float], tmax: float):
+    """Per rotation direction (one axis each, cw then ccw) and commanded speed: ``(ax,
+    direction, color, command rpm, plateaus by torque, mean voltage, model T, model w)``,
+    the model curve at the plateaus' mean supply voltage up to ``tmax``."""
     for ax, d in zip(axes, ("cw", "ccw"), strict=True):
         sub = points[points.direction == d]
         cmds = sorted(sub.speed_command_rpm.unique())
         for color, c in zip(style.series_colors(len(cmds)), cmds, strict=True):
             g = sub[sub.speed_command_rpm == c].sort_values("torque_Nm")
-            ax.plot(g.torque_Nm, g.speed_rpm, style.MARKER_DATA, color=color, ls="none", label=f"{c:.0f} rpm command")
             V = float(g.voltage_V.mean())
-            T, w = _motor_model_curve(pv, c * RPM_RAD_S, d, V, tmax)
-            ax.plot(T, w / RPM_RAD_S, style.LINESTYLE_MODEL_AFTER, color=color, lw=1.0)
-        knee = pv.get("max_continuous_torque")
-        if knee is not None:
+            yield (ax, d, color, c, g, V, *_motor_model_curve(pv, c * RPM_RAD_S, d, V, tmax))
+
+
+def motor_torque_speed(doc: dict, points: pd.DataFrame, out: str | Path) -> list[Path]:
+    """Speed versus brake torque at each commanded speed, cw and ccw (Fig 3.14)."""
+    pv = _values(doc)
+    fig, axes = style.figure(1, 2, figsize=(9.0, 3.8), sharey=True)
+    tmax = float(points.torque_Nm.max()) * 1.1
+    for ax, _d, color, c, g, _V, T, w in _motor_series(axes, points, pv, tmax):
+        ax.plot(g.torque_Nm, g.speed_rpm, style.MARKER_DATA, color=color, ls="none", label=f"{c:.0f} rpm command")
+        ax.plot(T, w / RPM_RAD_S, style.LINESTYLE_MODEL_AFTER, color=color, lw=1.0)
+    knee = pv.get("max_continuous_torque")
+    if knee is not None:
+        for ax in axes:
             ax.axvline(knee, color=style.HIGHLIGHT, ls=":", lw=1.0, label=f"max continuous torque {knee:.3f} N m")
-        ax.set_title(f"{d} rotation")
-        ax.set_xlabel("brake torque T [N m]")
-    axes[0].set_ylabel("shaft speed n [rpm]")
-    axes[0].plot([], [], style.LINESTYLE_MODEL_AFTER, color=style.DATA, label="identified model")
-    axes[0].legend(loc="upper center", bbox_to_anchor=(1.05, -0.16), ncol=4)
-    return _save(fig, out)
+    return _finish_motor_figure(fig, axes, "shaft speed n [rpm]", out)
 
 
 def motor_efficiency(doc: dict, points: pd.DataFrame, out: str | Path) -> list[Path]:
@@ -158,22 +161,23 @@ def motor_efficiency(doc: dict, points: pd.DataFrame, out: str | Path) -> list[P
     pv = _values(doc)
     fig, axes = style.figure(1, 2, figsize=(9.0, 3.8), sharey=True)
     tmax = float(points.torque_Nm.max()) * 1.05
+    for ax, _d, color, c, g, V, T, w in _motor_series(axes, points, pv, tmax):
+        ax.plot(g.torque_Nm, g.efficiency, style.MARKER_DATA, color=color, ls="none", label=f"{c:.0f} rpm command")
+        T, w = T[1:], w[1:]
+        eta = w * T / (V * model_current(pv, w, T, V))
+        ax.plot(T, eta, style.LINESTYLE_MODEL_AFTER, color=color, lw=1.0)
+    for ax in axes:
+        ax.set_ylim(0.0, 1.0)
+    return _finish_motor_figure(fig, axes, "efficiency w T / (V I) [1]", out)
+
+
+def _finish_motor_figure(fig, axes, ylabel: str, out: str | Path) -> list[Path]:
+    """Titles (cw, ccw), axis labels and the shared legend below of a motor figure;
+    saved to ``out``."""
     for ax, d in zip(axes, ("cw", "ccw"), strict=True):
-        sub = points[points.direction == d]
-        cmds = sorted(sub.speed_command_rpm.unique())
-        for color, c in zip(style.series_colors(len(cmds)), cmds, strict=True):
-            g = sub[sub.speed_command_rpm == c]
-            ax.plot(g.torque_Nm, g.efficiency, style.MARKER_DATA, color=color, ls="none", label=f"{c:.0f} rpm command")
-            V = float(g.voltage_V.mean())
-            T, w = _motor_model_curve(pv, c * RPM_RAD_S, d, V, tmax)
-            T = T[1:]
-            w = w[1:]
-            eta = w * T / (V * model_current(pv, w, T, V))
-            ax.plot(T, eta, style.LINESTYLE_MODEL_AFTER, color=color, lw=1.0)
         ax.set_title(f"{d} rotation")
         ax.set_xlabel("brake torque T [N m]")
-        ax.set_ylim(0.0, 1.0)
-    axes[0].set_ylabel("efficiency w T / (V I) [1]")
+    axes[0].set_ylabel(ylabel)
     axes[0].plot([], [], style.LINESTYLE_MODEL_AFTER, color=style.DATA, label="identified model")
     axes[0].legend(loc="upper center", bbox_to_anchor=(1.05, -0.16), ncol=4)
     return _save(fig, out)
