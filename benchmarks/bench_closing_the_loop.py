@@ -28,7 +28,7 @@ def main() -> int:
     ap.add_argument("--dataset", default="lift-hafo-bench")
     args = ap.parse_args()
     from hafo_id.diagnose.jobs import baseline_spec, lift_parameters
-    from hafo_id.diagnose.selection import Settings, diagnose, split_runs
+    from hafo_id.diagnose.selection import Settings, diagnose, plan_split
     from hafo_id.identify.transient import fit, prepare_runs
     from hafo_id.io.ingest import ingest
 
@@ -37,7 +37,7 @@ def main() -> int:
     pump = {"parameters": {"eta_vol": {"value": 0.99}, "eta_mech": {"value": 0.66}}}
     runs = prepare_runs([ds])
     spec = baseline_spec(lift_parameters(ds.metadata_si, pump), None)
-    train, _ = split_runs(runs)
+    train = plan_split(runs).selection
     fit(spec, train[:1], max_nfev=3)  # warm the compiled code (cache load)
     t0 = time.perf_counter()
     base = fit(spec, train)
@@ -56,8 +56,10 @@ def main() -> int:
         "baseline_fit_simulations": n_base,
         "ratio_to_one_baseline_fit": t_all / t_base,
         "selected_effects": doc["selected_effects"],
-        "target_s": 120.0,
-        "meets_target": t_all <= 120.0,
+        "target_s": 45.0,  # issue #14 item 7: the whole stage, folds included, on 2 cores
+        "meets_target": t_all <= 45.0,
+        "test_runs": doc["split"]["test"],
+        "folds": len(doc["split"]["folds"]),
         "baseline_success": base.success,
     }
     report("closing_the_loop", result)

@@ -15,7 +15,8 @@ leakage:
   discharge_coefficient: 0.7
   calibration_uncertainty_rel: 0.005
 diagnosis:
-  split: load
+  split: load+speed
+  fold_max_nfev: 0
   min_improvement: 0.10
   max_delta_bic: -10.0
   max_effects: 3

@@ -6,6 +6,9 @@ from __future__ import annotations
 import math
 from types import SimpleNamespace
 
+import numpy as np
+import pytest
+
 from hafo_id.diagnose.candidates import candidate_parameters, excluded_by, fixed_parameters
 from hafo_id.diagnose.selection import _prefer_simpler, delta_bic_common
 
@@ -48,3 +51,135 @@ def test_reference_load_is_the_mean_training_load():
     runs = [SimpleNamespace(load_N=f) for f in (244.65, 244.65, 467.06, 467.06)]
     assert fixed_parameters("entrained_air_by_load", runs) == {"reference_load_N": (244.65 + 467.06) / 2}
     assert fixed_parameters("seal_friction", runs) == {}
+
+
+# ------------------------------------------------------------ data use (issue #14 item 6)
+
+
+def _grid_runs(speeds=(800, 1400, 2000), loads=(55, 80, 105)):
+    """Placeholders with the settings of a lift-test grid (no signals): enough for the split."""
+    from hafo_id.io.units import LBF_N
+
+    return [SimpleNamespace(name=f"s{s:04d}_l{f:03d}", load_N=f * LBF_N, speed_command_rpm=float(s))
+            for s in speeds for f in loads]
+
+
+def test_the_test_run_is_the_centre_of_the_grid_and_in_no_fold():
+    from hafo_id.diagnose.selection import plan_split
+
+    plan = plan_split(_grid_runs())
+    assert [r.name for r in plan.test] == ["s1400_l080"]
+    assert plan.selection_words == "leave-one-load-out and leave-one-speed-out"
+    assert len(plan.folds) == 6
+    for f in plan.folds:
+        seen = {r.name for r in f.held + f.train}
+        assert "s1400_l080" not in seen
+        assert seen == {r.name for r in plan.selection}  # every other run is in the fold
+        assert not {r.name for r in f.held} & {r.name for r in f.train}
+    # every selection run is held out by one load fold and one speed fold
+    held = [r.name for f in plan.folds for r in f.held]
+    assert sorted(held) == sorted(2 * [r.name for r in plan.selection])
+    assert plan.doc()["test"] == ["s1400_l080"] and plan.doc()["metrics_from"] == "test"
+
+
+def test_two_speeds_hold_out_an_interior_load_and_small_datasets_none():
+    from hafo_id.diagnose.selection import plan_split
+
+    plan = plan_split(_grid_runs(speeds=(800, 2000)))
+    # interior in load, its load and speed both recorded in other runs; the lower speed on a tie
+    assert [r.name for r in plan.test] == ["s0800_l080"]
+    assert {f.name.split()[0] for f in plan.folds} == {"load", "speed"}
+    small = plan_split(_grid_runs(speeds=(800, 2000), loads=(55, 105)))
+    assert small.test == [] and "only 4 lift runs" in small.test_reason
+    assert small.doc()["metrics_from"] == "validation" and len(small.folds) == 4
+    # one speed: only load folds, and a run at the middle load is still the test run
+    line = plan_split(_grid_runs(speeds=(1400,), loads=(40, 55, 80, 105, 130)))
+    assert [r.name for r in line.test] == ["s1400_l080"]
+    assert line.selection_words == "leave-one-load-out"
+    assert len(line.folds) == 3  # at most three folds per setting: lowest, middle, highest
+
+
+@pytest.mark.slow
+def test_test_runs_take_part_in_no_fit_and_no_choice(monkeypatch):
+    """Instrument every fit and every simulation the selection asks for: the test run
+    enters none of them before the selection is over, and the reported before/after
+    error is the test run's (records with an undeclared gas content, so that the
+    selection has something to choose)."""
+    from hafo_id.diagnose import selection
+    from hafo_id.diagnose.selection import Settings, diagnose
+    from hafo_id.identify.transient import mean_metric
+
+    runs = _simulated_grid()
+    calls: list[tuple[str, set[str]]] = []
+    real_fit, real_sim = selection.fit, selection.simulate_runs
+
+    def spy_fit(spec, on, *a, **k):
+        calls.append(("fit", {r.name for r in on}))
+        return real_fit(spec, on, *a, **k)
+
+    def spy_sim(spec, points, on, *a, **k):
+        calls.append(("simulate", {r.name for r in on}))
+        return real_sim(spec, points, on, *a, **k)
+
+    monkeypatch.setattr(selection, "fit", spy_fit)
+    monkeypatch.setattr(selection, "simulate_runs", spy_sim)
+    keep = "entrained_air"
+    settings = Settings(max_effects=1, max_nfev=6,
+                        force_out=tuple(n for n in candidate_parameters() if n != keep))
+    doc = diagnose(_baseline(), runs, settings)
+    test = doc["split"]["test"]
+    assert test == ["s0800_l080"]
+    fits = [k for k, (kind, _) in enumerate(calls) if kind == "fit"]
+    assert len(fits) >= 3  # the baseline, the refitted model to beat, the candidate
+    for kind, names in calls[:fits[-1] + 1]:
+        assert "s0800_l080" not in names, (kind, names)
+    # after the selection: simulated (per-run tables, final metrics), never fitted
+    assert any("s0800_l080" in names for kind, names in calls[fits[-1] + 1:])
+    rows = doc["per_run"]
+    for model in ("baseline", "final"):
+        mine = [r for r in rows if r["model"] == model and r["split"] == "test"]
+        assert [r["run"] for r in mine] == test
+        for key in ("velocity_nrmse", "pressure_nrmse"):
+            assert doc[model]["metrics"][key] == pytest.approx(mean_metric(mine, key))
+        # the selection runs: in-sample (train) and cross-validated (validation) rows
+        assert {r["run"] for r in rows if r["model"] == model and r["split"] == "validation"} == \
+            set(doc["split"]["selection_runs"])
+    # the records hold 0.3 % of gas the baseline lacks: it is found, and the test run's
+    # error falls with it
+    assert doc["selected_effects"] == ["entrained_air"]
+    score = lambda m: m["velocity_nrmse"] + m["pressure_nrmse"]  # noqa: E731
+    assert score(doc["final"]["metrics"]) < 0.5 * score(doc["baseline"]["metrics"])
+
+
+def _simulated_grid():
+    from hafo_id.circuit import LiftExperiment
+    from hafo_id.circuit.simulation import simulate
+    from hafo_id.identify.transient import RunData
+    from hafo_id.io.ingest import differentiate
+    from hafo_id.parameters import load_parameters
+
+    p = load_parameters("prototype", {"cylinder_stroke_m": 0.0508, "cylinder_leak_area_m2": 8e-8,
+                                      "fluid_bulk_modulus_Pa": 1.2e9})
+    rng = np.random.default_rng(7)
+    out = []
+    for rpm in (800, 2000):
+        for lbf in (55, 80, 105):
+            exp = LiftExperiment.from_test_point(rpm, lbf, duration_s=1.6, sample_rate_Hz=100.0)
+            r = simulate(p, exp, {"entrained_air": {"alpha": 0.003}})
+            t = r.time_s
+            x = r["position_m"] + rng.normal(0, 2e-6, t.size)
+            pr = r["pressure_rod_Pa"] + rng.normal(0, 3e3, t.size)
+            keep = t >= exp.command_start_s - 0.1
+            out.append(RunData("synthetic", f"s{rpm:04d}_l{lbf:03d}", exp, t[keep],
+                               differentiate(t, x, 0.25)[keep], pr[keep], float(rpm), exp.load_N, 0.25,
+                               2e-6, t))
+    return out
+
+
+def _baseline():
+    from hafo_id.identify.transient import FreeParameter, ModelSpec
+    from hafo_id.parameters import load_parameters
+
+    free = (FreeParameter("cylinder_leak_area_m2", 1.5e-7, 1e-10, 2e-6, "m2"),
+            FreeParameter("fluid_bulk_modulus_Pa", 0.7e9, 5e7, 2.5e9, "Pa"))
+    return ModelSpec(load_parameters("prototype", {"cylinder_stroke_m": 0.0508}), {}, free)

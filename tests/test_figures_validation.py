@@ -105,8 +105,8 @@ def test_report_builder_files_them_under_their_stages(figures):
 
 def test_overlay_captions_quote_the_diagnosis_numbers(figures):
     out, _, doc = figures
-    held = [r for r in doc["split"]["validation"]]
-    assert held, "the split holds runs out"
+    held = list(doc["split"]["test"])  # the run in no choice (the folds hold out the others in turn)
+    assert held, "the split holds a test run out"
     for q, col in (("velocity", "velocity_nrmse"), ("pressure", "pressure_nrmse")):
         base, final = fv.pct(doc["baseline"]["metrics"][col]), fv.pct(doc["final"]["metrics"][col])
         for s in SPEEDS:

@@ -83,9 +83,20 @@ properties:
     properties:
       split:
         type: string
-        enum: [load, speed]
-        default: load
-        description: Hold out the runs at the middle load (or middle speed) for validation.
+        enum: [load+speed, load, speed]
+        default: load+speed
+        description: >-
+          Cross-validation folds that choose the effects: leave-one-load-out and
+          leave-one-speed-out (load+speed), or one family; a test run near the
+          centre of the (load, speed) grid takes part in no choice and gives the
+          reported error before and after.
+      fold_max_nfev:
+        type: integer
+        minimum: 0
+        default: 0
+        description: >-
+          Fold refits: 0 = one Gauss-Newton step from the fit on all selection runs;
+          n > 0 = a warm-started least-squares refit with n residual evaluations.
       min_improvement:
         type: number
         minimum: 0

@@ -22,7 +22,10 @@ the registry effects that name it), and summarises:
   width, and ``n_one_sided`` counts such intervals), else ``value ± 1.96 stderr``;
   which one was used is recorded per parameter;
 - the held-out error before (baseline, the thesis's model) and after (the final
-  model): the mean of the velocity and pressure NRMSE on the held-out runs;
+  model): the mean of the velocity and pressure NRMSE of the diagnosis's
+  ``baseline.metrics`` and ``final.metrics``: on its test runs, which took part in no
+  choice (``split.metrics_from`` = ``test``), or, for a dataset too small for a test
+  run, the cross-validated error (``validation``); ``error_from`` says which;
 - every proportion with its Wilson score 95 % interval.
 
 No number is made up: what is not computed here (the whiteness rates of the
@@ -65,7 +68,8 @@ def proportion(k: int, n: int) -> dict[str, Any]:
 
 
 def _mean_error(metrics: dict | None) -> float | None:
-    """Mean of held-out velocity and pressure NRMSE (the selection's score)."""
+    """Mean of held-out velocity and pressure NRMSE (the selection's score, and the
+    before/after error of the test runs)."""
     if not metrics:
         return None
     v, p = metrics.get("velocity_nrmse"), metrics.get("pressure_nrmse")
@@ -148,6 +152,8 @@ def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None)
                                  for m in entry["truth_mechanisms"]},
         "error_before": _mean_error((diagnosis.get("baseline") or {}).get("metrics")),
         "error_after": _mean_error((diagnosis.get("final") or {}).get("metrics")),
+        # older diagnoses (one held-out load, also used for the choice) say "validation"
+        "error_from": (diagnosis.get("split") or {}).get("metrics_from", "validation"),
         "n_simulations": diagnosis.get("n_simulations"),
     })
     fitted = (diagnosis.get("final") or {}).get("parameters") or {}
@@ -237,7 +243,10 @@ def summarise(entries: list[dict]) -> dict[str, Any]:
         "outside_registry": outside_rates,
         "coverage95": coverage,
         "error": {
-            "definition": "mean of velocity and pressure NRMSE on the held-out runs",
+            "definition": "mean of velocity and pressure NRMSE on the held-out runs: the test runs, "
+                          "which took part in no choice, where the scenario has them "
+                          "(error_from per scenario)",
+            "from": _count(e.get("error_from", "validation") for e in paired),
             "before": _quantiles(before), "after": _quantiles(after),
             "ratio_after_to_before": _quantiles(ratios),
             "reduced": proportion(sum(1 for e in paired if e["error_after"] < e["error_before"]), len(paired)),

@@ -1,13 +1,22 @@
 """Closing the loop: residual -> candidate effects -> refit -> held-out error.
 
-1. Split the lift runs into a training and a validation set (by default the runs
-   at the middle load are held out, so every validation run is a load the fit
-   never saw; ``split: speed`` holds out the middle speed instead).
+1. Split the lift runs (:func:`plan_split`): a **test** run, chosen deterministically
+   near the centre of the tested (load, speed) grid, takes part in no choice; its
+   error before and after is the one reported (``final.metrics``).  The other runs,
+   the **selection** runs, choose the effects by cross-validation: leave-one-load-out
+   and leave-one-speed-out folds (where there are two loads / speeds or more; at most
+   ``MAX_FOLDS_PER_SETTING`` of each), the score being the mean held-out error over
+   the folds.  A dataset too small for a test run (fewer than ``MIN_RUNS_FOR_TEST``
+   runs, or none inside the tested range) has ``test: []`` with the reason, and its
+   final metrics are the cross-validated ones, labelled ``validation``.
 2. Baseline: the thesis's model with its transient parameters (leakage orifice,
-   effective bulk modulus, controller gains) fitted on the training runs.
-3. For each candidate effect of the registry: refit (the baseline's parameters
-   and the effect's), the held-out error and ΔBIC on the training runs (BIC with
-   the effective sample size ``N / tau`` of autocorrelated residuals).
+   effective bulk modulus, controller gains) fitted on the selection runs.
+3. For each candidate effect of the registry: refit on the selection runs (the
+   baseline's parameters and the effect's) for ΔBIC (BIC with the effective sample
+   size ``N / tau`` of autocorrelated residuals); its cross-validated error from
+   fold fits warm-started at that fit (:func:`cross_validate`: by default one
+   Gauss-Newton step of the fold's objective from the full fit, the exact
+   leave-group-out refit of a linearised model).
 4. Forward selection: the candidate whose held-out error falls most is added if
    (a) the mean held-out NRMSE falls by at least ``min_improvement`` (relative,
    default 10 %), and (b) ΔBIC <= ``max_delta_bic`` (default -10, "very strong"
@@ -16,7 +25,7 @@
    did not help before may help once another is in).  After each addition a
    backward step drops any effect that no longer earns its place (it would not
    pass the same bar if it were added last).  Candidates that pass in the same step
-   and that the training data do not strongly tell apart from the one added
+   and that the selection runs do not strongly tell apart from the one added
    (ΔBIC between them above ``max_delta_bic``) are reported as ``rivals``, with
    both fits, never as one silent pick.
    Nuisances carry what the lab knows (calibration accuracies, the datasheet's
@@ -28,7 +37,8 @@
    ``EXPLAINED_FACTOR`` of the measurement noise floor (there is nothing left to
    explain, and a relative gain there is noise).
 5. What remains is described (whiteness, signatures) and reported as unexplained
-   when the final residual is not white or still moves with load or speed.
+   when the final error (on the test runs) is not within ``EXPLAINED_FACTOR`` of
+   their noise floor.
 """
 
 from __future__ import annotations
@@ -39,6 +49,7 @@ import time
 from dataclasses import dataclass
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from hafo_id.diagnose.candidates import (
     candidate_parameters,
@@ -56,6 +67,8 @@ from hafo_id.identify.transient import (
     fit,
     mean_metric,
     noise_floor,
+    prior_residuals,
+    residual_vector,
     run_metrics,
     simulate_runs,
 )
@@ -74,15 +87,29 @@ NUISANCES = ("cylinder_leak_area_m2", "fluid_bulk_modulus_Pa", "controller_kp_V_
 log = logging.getLogger(__name__)
 
 
+#: fewest runs with which one is held out as the test run (the folds need the rest)
+MIN_RUNS_FOR_TEST = 5
+#: most cross-validation folds per setting (load, speed): with more distinct values,
+#: the lowest, the middle and the highest are held out in turn
+MAX_FOLDS_PER_SETTING = 3
+#: fold families of ``Settings.split``
+FOLD_FAMILIES = {"load+speed": ("load", "speed"), "load": ("load",), "speed": ("speed",)}
+
+
 @dataclass
 class Settings:
-    split: str = "load"
+    #: cross-validation folds of the selection: "load+speed" (leave-one-load-out and
+    #: leave-one-speed-out), "load" or "speed"
+    split: str = "load+speed"
     min_improvement: float = 0.10
     max_delta_bic: float = -10.0
     max_effects: int = 3
     force_in: tuple[str, ...] = ()
     force_out: tuple[str, ...] = ()
     max_nfev: int = 40
+    #: fold refits: 0 = one Gauss-Newton step from the full fit (``cross_validate``);
+    #: n > 0 = a warm-started least-squares fit with a budget of n residual evaluations
+    fold_max_nfev: int = 0
     n_jobs: int = 2
 
     @classmethod
@@ -91,21 +118,227 @@ class Settings:
         for key in ("force_in", "force_out"):
             cfg[key] = tuple(cfg.get(key, ()))
         known = {f for f in cls.__dataclass_fields__}
-        return cls(**{k: v for k, v in cfg.items() if k in known})
+        out = cls(**{k: v for k, v in cfg.items() if k in known})
+        if out.split not in FOLD_FAMILIES:
+            raise IdentificationError(f"diagnosis.split is {out.split!r}; one of {sorted(FOLD_FAMILIES)}")
+        return out
 
 
-def split_runs(runs: list[RunData], by: str = "load") -> tuple[list[RunData], list[RunData]]:
-    """Training and validation runs: hold out the middle value of ``by`` (load or speed)."""
-    key = (lambda r: round(r.load_N, 6)) if by == "load" else (lambda r: round(r.speed_command_rpm, 6))
-    values = sorted({key(r) for r in runs})
-    if len(values) < 3:
+def _setting(by: str):
+    return (lambda r: round(r.load_N, 6)) if by == "load" else (lambda r: round(r.speed_command_rpm, 6))
+
+
+@dataclass
+class Fold:
+    """One cross-validation fold: the selection runs at one load (or speed) held out."""
+
+    by: str
+    value: float
+    held: list[RunData]
+    train: list[RunData]
+
+    @property
+    def name(self) -> str:
+        return f"{self.by} {self.value:.4g} {'N' if self.by == 'load' else 'rpm'}"
+
+    def doc(self) -> dict:
+        return {"name": self.name, "by": self.by, "value": self.value,
+                "unit": "N" if self.by == "load" else "rpm",
+                "validation": [r.name for r in self.held], "train": [r.name for r in self.train]}
+
+
+@dataclass
+class SplitPlan:
+    """Test runs (in no choice), selection runs, and the selection's folds."""
+
+    test: list[RunData]
+    selection: list[RunData]
+    folds: list[Fold]
+    test_reason: str | None
+    selection_words: str
+
+    def role(self, run: RunData) -> str:
+        """``test`` for a test run, else ``train`` (a selection run, fitted on)."""
+        return "test" if any(run is t for t in self.test) else "train"
+
+    def doc(self) -> dict:
+        return {"selection": self.selection_words, "test": [r.name for r in self.test],
+                "test_reason": self.test_reason, "metrics_from": "test" if self.test else "validation",
+                "selection_runs": [r.name for r in self.selection],
+                "folds": [f.doc() for f in self.folds]}
+
+
+def choose_test(runs: list[RunData]) -> tuple[list[RunData], str | None]:
+    """The test run, deterministically: among the runs that lie strictly inside the
+    tested range of load or of speed, and whose load and speed are each either inside
+    that range or recorded in another run too (the test then asks the model to
+    interpolate, never to extrapolate to a setting no selection run has), the one
+    nearest the centre of the (load, speed) grid in rank units; ties go to the lower
+    speed, the lower load, then the name.
+    Returns ``([], reason)`` when there are fewer than ``MIN_RUNS_FOR_TEST`` runs or no
+    such run."""
+    if len(runs) < MIN_RUNS_FOR_TEST:
+        return [], (f"only {len(runs)} lift runs (a test run needs {MIN_RUNS_FOR_TEST} or more): every run "
+                    "is needed by the selection's folds; the metrics reported are the cross-validated "
+                    "(validation) errors of the selection runs")
+    kl, ks = _setting("load"), _setting("speed")
+    loads, speeds = sorted({kl(r) for r in runs}), sorted({ks(r) for r in runs})
+
+    def rank_offset(values, v):
+        return (values.index(v) - (len(values) - 1) / 2) / max(len(values) - 1, 1)
+
+    eligible = []
+    for r in runs:
+        others = [o for o in runs if o is not r]
+        in_load, in_speed = loads[0] < kl(r) < loads[-1], speeds[0] < ks(r) < speeds[-1]
+        covered = ((in_load or any(kl(o) == kl(r) for o in others))
+                   and (in_speed or any(ks(o) == ks(r) for o in others)))
+        if covered and (in_load or in_speed):
+            d = rank_offset(loads, kl(r)) ** 2 + rank_offset(speeds, ks(r)) ** 2
+            eligible.append((d, ks(r), kl(r), r.name, r))
+    if not eligible:
+        return [], ("no lift run lies inside the tested range of load or speed with its other setting "
+                    "recorded in another run (a test run would be an extrapolation); the metrics "
+                    "reported are the cross-validated (validation) errors of the selection runs")
+    return [min(eligible, key=lambda e: e[:4])[-1]], None
+
+
+def make_folds(runs: list[RunData], families: tuple[str, ...] = ("load", "speed")) -> list[Fold]:
+    """Leave-one-``by``-out folds of ``runs`` for each ``by`` in ``families`` that has
+    two values or more (at most ``MAX_FOLDS_PER_SETTING``: then the lowest, middle and
+    highest); a fold whose held-out runs another fold already holds out is not repeated."""
+    folds, seen = [], set()
+    for by in families:
+        key = _setting(by)
+        values = sorted({key(r) for r in runs})
+        if len(values) < 2:
+            continue
+        if len(values) > MAX_FOLDS_PER_SETTING:
+            idx = np.unique(np.round(np.linspace(0, len(values) - 1, MAX_FOLDS_PER_SETTING)).astype(int))
+            values = [values[i] for i in idx]
+        for v in values:
+            held = [r for r in runs if key(r) == v]
+            names = frozenset(r.name for r in held)
+            if names in seen:
+                continue
+            seen.add(names)
+            folds.append(Fold(by, v, held, [r for r in runs if key(r) != v]))
+    return folds
+
+
+def plan_split(runs: list[RunData], split: str = "load+speed") -> SplitPlan:
+    """The diagnosis's use of the runs: test runs (:func:`choose_test`), the others for
+    the selection, and the selection's cross-validation folds (:func:`make_folds`)."""
+    if split not in FOLD_FAMILIES:
+        raise IdentificationError(f"diagnosis.split is {split!r}; one of {sorted(FOLD_FAMILIES)}")
+    families = FOLD_FAMILIES[split]
+    test, reason = choose_test(runs)
+    selection = [r for r in runs if all(r is not t for t in test)]
+    folds = make_folds(selection, families)
+    if test and not folds:
+        test, reason, selection = [], ("holding a test run out would leave the selection no fold; the metrics "
+                                       "reported are the cross-validated (validation) errors"), list(runs)
+        folds = make_folds(selection, families)
+    if not folds:
         raise IdentificationError(
-            f"holding out a {by} needs at least three different {by}s among the lift runs; "
-            f"there are {len(values)} ({', '.join(f'{v:g}' for v in values)})")
-    held = values[len(values) // 2]
-    train = [r for r in runs if key(r) != held]
-    valid = [r for r in runs if key(r) == held]
-    return train, valid
+            f"cross-validating the selection needs lift runs at two {' or two '.join(s + 's' for s in families)} "
+            f"at least; the {len(runs)} runs have {len({_setting('load')(r) for r in runs})} load(s) and "
+            f"{len({_setting('speed')(r) for r in runs})} speed(s)")
+    used = [f.by for f in folds]
+    words = " and ".join(f"leave-one-{by}-out" for by in families if by in used)
+    return SplitPlan(test, selection, folds, reason, words)
+
+
+#: forward-difference step of the fold Jacobian, in the fitted (log/linear) units (as ``fit``)
+JAC_STEP_U = 1e-3
+
+
+def _blocks(runs: list[RunData]) -> list[int]:
+    """Rows of each run's block in ``residual_vector`` (in order)."""
+    return [residual_vector([None], [r]).size for r in runs]
+
+
+def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int,
+                   counter: SimulationCounter | None = None, fold_max_nfev: int = 0,
+                   refit=None) -> dict:
+    """Cross-validated error of the model of fit ``res`` (fitted on ``selection``).
+
+    Each fold's model is the fit refitted without the fold's held-out runs, warm-started
+    at ``res``.  By default (``fold_max_nfev = 0``) that refit is one damped Gauss-Newton
+    step of the fold's MAP objective from ``res``: with ``r`` and ``J`` the full fit's
+    penalised residuals and Jacobian (forward differences, as in ``fit``) restricted to
+    the fold's training rows and the priors' rows,
+
+        (J^T J + lam diag(J^T J)) du = -J^T r,   lam = 1e-3,
+
+    projected on the bounds; the step is kept if it lowers the fold's objective (else a
+    quarter of it, else none).  For a model linear in its parameters that is the exact
+    leave-group-out refit; near the full fit it is the first iteration of the refit.
+    ``fold_max_nfev = n > 0``: a least-squares refit (``refit(spec, runs, n)``) instead.
+
+    Returns ``{"velocity_nrmse", "pressure_nrmse"}`` (means over the folds of each fold's
+    mean over its held-out runs), ``folds`` (the same per fold, by name) and ``per_run``
+    (``run -> [metrics rows]``: a run's held-out metrics in every fold that held it out).
+    """
+    spec, u = res.spec, np.asarray(res.u, dtype=float)
+    fold_rows: list[list[dict]] = []
+    if fold_max_nfev > 0:
+        for f in folds:
+            fres = refit(spec, f.train, fold_max_nfev)
+            fold_rows.append(_metrics(fres.spec, f.held, n_jobs, counter)[1])
+    else:
+        lo, hi = np.array([fp.bounds_u() for fp in spec.free]).T
+        w = float(getattr(res, "prior_weight", 0.0) or 0.0)
+        steps = np.where(u + JAC_STEP_U <= hi, JAC_STEP_U, -JAC_STEP_U)
+        points = [u] + [u + np.eye(u.size)[j] * steps[j] for j in range(u.size)]
+        sims = simulate_runs(spec, points, selection, n_jobs, counter)
+        rp = [prior_residuals(spec, x, w) if w else np.zeros(0) for x in points]
+        r0 = residual_vector(sims[0], selection)
+        J = np.column_stack([(residual_vector(row, selection) - r0) / steps[j]
+                             for j, row in enumerate(sims[1:])])
+        Jp = np.column_stack([(rp[j + 1] - rp[0]) / steps[j] for j in range(u.size)]) if rp[0].size else None
+        offsets = np.concatenate([[0], np.cumsum(_blocks(selection))])
+        index = {r.name: k for k, r in enumerate(selection)}
+        at_full = {r.name: run_metrics(sim, r) for sim, r in zip(sims[0], selection, strict=True)}
+        for f in folds:
+            rows = np.concatenate([np.arange(offsets[index[r.name]], offsets[index[r.name] + 1])
+                                   for r in f.train])
+            Jf, rf = J[rows], r0[rows]
+            if Jp is not None:
+                Jf, rf = np.vstack([Jf, Jp]), np.concatenate([rf, rp[0]])
+            A = Jf.T @ Jf
+            A = A + 1e-3 * np.diag(np.maximum(np.diag(A), 1e-12 * max(float(np.max(np.diag(A))), 1e-300)))
+            du = np.linalg.solve(A, -Jf.T @ rf)
+            cost0 = float(rf @ rf)
+            chosen = None
+            for scale in (1.0, 0.25):
+                x = np.clip(u + scale * du, lo, hi)
+                row = simulate_runs(spec, [x], f.train + f.held, n_jobs, counter)[0]
+                rt = residual_vector(row[:len(f.train)], f.train)
+                if w:
+                    rt = np.concatenate([rt, prior_residuals(spec, x, w)])
+                if all(sim is not None for sim in row) and float(rt @ rt) < cost0:
+                    chosen = [run_metrics(sim, r) for sim, r in zip(row[len(f.train):], f.held, strict=True)]
+                    break
+            fold_rows.append(chosen if chosen is not None else [at_full[r.name] for r in f.held])
+    per_fold = {f.name: _summary(rows) for f, rows in zip(folds, fold_rows, strict=True)}
+    per_run: dict[str, list[dict]] = {}
+    for f, rows in zip(folds, fold_rows, strict=True):
+        for r, row in zip(f.held, rows, strict=True):
+            per_run.setdefault(r.name, []).append(row)
+    out = {}
+    for key in ("velocity_nrmse", "pressure_nrmse"):
+        vals = [m[key] for m in per_fold.values()]
+        out[key] = None if any(v is None for v in vals) else float(np.mean(vals))
+    return {**out, "folds": per_fold, "per_run": per_run}
+
+
+def _mean_rows(rows: list[dict]) -> dict:
+    """Per-metric mean of metrics rows (``None`` skipped; ``None`` when all are)."""
+    keys = [k for k in rows[0] if k != "solver_failed"]
+    out = {k: mean_metric(rows, k) for k in keys}
+    out["solver_failed"] = any(r.get("solver_failed") for r in rows)
+    return out
 
 
 def _metrics(spec: ModelSpec, runs: list[RunData], n_jobs: int, counter: SimulationCounter | None = None):
@@ -161,14 +394,40 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
              progress=None, priors: dict[str, tuple[float, float]] | None = None) -> dict:
     """Run the closing-the-loop procedure; returns the diagnosis document.
 
-    ``priors``: ``key -> (mean, sd)`` for nuisance and candidate parameters, what the
-    lab states (``candidates.nuisance_priors``); every fit is then MAP.
+    Parameters
+    ----------
+    base_spec : ModelSpec
+        The baseline (the thesis's model and its free transient parameters).
+    runs : list of RunData
+        The lift runs of one dataset; :func:`plan_split` divides them into test runs
+        (in no choice) and the selection runs with their folds.
+    settings : Settings, optional
+        The bar, the fold families, the fit budgets.
+    progress : callable, optional
+        Called with one line of text at every stage.
+    priors : dict, optional
+        ``key -> (mean, sd)`` for nuisance and candidate parameters, what the lab
+        states (``candidates.nuisance_priors``); every fit is then MAP.
+
+    Returns
+    -------
+    dict
+        The diagnosis document (``diagnosis.json``; ``per_run`` and ``traces`` are
+        popped by the stage into ``validation_metrics.csv`` and the traces file).
     """
-    s = settings or Settings()
+    # the fits' linear algebra is on matrices of a few thousand rows and ten columns:
+    # BLAS threads gain nothing there and, beside the integrator's threads (or another
+    # job on the cores), made each trust-region SVD a hundred times slower
+    with threadpool_limits(limits=1, user_api="blas"):
+        return _diagnose(base_spec, runs, settings or Settings(), progress, dict(priors or {}))
+
+
+def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
+              priors: dict[str, tuple[float, float]]) -> dict:
     t0 = time.perf_counter()
     counter = SimulationCounter()
-    train, valid = split_runs(runs, s.split)
-    priors = dict(priors or {})
+    plan = plan_split(runs, s.split)
+    train, test, folds = plan.selection, plan.test, plan.folds
     n_fits = 0
 
     def say(msg):
@@ -176,13 +435,21 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         if progress:
             progress(msg)
 
-    def refit(spec: ModelSpec):
+    def refit(spec: ModelSpec, on: list[RunData] | None = None, max_nfev: int | None = None):
         nonlocal n_fits
         n_fits += 1
-        return fit(spec.with_priors(priors), train, s.max_nfev, s.n_jobs, simulations=counter)
+        return fit(spec.with_priors(priors), train if on is None else on, max_nfev or s.max_nfev, s.n_jobs,
+                   simulations=counter)
+
+    def cv(res) -> dict:
+        return cross_validate(res, folds, train, s.n_jobs, counter, s.fold_max_nfev, refit)
+
+    cv_done: dict[int, tuple] = {}  # id(fit) -> (fit, its cross-validation): per-run rows for the table
 
     def held_out(res) -> dict:
-        return _summary(_metrics(res.spec, valid, s.n_jobs, counter)[1])
+        out = cv(res)
+        cv_done[id(res)] = (res, out)
+        return {k: v for k, v in out.items() if k != "per_run"}
 
     def earns(res_with, res_without, summ_with, summ_without) -> tuple[bool, float, float]:
         """Does the richer model pass the forward bar against the poorer one?"""
@@ -190,11 +457,11 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         d = delta_bic_common(res_without, res_with)
         return bool(improvement >= s.min_improvement and d <= s.max_delta_bic), improvement, d
 
-    say(f"baseline fit on {len(train)} training runs ({len(valid)} held out by {s.split})")
+    say(f"baseline fit on {len(train)} selection runs ({len(folds)} folds: {plan.selection_words}); "
+        + (f"test: {', '.join(r.name for r in test)}" if test else f"no test run: {plan.test_reason}"))
     current = refit(base_spec)
     baseline_fit = current
-    _, base_rows_v = _metrics(current.spec, valid, s.n_jobs, counter)
-    base_summary = _summary(base_rows_v)
+    base_summary = held_out(current)
     selected: list[str] = []
     steps = []
     all_candidates = []
@@ -208,14 +475,17 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         say(f"forced in: {forced}")
         current = refit(_extend(current.spec, forced, current.values, train))
         selected.append(forced)
-    cur_summary = held_out(current)
-    floors = [noise_floor(r) for r in valid]
-    floor = {k: float(np.mean([f[k] for f in floors])) for k in ("velocity_nrmse", "pressure_nrmse")}
+    cur_summary = held_out(current) if s.force_in else base_summary
+    floors = {r.name: noise_floor(r) for r in runs}
+    keys = ("velocity_nrmse", "pressure_nrmse")
+    # the floor of the cross-validated error: the same mean over folds of held-out runs
+    floor_cv = {k: float(np.mean([np.mean([floors[r.name][k] for r in f.held]) for f in folds])) for k in keys}
 
     def at_noise_floor(summary) -> bool:
-        return all(summary[k] is not None and summary[k] <= EXPLAINED_FACTOR * floor[k] for k in floor)
+        return all(summary[k] is not None and summary[k] <= EXPLAINED_FACTOR * floor_cv[k] for k in keys)
 
     stopped_at_noise = False
+    step_models: list[tuple[dict, ModelSpec]] = []
     tried_sets: set[frozenset] = {frozenset(selected)}
     while len(selected) < s.max_effects:
         if at_noise_floor(cur_summary):
@@ -240,7 +510,8 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         for name in todo:
             say(f"step {len(steps) + 1}: candidate {name}")
             fits, errors = [], []
-            for start in candidate_starts(name):
+            for start in _best_start(_extend(current.spec, name, current.values, train).with_priors(priors),
+                                     candidate_starts(name), train, current.prior_weight, s.n_jobs, counter):
                 try:
                     fits.append(refit(_extend(current.spec, name, current.values, train).with_values(start)))
                 except Exception as exc:  # a candidate whose fit fails is reported, not fatal
@@ -295,25 +566,34 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
                 current, cur_summary = poorer, summ_poorer
         steps[-1]["after"] = cur_summary
         steps[-1]["selected_after"] = list(selected)
-        steps[-1]["per_run_after"] = _per_run(current.spec, train, valid, s.n_jobs, counter)
+        step_models.append((steps[-1], current.spec))
     rivals = [r for r in rivals if r["effects"][0] in selected and r["effects"][1] not in selected]
     trust = _trust(current)
     for st in steps:
         all_candidates += [dict(c, step=st["step"]) for c in st["candidates"]]
-    # final model on all runs: per-run metrics for the table (train and validation)
-    final_sims_v, final_rows_v = _metrics(current.spec, valid, s.n_jobs, counter)
-    _, final_rows_t = _metrics(current.spec, train, s.n_jobs, counter)
-    base_sims_t, base_rows_t = _metrics(baseline_fit.spec, train, s.n_jobs, counter)
-    base_sims_v, _ = _metrics(baseline_fit.spec, valid, s.n_jobs, counter)
-    base_all_sims = base_sims_t + base_sims_v
-    base_all_rows = base_rows_t + base_rows_v
-    final_sims_t, _ = _metrics(current.spec, train, s.n_jobs, counter)
-    white_base = whiteness(_residuals(base_all_sims, train + valid))
-    sig_base = signatures(train + valid, base_all_sims, base_all_rows)
-    final_all = final_sims_t + final_sims_v
-    white_final = whiteness(_residuals(final_all, train + valid))
-    sig_final = signatures(train + valid, final_all, final_rows_t + final_rows_v)
-    ratio = {k: (cur_summary[k] / floor[k]) if floor[k] > 0 and cur_summary[k] is not None else None
+    n_fits_selection, n_sims_selection = n_fits, counter.n
+    # the selection is over: from here on the test runs are simulated, never fitted
+    everything = train + test
+    for st, spec in step_models:
+        st["per_run_after"] = _per_run(spec, everything, plan, s.n_jobs, counter)
+    base_sims, base_rows = _metrics(baseline_fit.spec, everything, s.n_jobs, counter)
+    final_sims, final_rows = _metrics(current.spec, everything, s.n_jobs, counter)
+    final_cv = cv_done[id(current)][1] if id(current) in cv_done else cv(current)
+    base_cv = cv_done[id(baseline_fit)][1]
+    n_t = len(train)
+    if test:
+        base_report, final_report = _summary(base_rows[n_t:]), _summary(final_rows[n_t:])
+        floor_runs = test
+    else:
+        base_report, final_report = base_summary, cur_summary
+        floor_runs = None
+    floor = ({k: float(np.mean([floors[r.name][k] for r in floor_runs])) for k in keys} if floor_runs
+             else dict(floor_cv))
+    white_base = whiteness(_residuals(base_sims, everything))
+    sig_base = signatures(everything, base_sims, base_rows)
+    white_final = whiteness(_residuals(final_sims, everything))
+    sig_final = signatures(everything, final_sims, final_rows)
+    ratio = {k: (final_report[k] / floor[k]) if floor[k] > 0 and final_report[k] is not None else None
              for k in floor}
     remaining = any(r is not None and r > EXPLAINED_FACTOR for r in ratio.values())
     closest = None
@@ -328,18 +608,29 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
                            "validation_improvement": best_c["validation_improvement"],
                            "delta_bic": best_c["delta_bic"]}
     per_run = []
-    for model, rows_t, rows_v in (("baseline", base_rows_t, base_rows_v),
-                                  ("final", final_rows_t, final_rows_v)):
-        for split, rows, rr in (("train", rows_t, train), ("validation", rows_v, valid)):
-            for row, run in zip(rows, rr, strict=True):
+    for model, rows, cvo in (("baseline", base_rows, base_cv), ("final", final_rows, final_cv)):
+        for run, row in zip(everything, rows, strict=True):
+            per_run.append({"dataset": run.dataset, "run": run.name, "model": model,
+                            "split": plan.role(run), **row})
+        for run in train:  # the cross-validated error: the fold refits that held the run out
+            held = cvo["per_run"].get(run.name)
+            if held:
                 per_run.append({"dataset": run.dataset, "run": run.name, "model": model,
-                                "split": split, **row})
+                                "split": "validation", **_mean_rows(held)})
+    order = {"train": 0, "validation": 1, "test": 2}
+    per_run.sort(key=lambda r: (r["model"] != "baseline", order[r["split"]]))
+    metrics_words = ("means over the test runs, which took part in no choice" if test else
+                     "cross-validated: means over the folds of the held-out selection runs (no test run: "
+                     f"{plan.test_reason})")
     doc = {
-        "split": {"by": s.split, "train": [r.name for r in train], "validation": [r.name for r in valid]},
+        "split": plan.doc(),
         "settings": {"min_improvement": s.min_improvement, "max_delta_bic": s.max_delta_bic,
-                     "force_in": list(s.force_in), "force_out": list(s.force_out)},
-        "baseline": {"effects": [], "metrics": base_summary,
-                     "per_run": _run_rows(train, base_rows_t, valid, base_rows_v),
+                     "force_in": list(s.force_in), "force_out": list(s.force_out), "split": s.split,
+                     "fold_max_nfev": s.fold_max_nfev},
+        "metrics_note": f"baseline.metrics and final.metrics: {metrics_words}; steps and candidates: "
+                        "cross-validated on the selection runs",
+        "baseline": {"effects": [], "metrics": base_report, "validation_metrics": base_summary,
+                     "per_run": _run_rows(base_rows, everything, plan),
                      "parameters": baseline_fit.parameters_doc(), "fit": baseline_fit.fit_doc(),
                      "flags": baseline_fit.flags},
         "residual_tests": {"whiteness_p": white_base["whiteness_p"],
@@ -355,12 +646,12 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
         "dropped": dropped,
         "trust": trust,
         "priors": {k: {"mean": m, "sd": sd} for k, (m, sd) in sorted(priors.items())},
-        "final": {"effects": selected, "metrics": cur_summary,
-                  "effect_notes": _effect_notes(current, selected, train + valid),
+        "final": {"effects": selected, "metrics": final_report, "validation_metrics": cur_summary,
+                  "effect_notes": _effect_notes(current, selected, everything),
                   "parameters": current.parameters_doc(), "fit": current.fit_doc(),
                   "flags": current.flags},
-        "noise_floor": {"metrics": floor, "final_to_noise": ratio, "stopped_at_noise": stopped_at_noise,
-                        "explained_factor": EXPLAINED_FACTOR},
+        "noise_floor": {"metrics": floor, "validation_metrics": floor_cv, "final_to_noise": ratio,
+                        "stopped_at_noise": stopped_at_noise, "explained_factor": EXPLAINED_FACTOR},
         "unexplained": {"remaining": remaining,
                         "closest_candidate": closest,
                         "whiteness_p": white_final["whiteness_p"],
@@ -368,17 +659,39 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
                         "signatures": {k: v for k, v in sig_final.items() if k != "detail"},
                         "description": (describe(sig_final, white_final) + _closest_words(closest)
                                         if remaining else
-                                        "the held-out error is at the measurement noise floor "
-                                        f"(velocity {ratio['velocity_nrmse']:.2f}x, pressure "
+                                        f"the {'test' if test else 'held-out'} error is at the measurement "
+                                        f"noise floor (velocity {ratio['velocity_nrmse']:.2f}x, pressure "
                                         f"{ratio['pressure_nrmse']:.2f}x the noise NRMSE); "
                                         + describe(sig_final, white_final))},
         "per_run": per_run,
-        "traces": _traces(train + valid, base_all_sims, final_all, len(train)),
+        "traces": _traces(everything, base_sims, final_sims, plan),
         "n_fits": n_fits,
         "n_simulations": counter.n,
+        "cost": {"fits_selection": n_fits_selection, "simulations_selection": n_sims_selection,
+                 "simulations_after_selection": counter.n - n_sims_selection},
         "elapsed_s": time.perf_counter() - t0,
     }
+    doc["_final_fit"] = (current, train)  # for identifiability.analysis_block (the stage pops it)
     return doc
+
+
+def _best_start(spec: ModelSpec, starts: list[dict], runs: list[RunData], weight: float, n_jobs: int,
+                counter: SimulationCounter | None = None) -> list[dict]:
+    """Of several starting points of a candidate (a threshold effect across its active
+    range, ``candidates.MULTI_STARTS``), the one whose MAP objective is lowest, as a
+    one-element list: one simulation of every run per start instead of one fit per
+    start (from a start where the threshold is never reached the objective is the
+    current model's; the start that lowers it most is where the data ask for it)."""
+    if len(starts) <= 1:
+        return starts
+    points = [spec.with_values(st).u0() for st in starts]
+    costs = []
+    for u, row in zip(points, simulate_runs(spec, points, runs, n_jobs, counter), strict=True):
+        r = residual_vector(row, runs)
+        if weight:
+            r = np.concatenate([r, prior_residuals(spec, u, weight)])
+        costs.append(float(r @ r) if all(sim is not None for sim in row) else math.inf)
+    return [starts[int(np.argmin(costs))]]
 
 
 def _n_fitted(row: dict) -> int:
@@ -454,19 +767,18 @@ def _effect_notes(result, selected: list[str], runs: list[RunData]) -> dict[str,
     return out
 
 
-def _run_rows(train: list[RunData], rows_t: list[dict], valid: list[RunData], rows_v: list[dict]) -> list[dict]:
-    """Per-run NRMSE of velocity and pressure, with the run's split."""
-    return [{"run": r.name, "split": split, "velocity_nrmse": row["velocity_nrmse"],
-             "pressure_nrmse": row["pressure_nrmse"]}
-            for split, runs, rows in (("train", train, rows_t), ("validation", valid, rows_v))
-            for r, row in zip(runs, rows, strict=True)]
+def _run_rows(rows: list[dict], runs: list[RunData], plan: SplitPlan) -> list[dict]:
+    """Per-run NRMSE of velocity and pressure, with the run's role (``train``: a
+    selection run, fitted on; ``test``: in no choice)."""
+    return [{"run": r.name, "split": plan.role(r), "velocity_nrmse": row["velocity_nrmse"],
+             "pressure_nrmse": row["pressure_nrmse"]} for r, row in zip(runs, rows, strict=True)]
 
 
-def _per_run(spec: ModelSpec, train: list[RunData], valid: list[RunData], n_jobs: int,
+def _per_run(spec: ModelSpec, runs: list[RunData], plan: SplitPlan, n_jobs: int,
              counter: SimulationCounter | None = None) -> list[dict]:
-    """Per-run NRMSE of a model on every run (train and validation)."""
-    _, rows = _metrics(spec, train + valid, n_jobs, counter)
-    return _run_rows(train, rows[:len(train)], valid, rows[len(train):])
+    """Per-run NRMSE of a model on every run (selection and test)."""
+    _, rows = _metrics(spec, runs, n_jobs, counter)
+    return _run_rows(rows, runs, plan)
 
 
 def _closest_words(closest: dict | None) -> str:
@@ -477,13 +789,14 @@ def _closest_words(closest: dict | None) -> str:
             f"(ΔBIC {closest['delta_bic']:.1f}): it explains part of the pattern, not all of it")
 
 
-def _traces(runs, base_sims, final_sims, n_train) -> list[dict]:
-    """Measured and simulated signals of every run (for the overlay figures)."""
+def _traces(runs, base_sims, final_sims, plan: SplitPlan) -> list[dict]:
+    """Measured and simulated signals of every run (for the overlay figures); ``split``
+    is the run's role (``train``: fitted on, ``test``: in no choice)."""
     rows = []
-    for k, (run, b, f) in enumerate(zip(runs, base_sims, final_sims, strict=True)):
+    for run, b, f in zip(runs, base_sims, final_sims, strict=True):
         nan = np.full(run.t_s.size, np.nan)
         rows.append({
-            "dataset": run.dataset, "run": run.name, "split": "train" if k < n_train else "validation",
+            "dataset": run.dataset, "run": run.name, "split": plan.role(run),
             "speed_command_rpm": run.speed_command_rpm, "load_N": run.load_N,
             "time_s": run.t_s, "velocity_m_s": run.velocity_m_s, "pressure_rod_Pa": run.pressure_Pa,
             "velocity_baseline_m_s": b[0] if b is not None else nan,

@@ -128,6 +128,21 @@ def _save(fig, out_dir: Path, stem: str, caption: str) -> list[Path]:
     return paths
 
 
+#: the ``split`` of runs held out of the fit (``test``: in no choice; ``validation``: a
+#: diagnosis written before the test split, whose held-out runs were the middle load)
+HELD_OUT = ("test", "validation")
+
+
+def _split_words(diagnosis: dict) -> str:
+    """How the diagnosis used the runs, in words (its ``split``)."""
+    split = diagnosis.get("split") or {}
+    if "selection" in split:
+        test = split.get("test") or []
+        return (f"effects chosen by {split['selection']}; test: {', '.join(test)}" if test else
+                f"effects chosen by {split['selection']}; no test run")
+    return f"split by {split.get('by', 'load')}"
+
+
 def _metric(metrics: pd.DataFrame, run: str, model: str, column: str):
     rows = metrics[(metrics["run"] == run) & (metrics["model"] == model)]
     if rows.empty or column not in rows:
@@ -164,7 +179,7 @@ def plot_validation_speed(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis
         y = tr[meas].to_numpy(float) * k
         yb = tr[base].to_numpy(float) * k
         yf = tr[final].to_numpy(float) * k
-        held = row["split"] == "validation"
+        held = row["split"] in HELD_OUT
         ax, axr = axes[0, j], axes[1, j]
         sl = _thin(t.size)
         ax.plot(t[sl], y[sl], linestyle="none", marker=style.MARKER_DATA, markersize=3.2,
@@ -198,7 +213,7 @@ def plot_validation_speed(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis
                           f"{_pct_or_dash(b)} → {_pct_or_dash(f)}" for r, h, b, f in per_run)
     bm = (diagnosis.get("baseline") or {}).get("metrics") or {}
     fm = (diagnosis.get("final") or {}).get("metrics") or {}
-    split_by = (diagnosis.get("split") or {}).get("by", "load")
+    split_by = _split_words(diagnosis)
     caption = (
         f"{label.capitalize()} ({unit}) against time at {speed_label(speed_rpm)} rpm commanded speed, "
         f"dataset {ds}, one column per load "
@@ -206,10 +221,11 @@ def plot_validation_speed(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis
         f"hollow = held out from the fit), baseline model of the thesis (dashed) and final model "
         f"with {_effects_text(final_effects)} (solid); lower panels the residual record − model "
         f"(compare thesis Figs {'3.15–3.17' if quantity == 'velocity' else '3.18–3.20'}). "
-        + (f"Held out (split by {split_by}): {', '.join(held_runs)}. " if held_runs else
-           f"No run at this speed is held out (split by {split_by}). ")
+        + (f"Held out ({split_by}): {', '.join(held_runs)}. " if held_runs else
+           f"No run at this speed is held out ({split_by}). ")
         + f"{label.capitalize()} NRMSE per run, baseline → final: {run_words or '—'}. "
-        f"Mean held-out {label} NRMSE over all speeds (diagnosis/{ds}.json): "
+        f"Mean {'test' if (diagnosis.get('split') or {}).get('test') else 'held-out'} {label} NRMSE "
+        f"(diagnosis/{ds}.json): "
         f"{_pct_or_dash(bm.get(nrmse_col))} baseline, {_pct_or_dash(fm.get(nrmse_col))} final. "
         "Drawn from the stored traces; nothing is re-simulated."
     )
@@ -361,7 +377,10 @@ def plot_features(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis: dict):
                     continue
                 x = sub[xcol].to_numpy(float) + dx * span
                 y = sub[col].to_numpy(float) * k
-                held = (sub["split"] == "validation").to_numpy()
+                # one point per run: the model fitted on the selection runs (the
+                # cross-validated rows, split "validation", are the diagnosis's own score)
+                sub = sub[sub["split"] != "validation"] if (sub["split"] == "test").any() else sub
+                held = sub["split"].isin(HELD_OUT).to_numpy()
                 ax.plot(x[~held], y[~held], linestyle="none", marker="o", color=color,
                         label=f"{model} (training runs)")
                 ax.plot(x[held], y[held], linestyle="none", marker="o", markerfacecolor="none",
@@ -480,8 +499,9 @@ def plot_before_after(diagnosis: dict, dataset: str | None = None):
     split = diagnosis.get("split") or {}
     un = diagnosis.get("unexplained") or {}
     caption = (
-        f"Held-out NRMSE (velocity and pressure, mean over the {len(split.get('validation', []))} "
-        f"runs held out by {split.get('by', 'load')}) of dataset {ds}: the baseline model of the "
+        f"Held-out NRMSE (velocity and pressure, mean over the {len(split.get('folds') or [])} "
+        f"cross-validation folds, {_split_words(diagnosis)}, of the selection runs) of dataset {ds}: "
+        "the baseline model of the "
         "thesis and the model after each accepted step of the forward selection "
         f"(diagnosis/{ds}.json, steps): {steps_txt}. Dotted: the measurement noise floor "
         f"(velocity {_pct_or_dash(floor.get('velocity_nrmse'))}, pressure "

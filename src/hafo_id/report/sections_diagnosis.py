@@ -77,9 +77,11 @@ def metrics_verdict(rows: list[dict[str, str]], thresholds: dict[str, float]) ->
     (validation) runs are within their thresholds.  ``rows`` are those of
     ``tables/validation_metrics.csv``; the validation report prints this sentence
     and :mod:`hafo_id.report.summary` repeats it (:func:`plain_text`)."""
-    held_out = [r for r in rows if (r.get("model", ""), r.get("split", "")) == ("final", "validation")]
+    # the test runs took part in no choice; without them, the cross-validated rows
+    split = "test" if any(r.get("split") == "test" for r in rows) else "validation"
+    held_out = [r for r in rows if (r.get("model", ""), r.get("split", "")) == ("final", split)]
     if not held_out:
-        return ["No validation-split rows of the final model in tables/validation_metrics.csv."]
+        return ["No test- or validation-split rows of the final model in tables/validation_metrics.csv."]
     passed = total = 0
     for m in METRICS:
         if m not in rows[0] or m not in thresholds:
@@ -90,7 +92,8 @@ def metrics_verdict(rows: list[dict[str, str]], thresholds: dict[str, float]) ->
             passed += mean <= thresholds[m]
     if not total:
         return ["No threshold is set in the configuration (report.thresholds), so no pass or fail is given."]
-    return ["Final model on the held-out (validation) runs: ", {"b": f"{passed} of {total}"},
+    words = "the test runs (in no choice)" if split == "test" else "the held-out (validation) runs"
+    return [f"Final model on {words}: ", {"b": f"{passed} of {total}"},
             " mean metrics within their thresholds."]
 
 
@@ -345,6 +348,11 @@ def _answer(doc: dict, whose: str | None, selected: list[str], ba_rows: list, un
 def _record_next(doc: dict) -> list[list]:
     """What to record next: the diagnosis's ``advice`` when it gives one, else what its
     ``rivals`` and ``channels_note`` say, in words (no number is made up)."""
+    from hafo_id.report.sections_advice import record_next_section
+
+    computed = record_next_section(doc)  # identifiability and computed advice
+    if computed:
+        return computed
     advice = doc.get("advice")
     if advice:
         items = advice if isinstance(advice, list) else [advice]
@@ -389,7 +397,8 @@ def _steps_table(doc: dict) -> dict | None:
     header = ["run", "split", "baseline", *[f"+ {st['added']} (step {st['step']})" for st in steps]]
     return {"header": header, "rows": rows, "align": ["left", "center", *["right"] * (len(steps) + 1)],
             "caption": "Per-run error (velocity NRMSE / pressure NRMSE) before and after every step "
-                       "of the forward selection; validation runs were held out of every fit."}
+                       "of the forward selection, of the model fitted on the selection runs (split "
+                       "train); test runs took part in no fit and no choice."}
 
 
 #: where the validation report looks for the committed benchmark of the diagnosis
