@@ -345,22 +345,15 @@ def _check_time(table: Table, rep: _Reporter, first: str) -> None:
     dt = np.diff(t_ok)
     unit = first.rsplit("_", 1)[-1]
     unit = "%" if unit == "percent" else unit
-    for k in np.flatnonzero(dt < 0):
-        rep.add(
-            f"{first} goes backwards ({t_ok[k + 1]:g} {unit} after {t_ok[k]:g} {unit})",
-            table.file,
-            int(lines_ok[k + 1]),
-            first,
-            sort="time goes backwards",
-        )
-    for k in np.flatnonzero(dt == 0):
-        rep.add(
-            f"{first} repeats {t_ok[k]:g} {unit} (the line before has the same time)",
-            table.file,
-            int(lines_ok[k + 1]),
-            first,
-            sort="time repeats",
-        )
+    problems = {  # sort -> (where, what the line says)
+        "time goes backwards": (dt < 0, lambda k: f"{first} goes backwards ({t_ok[k + 1]:g} {unit} "
+                                                  f"after {t_ok[k]:g} {unit})"),
+        "time repeats": (dt == 0, lambda k: f"{first} repeats {t_ok[k]:g} {unit} "
+                                            "(the line before has the same time)"),
+    }
+    for sort, (where, text) in problems.items():
+        for k in np.flatnonzero(where):
+            rep.add(text(k), table.file, int(lines_ok[k + 1]), first, sort=sort)
 
 
 # --------------------------------------------------------------------------- metadata
