@@ -260,6 +260,9 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
                                 "and rod pressure only)")
     per_run = pd.DataFrame(doc.pop("per_run"))
     traces = doc.pop("traces")
+    from hafo_id.diagnose.identifiability import analysis_block
+
+    doc.update(analysis_block(doc.pop("_final_fit", None), ds, settings.n_jobs))
     metrics = per_run.reindex(columns=METRIC_COLUMNS + [c for c in per_run.columns if c not in METRIC_COLUMNS])
     prov = provenance([ds], cfg)
     diagnosis = {"dataset": ds.id, **doc, "input_flags": list(params.flags), "provenance": prov}

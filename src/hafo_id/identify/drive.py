@@ -44,6 +44,7 @@ from hafo_id.components.motor import (
     pi_controller_output_V,
     speed_rate_rad_s2,
 )
+from hafo_id.identify import bound_flag
 
 # ---- parameter vector of the drive problem
 D_RESISTANCE_OHM = 0
@@ -340,8 +341,9 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
     except np.linalg.LinAlgError:
         flags.append("the speed record does not determine the drive's parameters (singular information)")
     for j, nm in enumerate(names):
-        if best.x[j] <= lo[j] + 1e-6 or best.x[j] >= hi[j] - 1e-6:
-            flags.append(f"{nm} ended on its bound ({values[nm]:.4g} {units[nm]})")
+        side = "lower" if best.x[j] <= lo[j] + 1e-6 else "upper" if best.x[j] >= hi[j] - 1e-6 else None
+        if side is not None:
+            flags.append(bound_flag(nm, side, values[nm], units[nm]))
             stderr[nm] = None
     rms = float(np.sqrt(np.mean((r * np.concatenate([np.full(run.t_s.size, run.noise_rad_s) for run in runs]))**2)))
     return DriveFit(values, stderr, units, chisqr, n, tau, bic, int(best.nfev), bool(best.success),
