@@ -222,15 +222,72 @@ def baseline_spec(params, leakage_doc: dict | None):
     return ModelSpec(params, {}, tuple(free))
 
 
-#: the channels the diagnosis compares the model with (``diagnosis.json`` ``channels_used``)
+#: the channels every diagnosis compares the model with (``diagnosis.json`` ``channels_used``
+#: lists these and the optional ones it used: ``channels_report``)
 CHANNELS_USED = ("position", "pressure_rod")
+#: the raw-data contract's optional lift-test channels and what the diagnosis does without them
+_WITHOUT = {
+    "pressure_cap": "the cap side is not compared (the model's cap pressure is unchecked)",
+    "current": ("the supply current is not compared: friction and a cracking-pressure shift are told "
+                "apart by the rod pressure alone"),
+    "temperature": "every run's oil is at the dataset's stated viscosity",
+    "motor_speed": "",
+}
+
+
+def channels_report(ds, runs) -> dict:
+    """``channels_used``, ``channels_recorded`` and ``channels_note`` of a diagnosis.
+
+    Used: position and rod pressure always; ``temperature`` when it set a run's
+    viscosity, ``pressure_cap`` and ``current`` when they are outputs of the fit
+    (``RunData.outputs``).  Per optional channel of the raw-data contract:
+    ``channels_note`` says what is recorded but not used, and why;
+    ``channels_missing`` what is not recorded and what the diagnosis does instead
+    (what it did before the channel existed).
+    """
+    from hafo_id.io.contract import COLUMNS, channel_name
+
+    recorded = sorted({c for r in ds.runs for c in (getattr(r, "channels", None) or [])})
+    used = list(CHANNELS_USED)
+    if any(r.temperature_degC is not None and r.experiment.fluid_viscosity_m2_s is not None for r in runs):
+        used.append("temperature")
+    for ch in ("pressure_cap", "current"):
+        if any(ch in r.outputs for r in runs):
+            used.append(ch)
+    notes, missing = [], []
+    for spec in COLUMNS["lift_test"]:
+        ch = channel_name("lift_test", spec.quantity)
+        if ch in used or spec.required:
+            continue
+        if ch not in recorded:
+            why = _WITHOUT.get(ch)
+            missing.append(f"{ch} not recorded" + (f": {why}" if why else ""))
+        elif ch == "motor_speed":
+            notes.append("motor_speed recorded but not used: the model is driven by the commanded speed and "
+                         "the speed monitor is not yet one of the fit's outputs")
+        elif ch == "current":
+            notes.append("current recorded but not used: no characterised motor or pump (their drag and the "
+                         "drive's quiescent current make the current's output equation)")
+        else:
+            notes.append(f"{ch} recorded but not used")
+    partial = [ch for ch in ("pressure_cap", "current", "temperature") if ch in used
+               and not all((ch in r.outputs) if ch != "temperature" else r.temperature_degC is not None
+                           for r in runs)]
+    if partial:
+        notes.append(f"used where a run has it: {', '.join(partial)} (other runs as before)")
+    out = {"channels_used": used, "channels_recorded": recorded}
+    if notes:
+        out["channels_note"] = "; ".join(notes)
+    if missing:
+        out["channels_missing"] = missing
+    return out
 
 
 def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_json, out_transient,
                         out_diagnosis, out_metrics, config: dict | None = None,
                         out_traces=None) -> dict:
     from hafo_id.diagnose.selection import Settings, diagnose
-    from hafo_id.identify.transient import prepare_runs
+    from hafo_id.identify.transient import CurrentOutput, prepare_runs
 
     cfg = dict(config or {})
     ds = load_processed(processed_dataset_dir)
@@ -239,7 +296,8 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
     leak_doc = json.loads(Path(leakage_json).read_text()) if leakage_json else None
     params = lift_parameters(ds.metadata_si, pump_doc, motor_doc)
     parts = characterised_parts(pump_doc, motor_doc, ds.metadata.get("characterization"))
-    runs = prepare_runs([ds], cfg.get("velocity_window_s", 0.25))
+    runs = prepare_runs([ds], cfg.get("velocity_window_s", 0.25),
+                        current_output=CurrentOutput.from_stages(pump_doc, motor_doc))
     settings = Settings.from_config(cfg)
     t0 = time.perf_counter()
 
@@ -250,14 +308,7 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
 
     doc = diagnose(baseline_spec(params, leak_doc), runs, settings, progress,
                    priors=nuisance_priors(ds.metadata_si, params))
-    recorded = sorted({c for r in ds.runs for c in (getattr(r, "channels", None) or [])})
-    doc["channels_used"] = list(CHANNELS_USED)
-    doc["channels_recorded"] = recorded
-    unused = [c for c in recorded if c not in CHANNELS_USED]
-    if unused:
-        doc["channels_note"] = (f"recorded but not used by the diagnosis yet: {', '.join(unused)} "
-                                "(the model is driven by the commanded speed and compared on position "
-                                "and rod pressure only)")
+    doc.update(channels_report(ds, runs))
     per_run = pd.DataFrame(doc.pop("per_run"))
     traces = doc.pop("traces")
     from hafo_id.diagnose.identifiability import analysis_block

@@ -134,6 +134,39 @@ class RunData:
     #: every measured instant of the run (the differentiator sees the whole record,
     #: as at ingestion, so that the window's edge is treated alike in both)
     t_full_s: np.ndarray | None = None
+    # ---- the optional outputs (issue #14 item 1; ``prepare_runs``): absent -> as before
+    #: measured drive supply current at ``t_s`` [A] and its uncertainty per sample
+    #: (noise, calibration accuracy, the current output's model error; ``current_sigma``)
+    current_A: np.ndarray | None = None
+    current_sigma_A: np.ndarray | None = None
+    #: the output equation of the supply current (the characterised parts)
+    current_output: CurrentOutput | None = None
+    #: measured cap-side pressure at ``t_s`` [Pa] and its uncertainty per sample
+    pressure_cap_Pa: np.ndarray | None = None
+    pressure_cap_sigma_Pa: np.ndarray | None = None
+    #: the run's mean recorded oil temperature [degC] (its viscosity is in ``experiment``)
+    temperature_degC: float | None = None
+    #: white-noise level of the rod pressure [Pa]: the yardstick of the extra outputs' weights
+    pressure_noise_Pa: float = 0.0
+
+    @property
+    def outputs(self) -> tuple[str, ...]:
+        """The residual blocks of the run, in order: velocity, rod pressure, then the
+        optional outputs it has (``current``, ``pressure_cap``)."""
+        extra = (("current",) if self.current_A is not None else ()) + (
+            ("pressure_cap",) if self.pressure_cap_Pa is not None else ())
+        return ("velocity", "pressure_rod", *extra)
+
+    @property
+    def n_residuals(self) -> int:
+        return len(self.outputs) * self.t_s.size
+
+    @property
+    def extra_weight(self) -> float:
+        """Weight of an extra output's residual in units of its own uncertainty: the rod
+        pressure's white noise over its scale, so that a residual at its uncertainty
+        weighs as much as a rod-pressure residual at the pressure's noise."""
+        return max(self.pressure_noise_Pa, PRESSURE_NOISE_FLOOR_PA) / self.p_scale
 
     @property
     def v_scale(self) -> float:
@@ -144,9 +177,17 @@ class RunData:
         return max(float(np.linalg.norm(self.pressure_Pa - self.pressure_Pa.mean())), 1e-12)
 
 
-def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25) -> list[RunData]:
+def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25,
+                 current_output: CurrentOutput | None = None) -> list[RunData]:
     """Lift runs of the datasets as ``RunData`` (the fitted window starts just before
-    the command)."""
+    the command).
+
+    The optional channels a run has (issue #14 item 1; ``_optional_channels``): its
+    mean ``temperature_degC`` sets its oil's viscosity (``components.fluid``); a
+    ``pressure_cap_Pa`` is an output; a ``current_A`` is an output when
+    ``current_output`` (the characterised parts' :class:`CurrentOutput`) is given.
+    A run without them is prepared as before.
+    """
     from hafo_id.circuit import LiftExperiment
 
     out = []
@@ -164,13 +205,15 @@ def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25) -> li
             dt = float(np.median(np.diff(t)))
             exp = LiftExperiment(speed_command_rad_s=float(m["speed_command_rad_s"]),
                                  load_N=float(m["load_N"]), command_start_s=start,
-                                 duration_s=float(t[-1]) + dt, sample_rate_Hz=1.0 / dt)
+                                 duration_s=float(t[-1]) + dt, sample_rate_Hz=1.0 / dt,
+                                 fluid_viscosity_m2_s=run_viscosity_m2_s(ds, run))
             x = f["position_m"].to_numpy(float)[keep]
             sigma_x = _robust_sigma(np.diff(x, 2)) / math.sqrt(6.0) if x.size > 3 else 0.0
             out.append(RunData(ds.id, run.name, exp, t[keep], f["velocity_m_s"].to_numpy(float)[keep],
                                f["pressure_rod_Pa"].to_numpy(float)[keep],
                                float(m["speed_command_rad_s"]) * 30 / math.pi, float(m["load_N"]),
                                velocity_window_s, sigma_x, t))
+            _optional_channels(out[-1], ds, f, keep, current_output)
     if not out:
         raise IdentificationError("no lift runs to fit")
     return out
@@ -226,7 +269,8 @@ def simulate_runs(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData]
                   counter: SimulationCounter | None = None):
     """Simulated (velocity, pressure) at the measured instants, for each point in
     ``u_list`` and each run; ``None`` where the solver failed.  ``counter`` (if
-    given) counts the simulations."""
+    given) counts the simulations.  Each pair is a :class:`SimulatedRun`, whose
+    ``extra`` holds the run's optional outputs (``current_A``, ``pressure_cap_Pa``)."""
     from hafo_id.circuit.simulation import simulate_batch
 
     plist, elist, xlist = [], [], []
@@ -256,21 +300,31 @@ def simulate_runs(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData]
             x = np.interp(tf, ts, res.states[:, 5])
             v = gx * differentiate(tf, x, r.velocity_window_s)[tf.size - r.t_s.size:]
             p = gp * np.interp(r.t_s, ts, res.states[:, 3])
-            row.append((v, p))
+            row.append(SimulatedRun(v, p, _extra_outputs(res, r)))
         out.append(row)
     return out
 
 
 def residual_vector(sim_row, runs: list[RunData]) -> np.ndarray:
+    """The scaled residuals of the runs, one block per output (``RunData.outputs``):
+    velocity and rod pressure over their spread (``v_scale``, ``p_scale``); an extra
+    output over its uncertainty per sample times ``RunData.extra_weight``.  A failed
+    simulation's blocks are a large constant."""
     parts = []
     for sim, r in zip(sim_row, runs, strict=True):
         if sim is None:
             n = r.t_s.size
-            parts += [np.full(n, 1.0 / math.sqrt(n) * 10), np.full(n, 1.0 / math.sqrt(n) * 10)]
+            parts += [np.full(n, 1.0 / math.sqrt(n) * 10) for _ in r.outputs]
             continue
         v, p = sim
         parts.append((v - r.velocity_m_s) / r.v_scale)
         parts.append((p - r.pressure_Pa) / r.p_scale)
+        extra = getattr(sim, "extra", {})
+        if r.current_A is not None:
+            parts.append((extra["current_A"] - r.current_A) / r.current_sigma_A * r.extra_weight)
+        if r.pressure_cap_Pa is not None:
+            parts.append((extra["pressure_cap_Pa"] - r.pressure_cap_Pa) / r.pressure_cap_sigma_Pa
+                         * r.extra_weight)
     return np.concatenate(parts)
 
 
@@ -343,13 +397,13 @@ class _FitOutcome:
 
 
 def pooled_tau(r: np.ndarray, runs: list[RunData]) -> float:
-    """Integrated autocorrelation time of the data residuals ``r`` (velocity then
-    pressure block of each run, in order; rows after them are ignored): the median
-    over the blocks, at least 1."""
+    """Integrated autocorrelation time of the data residuals ``r`` (the blocks of
+    each run's ``outputs``, in order; rows after them are ignored): the median over
+    the blocks, at least 1."""
     taus, off = [], 0
     for run in runs:
         m = run.t_s.size
-        for _ in range(2):
+        for _ in run.outputs:
             taus.append(integrated_autocorr_time(r[off:off + m]))
             off += m
     return float(max(1.0, np.median(taus)))
@@ -518,7 +572,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     res = _FitOutcome(u_best, cache[best_key], J_final, bool(out.success) and not aborted,
                       f"evaluation budget ({max_nfev}) used up" if aborted else str(out.message))
     r = res.fun
-    n = sum(2 * run.t_s.size for run in runs)  # data residuals (the priors' penalty rows follow)
+    n = sum(run.n_residuals for run in runs)  # data residuals (the priors' penalty rows follow)
     chisqr = float(r @ r)
     tau = pooled_tau(r, runs)  # autocorrelation of the residuals, per signal block, pooled
     n_eff = n / tau
@@ -579,6 +633,226 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
                      str(res.message), n_sims.n, prior_weight=weight, on_bound=on_bound)
 
 
+# ----------------------------------------------------------------------------- optional outputs
+
+#: floor of the rod pressure's white-noise level in the extra outputs' weight [Pa]
+#: (a noise-free synthetic record would otherwise give them no weight at all)
+PRESSURE_NOISE_FLOOR_PA = 1.0
+
+
+class SimulatedRun(tuple):
+    """A run's simulated ``(velocity, rod pressure)`` at the measured instants (it
+    unpacks as the pair), with ``extra``: the optional outputs the run is compared on
+    (``current_A``, ``pressure_cap_Pa``)."""
+
+    extra: dict
+
+    def __new__(cls, velocity, pressure, extra: dict | None = None):
+        obj = super().__new__(cls, (velocity, pressure))
+        obj.extra = dict(extra or {})
+        return obj
+
+
+@dataclass(frozen=True)
+class CurrentOutput:
+    """The drive's supply current as an output of the lift model (issue #14 item 1).
+
+    The lift model's shaft carries the motor's Coulomb drag (eq. 2.12) and the pump's
+    torque ``D dp / eta_mech`` (eq. 2.16); its lossless drive draws ``V_m i / V_s``
+    from the supply (``components.supply``).  The characterised parts add what that
+    shaft and drive lack:
+
+    * the motor's viscous drag ``b_m w`` (motor stage ``friction_viscous``);
+    * the pump's torque as the pump stage models it, ``T_p = T_c tanh(w/w_f) +
+      b_p (nu/nu_nom) w + D dp (1 + f_inf + f_s exp(-w/w_s))``, in place of eq. 2.16
+      (its viscous drag scaled with the run's oil viscosity, Petroff), when the pump
+      stage gives those terms;
+    * the drive's quiescent current ``I_q`` (motor stage ``quiescent_current``).
+
+    The speed controller holds the speed, so the extra torque ``dT`` costs ``di =
+    dT / k_t`` more motor current and ``R di`` more terminal voltage:
+    ``I_s = I_q + (V_m + R di) (i + di) / V_s``.
+
+    The pump's torque is the current's largest term and follows the pump's pressure
+    difference ``p_R - p_C + drop``: cylinder friction raises it by ``F_f / A_R``, a
+    cracking-pressure shift by ``(1 - A_R/A_C)`` of its rod-pressure shift, so this
+    output separates the two where the rod pressure cannot.  ``torque_rel_sd``
+    (``sd(eta_mech)/eta_mech`` of the pump stage) is the relative error of that torque,
+    hence of the load current, in the output's uncertainty (``current_sigma``).
+    """
+
+    quiescent_current_A: float = 0.0
+    quiescent_current_sd_A: float = 0.0
+    motor_viscous_drag_Nm_s_rad: float = 0.0
+    #: the pump stage's torque terms (T_c [N m], b_p [N m s/rad], f_inf, f_s, w_s [rad/s]);
+    #: None: eq. 2.16 with the lift model's eta_mech
+    pump_torque: tuple[float, float, float, float, float] | None = None
+    torque_rel_sd: float = 0.0
+    #: stderr of the shaft's drag the output adds or the model takes from the stages:
+    #: Coulomb terms [N m] and viscous terms [N m s/rad] of motor and pump, in quadrature
+    drag_coulomb_sd_Nm: float = 0.0
+    drag_viscous_sd_Nm_s_rad: float = 0.0
+    source: str = ""
+
+    @classmethod
+    def from_stages(cls, pump_doc: dict | None, motor_doc: dict | None) -> CurrentOutput | None:
+        """The output equation from the pump and motor stages' documents; ``None``
+        when neither is given (the datasheet model's current lacks the drag and the
+        quiescent current of the real parts: not compared)."""
+        if not pump_doc and not motor_doc:
+            return None
+        mp = (motor_doc or {}).get("parameters", {})
+        pp = (pump_doc or {}).get("parameters", {})
+
+        def val(block, key, field="value"):
+            e = block.get(key)
+            v = e.get(field) if isinstance(e, dict) else None
+            return float(v) if v is not None else None
+
+        names = ("torque_coulomb", "torque_viscous", "friction_pressure_inf",
+                 "friction_pressure_stribeck", "friction_stribeck_speed")
+        terms = [val(pp, k) for k in names]
+        mech = next((k for k in ("eta_mech_nominal", "eta_mech") if val(pp, k) is not None), None)
+        rel = 0.0
+        if mech is not None and val(pp, mech, "stderr") is not None:
+            rel = abs(val(pp, mech, "stderr") / val(pp, mech))
+        src = []
+        if motor_doc:
+            src.append(f"motor stage (dataset {', '.join(motor_doc.get('datasets') or [])})")
+        if pump_doc:
+            src.append(f"pump stage (dataset {', '.join(pump_doc.get('datasets') or [])})")
+        pump_torque = tuple(terms) if all(v is not None for v in terms) else None
+
+        def sd(*pairs):
+            return math.hypot(*[val(b, k, "stderr") or 0.0 for b, k in pairs]) if pairs else 0.0
+
+        coulomb = [(mp, "friction_coulomb")] + ([(pp, "torque_coulomb")] if pump_torque else [])
+        viscous = [(mp, "friction_viscous")] + ([(pp, "torque_viscous")] if pump_torque else [])
+        return cls(quiescent_current_A=val(mp, "quiescent_current") or 0.0,
+                   quiescent_current_sd_A=val(mp, "quiescent_current", "stderr") or 0.0,
+                   motor_viscous_drag_Nm_s_rad=val(mp, "friction_viscous") or 0.0,
+                   pump_torque=pump_torque, torque_rel_sd=rel, drag_coulomb_sd_Nm=sd(*coulomb),
+                   drag_viscous_sd_Nm_s_rad=sd(*viscous), source="; ".join(src))
+
+    def supply_current_A(self, res, params, experiment) -> np.ndarray:
+        """The supply current [A] at the result's instants (see the class docstring).
+
+        Parameters
+        ----------
+        res : hafo_id.circuit.SimulationResult
+            A simulated lift test.
+        params : hafo_id.parameters.Parameters
+            The parameter set it was simulated with.
+        experiment : hafo_id.circuit.LiftExperiment
+            Its experiment (the run's oil viscosity).
+        """
+        i, w = res["motor_current_A"], res["motor_speed_rad_s"]
+        dT = self.motor_viscous_drag_Nm_s_rad * w
+        if self.pump_torque is not None:
+            tc, b, f_inf, f_s, w_s = self.pump_torque
+            nu = experiment.fluid_viscosity_m2_s or params.fluid_viscosity_m2_s
+            dp = res["pump_pressure_difference_Pa"]
+            t_pump = (tc * np.tanh(w / params.motor_friction_speed_scale_rad_s)
+                      + b * nu / params.pump_nominal_viscosity_m2_s * w
+                      + params.pump_displacement_m3_rad * dp * (1.0 + f_inf + f_s * np.exp(-np.abs(w) / w_s)))
+            dT = dT + t_pump - res["pump_torque_Nm"]
+        di = dT / params.motor_torque_constant_Nm_A
+        vm = res["motor_voltage_V"] + params.motor_resistance_ohm * di
+        return self.quiescent_current_A + vm * (i + di) / params.supply_voltage_V
+
+    def sigma_A(self, current_A: np.ndarray, noise_A: float, accuracy_rel: float,
+                speed_rad_s: np.ndarray, supply_voltage_V: float) -> np.ndarray:
+        """Uncertainty per sample of a measured supply current [A], in quadrature: its
+        white noise ``noise_A``, its calibration accuracy (``accuracy_rel`` of it), the
+        quiescent current's stderr, the output's model error ``torque_rel_sd`` times
+        the load current ``I - I_q``, and the drag's stderr at ``speed_rad_s`` (the
+        commanded speed) as a supply current, ``sd(T) w / V_s`` (power balance)."""
+        cur = np.asarray(current_A, float)
+        w = np.abs(np.asarray(speed_rad_s, float))
+        load = np.maximum(cur - self.quiescent_current_A, 0.0)
+        drag = np.hypot(self.drag_coulomb_sd_Nm, self.drag_viscous_sd_Nm_s_rad * w) * w / supply_voltage_V
+        return np.sqrt(noise_A**2 + (accuracy_rel * cur) ** 2 + self.quiescent_current_sd_A**2
+                       + (self.torque_rel_sd * load) ** 2 + drag**2)
+
+
+def run_viscosity_m2_s(ds: Dataset, run) -> float | None:
+    """The oil's kinematic viscosity during a run from its mean recorded
+    ``temperature_degC`` (the contract's law, ``components.fluid``; the dataset's
+    ``fluid`` reference viscosity, temperature and coefficient, else their documented
+    defaults); ``None`` when the run has no (finite) temperature."""
+    from hafo_id.components.fluid import viscosity_at_temperature_m2_s
+    from hafo_id.io.contract import lift_option
+
+    f = run.frame
+    if "temperature_degC" not in f:
+        return None
+    temp = f["temperature_degC"].to_numpy(float)
+    temp = temp[np.isfinite(temp)]
+    if not temp.size:
+        return None
+    nu_ref = (ds.metadata_si.get("fluid") or {}).get("viscosity_m2_s")
+    if nu_ref is None:
+        from hafo_id.parameters import load_parameters
+
+        nu_ref = load_parameters("prototype").fluid_viscosity_m2_s
+    try:
+        return viscosity_at_temperature_m2_s(
+            float(np.mean(temp)), float(nu_ref), lift_option(ds.metadata, "fluid.reference_temperature_degC"),
+            lift_option(ds.metadata, "fluid.viscosity_temperature_coeff_per_K"))
+    except ValueError as err:
+        raise IdentificationError(f"{ds.id}/{run.name}: the oil's viscosity from its temperature: {err}") from err
+
+
+def _optional_channels(rd: RunData, ds: Dataset, f, keep: np.ndarray,
+                       current_output: CurrentOutput | None) -> None:
+    """Attach a run's optional outputs (and its mean temperature) to ``rd``."""
+    from hafo_id.io.contract import lift_option
+
+    rd.pressure_noise_Pa = _white_noise(rd.pressure_Pa)
+    if "temperature_degC" in f:
+        temp = f["temperature_degC"].to_numpy(float)
+        rd.temperature_degC = float(np.mean(temp[np.isfinite(temp)])) if np.isfinite(temp).any() else None
+    for col, what in (("pressure_cap_Pa", "cap pressure"), ("current_A", "current")):
+        if col in f and not np.all(np.isfinite(f[col].to_numpy(float)[keep])):
+            raise IdentificationError(f"{ds.id}/{rd.name}: the {what} channel {col} has non-finite samples")
+    if "pressure_cap_Pa" in f:
+        pc = f["pressure_cap_Pa"].to_numpy(float)[keep]
+        acc = lift_option(ds.metadata, "calibration.pressure_cap.accuracy_rel")
+        noise = max(_white_noise(pc), PRESSURE_NOISE_FLOOR_PA)
+        rd.pressure_cap_Pa = pc
+        rd.pressure_cap_sigma_Pa = np.sqrt(noise**2 + (acc * pc) ** 2)
+    if "current_A" in f and current_output is not None:
+        cur = f["current_A"].to_numpy(float)[keep]
+        acc = lift_option(ds.metadata, "calibration.current.accuracy_rel")
+        noise = max(_white_noise(cur), 1e-6)
+        v_s = (ds.metadata_si.get("motor") or {}).get("supply_voltage_V")
+        if v_s is None:
+            from hafo_id.parameters import load_parameters
+
+            v_s = load_parameters("prototype").supply_voltage_V
+        rd.current_A = cur
+        rd.current_sigma_A = current_output.sigma_A(cur, noise, acc, rd.experiment.speed_command_at(rd.t_s),
+                                                    float(v_s))
+        rd.current_output = current_output
+
+
+def _white_noise(y: np.ndarray) -> float:
+    """White-noise level of a sampled signal from its second differences (robust; a
+    ramp or a smooth transient does not inflate it)."""
+    return _robust_sigma(np.diff(np.asarray(y, float), 2)) / math.sqrt(6.0) if np.size(y) > 3 else 0.0
+
+
+def _extra_outputs(res, run: RunData) -> dict[str, np.ndarray]:
+    """The optional outputs a run is compared on, simulated, at its instants."""
+    out = {}
+    if run.pressure_cap_Pa is not None:
+        out["pressure_cap_Pa"] = np.interp(run.t_s, res.time_s, res["pressure_cap_Pa"])
+    if run.current_A is not None:
+        cur = run.current_output.supply_current_A(res, res.params, run.experiment)
+        out["current_A"] = np.interp(run.t_s, res.time_s, cur)
+    return out
+
+
 # ----------------------------------------------------------------------------- metrics
 
 
@@ -615,7 +889,19 @@ def run_metrics(sim, run: RunData, steady_s: float = 0.5) -> dict:
         "pressure_rise_time_error_s": (rt_s - rt_m) if rt_m is not None and rt_s is not None else None,
         "pressure_rise_time_s": rt_m,
         "solver_failed": False,
+        **_extra_metrics(sim, run),
     }
+
+
+def _extra_metrics(sim, run: RunData) -> dict:
+    """NRMSE (and, for the current, the RMS error in A) of the optional outputs."""
+    extra, out = getattr(sim, "extra", {}), {}
+    if run.current_A is not None and "current_A" in extra:
+        out["current_nrmse"] = nrmse(run.current_A, extra["current_A"])
+        out["current_rms_error_A"] = float(np.sqrt(np.mean((extra["current_A"] - run.current_A) ** 2)))
+    if run.pressure_cap_Pa is not None and "pressure_cap_Pa" in extra:
+        out["pressure_cap_nrmse"] = nrmse(run.pressure_cap_Pa, extra["pressure_cap_Pa"])
+    return out
 
 
 def mean_metric(rows: list[dict], key: str) -> float | None:
