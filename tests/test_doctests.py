@@ -18,6 +18,7 @@ ENTRY_POINTS = [
     "hafo_id.circuit.simulation:simulate",
     "hafo_id.identify.transient:fit",
     "hafo_id.parameters.loader:load_parameters",
+    "hafo_id.diagnose.selection:diagnose",
     "hafo_id.identify:lmfit_name",
     "hafo_id.identify:split_correlation_key",
     "hafo_id.identify:bound_flag",

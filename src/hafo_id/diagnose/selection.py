@@ -414,6 +414,40 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
     dict
         The diagnosis document (``diagnosis.json``; ``per_run`` and ``traces`` are
         popped by the stage into ``validation_metrics.csv`` and the traces file).
+
+    Raises
+    ------
+    IdentificationError
+        ``settings.split`` is not a fold family, the runs cannot be cross-validated
+        (fewer than two loads or speeds), or ``force_in`` names no candidate effect.
+
+    Examples
+    --------
+    Three lift runs of a plant with cross-piston laminar leakage, which the baseline
+    lacks; the library is narrowed to that candidate so that the example runs fast:
+
+    >>> from hafo_id.circuit import LiftExperiment, simulate
+    >>> from hafo_id.diagnose.candidates import candidate_parameters
+    >>> from hafo_id.identify.transient import FreeParameter, ModelSpec, RunData
+    >>> from hafo_id.io.ingest import differentiate
+    >>> from hafo_id.parameters import load_parameters
+    >>> params = load_parameters("prototype")
+    >>> plant = {"laminar_leakage": {"coefficient_m3_s_Pa": 2e-12}}
+    >>> runs = []
+    >>> for rpm, lbf in ((800, 55), (800, 105), (1400, 80)):
+    ...     lift = LiftExperiment.from_test_point(rpm, lbf, duration_s=1.0, command_start_s=0.1)
+    ...     sim = simulate(params, lift, plant)
+    ...     t = sim.time_s
+    ...     runs.append(RunData("plant", f"s{rpm}_l{lbf}", lift, t,
+    ...                         differentiate(t, sim["position_m"], 0.25), sim["pressure_rod_Pa"],
+    ...                         float(rpm), lift.load_N, 0.25, 0.0, t))
+    >>> base = ModelSpec(params, {}, (FreeParameter("fluid_bulk_modulus_Pa", 1e9, 5e7, 2.5e9, "Pa"),))
+    >>> others = tuple(n for n in candidate_parameters() if n != "laminar_leakage")
+    >>> doc = diagnose(base, runs, Settings(split="load", force_out=others, max_nfev=15, n_jobs=1))
+    >>> doc["selected_effects"], doc["trust"]["trusted"]
+    (['laminar_leakage'], True)
+    >>> f"{doc['final']['parameters']['laminar_leakage.coefficient_m3_s_Pa']['value']:.3g}"
+    '2e-12'
     """
     # the fits' linear algebra is on matrices of a few thousand rows and ten columns:
     # BLAS threads gain nothing there and, beside the integrator's threads (or another
