@@ -22,8 +22,9 @@ from __future__ import annotations
 
 import hashlib
 import inspect
+from pathlib import Path
 
-from numba import njit
+from numba import config, njit
 from numba.core.caching import FunctionCache
 from numba.core.registry import CPUDispatcher
 
@@ -31,6 +32,8 @@ from hafo_id import _numba_cache  # noqa: F401  (cache directory keyed on the mo
 
 kernel = njit(cache=True, error_model="numpy")
 parallel_kernel = njit(cache=True, error_model="numpy", parallel=True)
+#: a small function whose numba IR is inlined into its compiled callers
+inline_kernel = njit(cache=True, error_model="numpy", inline="always")
 
 
 def stable_key(obj) -> str:
@@ -45,7 +48,12 @@ def stable_key(obj) -> str:
     Returns
     -------
     str
-        ``module.qualname:sha256(source)`` for functions, ``repr(obj)`` otherwise.
+        ``module.qualname:sha256(source)`` for functions -- followed by the keys of the
+        function's own closure cells, recursively (a chain of closures built by a
+        factory is keyed on every function in it), and by the hash of the whole source
+        file of a function that lives outside the package's compiled layers (its
+        helpers and constants are then covered too, e.g. an effect registered from a
+        test) -- and ``repr(obj)`` otherwise.
     """
     fn = obj.py_func if isinstance(obj, CPUDispatcher) else obj
     if inspect.isfunction(fn):
@@ -53,8 +61,29 @@ def stable_key(obj) -> str:
             src = inspect.getsource(fn)
         except (OSError, TypeError):
             src = fn.__code__.co_code.hex()
-        return f"{fn.__module__}.{fn.__qualname__}:{hashlib.sha256(src.encode()).hexdigest()}"
+        key = f"{fn.__module__}.{fn.__qualname__}:{hashlib.sha256(src.encode()).hexdigest()}"
+        file = _outside_layers(fn)
+        if file is not None:
+            key += f"@{hashlib.sha256(file.read_bytes()).hexdigest()}"
+        cells = fn.__closure__ or ()
+        if cells:
+            key += "(" + ",".join(stable_key(c.cell_contents) for c in cells) + ")"
+        return key
     return repr(obj)
+
+
+def _outside_layers(fn) -> Path | None:
+    """The source file of ``fn`` if it is not one of the files whose hash names the
+    cache directory (:func:`hafo_id._numba_cache.source_hash`), else None."""
+    try:
+        file = Path(inspect.getsourcefile(fn) or "").resolve()
+    except TypeError:
+        return None
+    if not file.is_file():
+        return None
+    root = Path(_numba_cache.__file__).resolve().parent
+    inside = file.parent.parent == root and file.parent.name in _numba_cache.LAYERS
+    return None if inside or file == root / "_jit.py" else file
 
 
 class _KeyedFunctionCache(FunctionCache):
@@ -72,7 +101,7 @@ class _KeyedFunctionCache(FunctionCache):
         return (sig, codegen.magic_tuple(), (code, cells))
 
 
-def closure_kernel(py_func, parallel: bool = False, cache: bool = True):
+def closure_kernel(py_func, parallel: bool = False, cache: bool = True, inline: bool = False):
     """Compile a closure built by a factory like :data:`kernel` does a module function.
 
     Parameters
@@ -85,13 +114,19 @@ def closure_kernel(py_func, parallel: bool = False, cache: bool = True):
         Keep the machine code on disk, keyed on the closure's code and
         :func:`stable_key` of its cells (which covers the source text of every
         compiled function it closes over).
+    inline : bool
+        Inline the function's numba IR into every caller (``inline="always"``): for
+        small links that a compiled caller would otherwise call (numba's calls between
+        compiled functions are not inlined by LLVM).
 
     Returns
     -------
     numba dispatcher
         Compiled lazily on the first call, or loaded from the cache.
     """
-    disp = njit(error_model="numpy", parallel=parallel)(py_func)
+    if config.DISABLE_JIT:  # NUMBA_DISABLE_JIT=1: the plain-Python baseline
+        return py_func
+    disp = njit(error_model="numpy", parallel=parallel, inline="always" if inline else "never")(py_func)
     if cache:
         disp._cache = _KeyedFunctionCache(py_func)
     return disp

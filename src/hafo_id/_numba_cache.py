@@ -16,13 +16,14 @@ import os
 import sys
 from pathlib import Path
 
-_LAYERS = ("components", "effects", "circuit", "solvers")
+#: the package folders of the compiled model
+LAYERS = ("components", "effects", "circuit", "solvers")
 
 
 def source_hash() -> str:
     root = Path(__file__).resolve().parent
     h = hashlib.sha256()
-    for layer in _LAYERS:
+    for layer in LAYERS:
         for f in sorted((root / layer).glob("*.py")):
             h.update(f.name.encode())
             h.update(f.read_bytes())

@@ -15,19 +15,32 @@ The pump-pipe pair is algebraic (no volume between them): the pump flow ``Q`` so
 map is monotone; two iterations reach machine precision), and its derivatives
 follow from the implicit-function theorem.
 
-:func:`evaluate` is the one source of truth: it returns the state derivative, fills
-the Jacobian on request and the derived signals (flows, forces, powers) on request.
-:func:`lift_rhs` and :func:`lift_jacobian` are its two faces in the integrator's
-protocol (:func:`hafo_id.solvers.make_rodas4`).
+The right-hand side is built by a factory (:func:`make_circuit`) for the registered
+term effects (:mod:`hafo_id.effects.registry`): at each hook of
+:data:`~hafo_id.effects.registry.HOOKS` (the piston's force balance, the rod-to-cap
+leak flow, the leak orifice's area) the effects' kernels are chained -- each link a
+closure over the previous link, one kernel and the indices of its slot block and its
+"on" slot, compiled by :func:`hafo_id._jit.closure_kernel` so that the machine code
+is cached on disk across processes, keyed on the source of every kernel in the chain
+(:func:`hafo_id._jit.stable_key`).  An effect whose "on" slot is 0 is skipped.
+
+The circuit's ``evaluate`` is the one source of truth: it returns the state
+derivative, fills the Jacobian on request and the derived signals (flows, forces,
+powers) on request.  ``lift_rhs`` and ``lift_jacobian`` are its two faces in the
+integrator's protocol (:func:`hafo_id.solvers.make_rodas4`).  :func:`circuit`
+returns the circuit of the registry's current effects (built once per set of term
+effects); the module-level :func:`evaluate` and :func:`derived_signals` call it.
 """
 
 from __future__ import annotations
 
 import math
+from dataclasses import dataclass
+from functools import lru_cache
 
 import numpy as np
 
-from hafo_id._jit import kernel
+from hafo_id._jit import closure_kernel, inline_kernel, kernel
 from hafo_id.circuit.layout import (
     A_ACCELERATION_M_S2,
     A_BULK_MODULUS_CAP_PA,
@@ -110,9 +123,6 @@ from hafo_id.circuit.layout import (
     P_FLUID_DENSITY_KG_M3,
     P_FLUID_VISCOSITY_M2_S,
     P_GAS_FRACTION,
-    P_LAMINAR_LEAK_COEFFICIENT_M3_S_PA,
-    P_LEAK_PRESSURE_DEPENDENCE_ON,
-    P_LEAK_REFERENCE_PRESSURE_PA,
     P_LOAD_N,
     P_MOTOR_BACK_EMF_CONSTANT_V_S_RAD,
     P_MOTOR_FRICTION_SPEED_SCALE_RAD_S,
@@ -132,21 +142,13 @@ from hafo_id.circuit.layout import (
     P_PUMP_LEAKAGE_COEFFICIENT_M3_S_PA,
     P_PUMP_MECHANICAL_EFFICIENCY,
     P_PUMP_SPEED_LOSS_FRACTION,
-    P_SEAL_COULOMB_N,
-    P_SEAL_FILM_LEAK_COEFFICIENT_M3_S_PA_PER_M_S,
-    P_SEAL_ON,
-    P_SEAL_PRESSURE_COEFFICIENT_M2,
-    P_SEAL_PRESSURE_SMOOTHING_PA,
-    P_SEAL_SMOOTHING_SPEED_M_S,
-    P_SEAL_STRIBECK_N,
-    P_SEAL_STRIBECK_SPEED_M_S,
-    P_SEAL_VISCOUS_N_S_M,
     P_SPEED_COMMAND_RAD_S,
     P_SUPPLY_VOLTAGE_V,
     P_TANK_CONNECTION_AREA_M2,
     P_TANK_PRESSURE_PA,
     P_VALVE_DISCHARGE_COEFFICIENT,
     P_VALVE_SMOOTHING,
+    ModelLayout,
 )
 from hafo_id.components.cylinder import (
     chamber_volumes_m3,
@@ -168,11 +170,6 @@ from hafo_id.components.pipe import pipe_pressure_drop_Pa
 from hafo_id.components.pump import pump_flow_m3_s, pump_torque_Nm
 from hafo_id.components.supply import electrical_power_W, supply_current_A
 from hafo_id.components.valves import check_valve_flow_m3_s, orifice_flow_m3_s
-from hafo_id.effects.pressure_dependent_leakage import leak_area_m2
-from hafo_id.effects.seal_friction import seal_friction_force_N
-
-#: speed below which the seal film's speed dependence is rounded off (C1 |v|)
-SEAL_FILM_SPEED_SMOOTHING_M_S = 1e-4
 
 
 @kernel
@@ -229,244 +226,388 @@ def solve_pump_pipe(speed, p_rod, p_cap, p):
     return q, dq_dw / gp, dq_ddp / gp, -dq_ddp / gp, drop, ddrop
 
 
-@kernel
-def evaluate(t, t_region, y, p, dy, jac, aux):
-    """Right-hand side ``dy = f(t, y; p)``; ``jac`` = df/dy unless ``jac`` is None;
-    derived signals into ``aux`` unless ``aux`` is None (numba compiles a version per
-    combination and prunes the unused branches).  Returns the non-zero components of
-    df/dt (current and integrator; through the command only)."""
-    i = y[0]
-    w = y[1]
-    z = y[2]
-    pr = y[3]
-    pc = y[4]
-    x = y[5]
-    v = y[6]
-
-    # ---- drive: PI speed loop, current limit, supply saturation (motor.py)
-    wc, wc_rate = speed_command(t, t_region, p)
-    kp = p[P_CONTROLLER_KP_V_S_RAD]
-    ki = p[P_CONTROLLER_KI_V_RAD]
-    kaw = p[P_CONTROLLER_ANTIWINDUP_GAIN_1_S]
-    vs = p[P_SUPPLY_VOLTAGE_V]
-    e = wc - w
-    u = pi_controller_output_V(e, z, kp)
-    volt, dv_du, dv_di = drive_voltage_V(u, i, vs, p[P_CONTROLLER_SATURATION_SMOOTHING_V],
-                                         p[P_CURRENT_LIMIT_ON], p[P_CURRENT_LIMIT_A],
-                                         p[P_CURRENT_LIMIT_GAIN_V_A], p[P_CURRENT_LIMIT_SMOOTHING_A])
-    res = p[P_MOTOR_RESISTANCE_OHM]
-    ind = p[P_MOTOR_INDUCTANCE_H]
-    kb = p[P_MOTOR_BACK_EMF_CONSTANT_V_S_RAD]
-    kt = p[P_MOTOR_TORQUE_CONSTANT_NM_A]
-    jm = p[P_MOTOR_INERTIA_KG_M2]
-    dy[0] = current_rate_A_s(volt, w, i, res, ind, kb)
-    dy[2] = integrator_rate_V_s(e, u, volt, ki, kaw)
-
-    # ---- pump and pipe (pump.py, pipe.py)
-    q, dq_dw, dq_dpr, dq_dpc, drop, ddrop = solve_pump_pipe(w, pr, pc, p)
-    dpp = p[P_PUMP_DISPLACEMENT_M3_RAD]
-    eta = p[P_PUMP_MECHANICAL_EFFICIENCY]
-    dp_pump = pr - pc + drop
-    tp = pump_torque_Nm(dp_pump, dpp, eta)
-    tf, dtf = friction_torque_Nm(w, p[P_MOTOR_FRICTION_TORQUE_NM], p[P_MOTOR_FRICTION_SPEED_SCALE_RAD_S])
-    dy[1] = speed_rate_rad_s2(i, tf, tp, kt, jm)
-
-    # ---- cylinder leakage (cylinder.py eq. 2.21 + effects)
-    rho = p[P_FLUID_DENSITY_KG_M3]
-    ptr = p[P_ORIFICE_TRANSITION_PRESSURE_PA]
-    a0 = p[P_CYLINDER_LEAK_AREA_M2]
-    da_dpr = 0.0
-    if p[P_LEAK_PRESSURE_DEPENDENCE_ON] != 0.0:
-        a0, da_dpr = leak_area_m2(a0, pr, p[P_LEAK_REFERENCE_PRESSURE_PA])
-    klam = p[P_LAMINAR_LEAK_COEFFICIENT_M3_S_PA]
-    ql, dql_dd, dql_da = orifice_flow_m3_s(pr - pc, a0, p[P_CYLINDER_LEAK_DISCHARGE_COEFFICIENT], rho, ptr)
-    # speed-dependent seal leakage (effect speed_dependent_seal_leakage): laminar
-    # conductance of the seal's hydrodynamic film, growing with sliding speed
-    kfilm = p[P_SEAL_FILM_LEAK_COEFFICIENT_M3_S_PA_PER_M_S]
-    sv = math.sqrt(v * v + SEAL_FILM_SPEED_SMOOTHING_M_S**2) - SEAL_FILM_SPEED_SMOOTHING_M_S
-    dsv = v / (sv + SEAL_FILM_SPEED_SMOOTHING_M_S)
-    kl = klam + kfilm * sv
-    ql += kl * (pr - pc)
-    dql_dpr = dql_dd + kl + dql_da * da_dpr
-    dql_dpc = -dql_dd - kl
-    dql_dv = kfilm * dsv * (pr - pc)
-
-    # ---- cap-side relief (valves.py)
-    pt = p[P_TANK_PRESSURE_PA]
-    mode = p[P_CAP_MODE]
-    cd = p[P_VALVE_DISCHARGE_COEFFICIENT]
-    sm = p[P_VALVE_SMOOTHING]
-    qcv = 0.0
-    dqcv = 0.0
-    qmk = 0.0
-    dqmk = 0.0
-    if mode == CAP_CHECK_VALVE:
-        qcv, dqcv = check_valve_flow_m3_s(pc - pt, p[P_CHECK_VALVE_CAP_CRACKING_PA], p[P_CHECK_VALVE_CAP_RANGE_PA],
-                                          p[P_CHECK_VALVE_CAP_AREA_MAX_M2], p[P_CHECK_VALVE_CAP_AREA_LEAK_M2],
-                                          cd, rho, ptr, sm)
-        qmk, dqmk_d = check_valve_flow_m3_s(pt - pc, p[P_CHECK_VALVE_ROD_CRACKING_PA], p[P_CHECK_VALVE_ROD_RANGE_PA],
-                                            p[P_CHECK_VALVE_ROD_AREA_MAX_M2], p[P_CHECK_VALVE_ROD_AREA_LEAK_M2],
-                                            cd, rho, ptr, sm)
-        dqmk = -dqmk_d
-    elif mode == CAP_TANK:
-        qcv, dqcv, _ = orifice_flow_m3_s(pc - pt, p[P_TANK_CONNECTION_AREA_M2], cd, rho, ptr)
-
-    # ---- chambers (cylinder.py eqs. 2.10, 2.20; fluid.py eq. 2.22)
-    ar = p[P_CYLINDER_AREA_ROD_M2]
-    ac = p[P_CYLINDER_AREA_CAP_M2]
-    vr, vc = chamber_volumes_m3(x, ar, ac, p[P_CYLINDER_DEAD_VOLUME_ROD_M3], p[P_CYLINDER_DEAD_VOLUME_CAP_M3],
-                                p[P_CYLINDER_STROKE_M])
-    el = p[P_FLUID_BULK_MODULUS_PA]
-    alpha = p[P_GAS_FRACTION]
-    npoly = p[P_POLYTROPIC_INDEX]
-    pa = p[P_ATMOSPHERIC_PRESSURE_PA]
-    er, der = effective_bulk_modulus(pr, el, alpha, npoly, pa)
-    ec, dec = effective_bulk_modulus(pc, el, alpha, npoly, pa)
-    qnet_r = q - ql - ar * v
-    qnet_c = ac * v + ql - q - qcv + qmk
-    dy[3] = pressure_rate_Pa_s(er, vr, qnet_r)
-    dy[4] = pressure_rate_Pa_s(ec, vc, qnet_c)
-
-    # ---- piston (cylinder.py eqs. 2.9, 2.18; seal friction effect; end stops)
-    fh = hydraulic_force_N(pr, pc, ar, ac)
-    ff = 0.0
-    dff_dv = 0.0
-    dff_dpr = 0.0
-    dff_dpc = 0.0
-    if p[P_SEAL_ON] != 0.0:
-        ff, dff_dv, dff_dpr, dff_dpc = seal_friction_force_N(
-            v, pr, pc, p[P_SEAL_COULOMB_N], p[P_SEAL_STRIBECK_N], p[P_SEAL_STRIBECK_SPEED_M_S],
-            p[P_SEAL_VISCOUS_N_S_M], p[P_SEAL_PRESSURE_COEFFICIENT_M2], p[P_SEAL_SMOOTHING_SPEED_M_S],
-            p[P_SEAL_PRESSURE_SMOOTHING_PA])
-    fs, dfs_dx, dfs_dv = end_stop_force_N(x, v, p[P_CYLINDER_STROKE_M], p[P_END_STOP_STIFFNESS_N_M],
-                                          p[P_END_STOP_DAMPING_N_S_M], p[P_END_STOP_SMOOTHING_M])
-    m = p[P_MOVING_MASS_KG]
-    dmp = p[P_CYLINDER_DAMPING_N_S_M]
-    fl = p[P_LOAD_N]
-    dy[5] = v
-    dy[6] = piston_acceleration_m_s2(fh, fl, dmp, v, fs - ff, m)
-
-    # ---- df/dt (only the command depends on time explicitly)
-    dfdt_i = dv_du * kp * wc_rate / ind
-    dfdt_z = (ki + kaw * (dv_du * kp - kp)) * wc_rate
-
-    if jac is not None:
-        for r in range(7):
-            for c in range(7):
-                jac[r, c] = 0.0
-        dv_dw = -dv_du * kp
-        jac[0, 0] = (dv_di - res) / ind
-        jac[0, 1] = (dv_dw - kb) / ind
-        jac[0, 2] = dv_du / ind
-        ddp_dw = ddrop * dq_dw
-        ddp_dpr = 1.0 + ddrop * dq_dpr
-        ddp_dpc = -1.0 + ddrop * dq_dpc
-        jac[1, 0] = kt / jm
-        jac[1, 1] = (-dtf - dpp / eta * ddp_dw) / jm
-        jac[1, 3] = -dpp / eta * ddp_dpr / jm
-        jac[1, 4] = -dpp / eta * ddp_dpc / jm
-        jac[2, 0] = kaw * dv_di
-        jac[2, 1] = -ki + kaw * (dv_dw + kp)
-        jac[2, 2] = kaw * (dv_du - 1.0)
-        gr = er / vr
-        jac[3, 1] = gr * dq_dw
-        jac[3, 3] = gr * (dq_dpr - dql_dpr) + der / vr * qnet_r
-        jac[3, 4] = gr * (dq_dpc - dql_dpc)
-        jac[3, 5] = -er * ar / (vr * vr) * qnet_r
-        jac[3, 6] = -gr * (ar + dql_dv)
-        gc = ec / vc
-        jac[4, 1] = -gc * dq_dw
-        jac[4, 3] = gc * (dql_dpr - dq_dpr)
-        jac[4, 4] = gc * (dql_dpc - dq_dpc - dqcv + dqmk) + dec / vc * qnet_c
-        jac[4, 5] = ec * ac / (vc * vc) * qnet_c
-        jac[4, 6] = gc * (ac + dql_dv)
-        jac[5, 6] = 1.0
-        jac[6, 3] = (ar - dff_dpr) / m
-        jac[6, 4] = (-ac - dff_dpc) / m
-        jac[6, 5] = dfs_dx / m
-        jac[6, 6] = (-dmp + dfs_dv - dff_dv) / m
-
-    if aux is not None:
-        aux[A_MOTOR_SPEED_COMMAND_RAD_S] = wc
-        aux[A_CONTROLLER_OUTPUT_V] = u
-        aux[A_MOTOR_VOLTAGE_V] = volt
-        aux[A_SUPPLY_CURRENT_A] = supply_current_A(volt, i, vs)
-        aux[A_MOTOR_TORQUE_NM] = kt * i
-        aux[A_MOTOR_FRICTION_TORQUE_NM] = tf
-        aux[A_PUMP_TORQUE_NM] = tp
-        aux[A_PUMP_FLOW_M3_S] = q
-        aux[A_PUMP_PRESSURE_DIFFERENCE_PA] = dp_pump
-        aux[A_PUMP_OUTLET_PRESSURE_PA] = pr + drop
-        aux[A_PIPE_PRESSURE_DROP_PA] = drop
-        aux[A_FLOW_LEAK_M3_S] = ql
-        aux[A_FLOW_CHECK_CAP_M3_S] = qcv
-        aux[A_FLOW_CHECK_ROD_M3_S] = qmk
-        aux[A_HYDRAULIC_FORCE_N] = fh
-        aux[A_FRICTION_FORCE_N] = ff
-        aux[A_END_STOP_FORCE_N] = fs
-        aux[A_BULK_MODULUS_ROD_PA] = er
-        aux[A_BULK_MODULUS_CAP_PA] = ec
-        aux[A_VOLUME_ROD_M3] = vr
-        aux[A_VOLUME_CAP_M3] = vc
-        aux[A_FLOW_COMPRESSION_ROD_M3_S] = qnet_r
-        aux[A_FLOW_COMPRESSION_CAP_M3_S] = qnet_c
-        aux[A_ACCELERATION_M_S2] = dy[6]
-        # power flow: electrical in = sum of the terms below (energy balance)
-        aux[A_POWER_ELECTRICAL_W] = electrical_power_W(volt, i)
-        aux[A_POWER_MOTOR_COPPER_W] = res * i * i
-        aux[A_POWER_MOTOR_INDUCTANCE_W] = ind * i * dy[0]
-        aux[A_POWER_MOTOR_CONVERSION_W] = (kb - kt) * i * w
-        aux[A_POWER_MOTOR_KINETIC_W] = jm * w * dy[1]
-        aux[A_POWER_MOTOR_FRICTION_W] = tf * w
-        aux[A_POWER_PUMP_SHAFT_W] = tp * w
-        aux[A_POWER_PUMP_HYDRAULIC_W] = q * dp_pump
-        aux[A_POWER_PUMP_LOSS_W] = tp * w - q * dp_pump
-        aux[A_POWER_PIPE_LOSS_W] = q * drop
-        aux[A_POWER_LEAK_LOSS_W] = ql * (pr - pc)
-        aux[A_POWER_CHECK_VALVE_LOSS_W] = qcv * (pc - pt) + qmk * (pt - pc)
-        aux[A_POWER_TANK_W] = (qcv - qmk) * pt
-        aux[A_POWER_COMPRESSION_W] = pr * qnet_r + pc * qnet_c
-        aux[A_POWER_CYLINDER_INPUT_W] = q * (pr - pc)
-        aux[A_POWER_PISTON_KINETIC_W] = m * v * dy[6]
-        aux[A_POWER_DAMPING_W] = dmp * v * v
-        aux[A_POWER_FRICTION_W] = ff * v
-        aux[A_POWER_END_STOP_W] = -fs * v
-        aux[A_POWER_LOAD_W] = fl * v
-    return dfdt_i, dfdt_z
+@inline_kernel
+def _no_force(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p):
+    """Hook ``piston_force`` with no term: no force."""
+    return 0.0, 0.0, 0.0, 0.0, 0.0
 
 
-@kernel
-def lift_rhs(t, t_seg, y, p, dy):
-    """``dy = f(t, y; p)`` (the integrator's ``fun``)."""
-    evaluate(t, t_seg, y, p, dy, None, None)
+@inline_kernel
+def _no_flow(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p):
+    """Hook ``rod_cap_leak_flow`` with no term: no flow besides the orifice."""
+    return 0.0, 0.0, 0.0, 0.0, 0.0
 
 
-@kernel
-def lift_jacobian(t, t_seg, y, p, dy, dfdy, dfdt):
-    """``f``, ``df/dy`` and ``df/dt`` in one evaluation (the integrator's ``jac``)."""
-    dfi, dfz = evaluate(t, t_seg, y, p, dy, dfdy, None)
-    for c in range(dfdt.shape[0]):
-        dfdt[c] = 0.0
-    dfdt[0] = dfi
-    dfdt[2] = dfz
+@inline_kernel
+def _same_area(area_m2, darea_dpr, darea_dpc, pressure_rod_Pa, pressure_cap_Pa, p):
+    """Hook ``rod_cap_leak_area`` with no term: the orifice area as it is."""
+    return area_m2, darea_dpr, darea_dpc
 
 
-@kernel
-def derived_signals(t_eval, states, p, breaks, out_aux, out_dy):
-    """Derived signals (flows, forces, powers) and state derivatives at the samples."""
-    n = states.shape[1]
-    dy = np.empty(n)
-    aux = np.empty(out_aux.shape[1])
-    nb = breaks.shape[0]
-    for k in range(t_eval.shape[0]):
-        t = t_eval[k]
-        # the region a sample belongs to: samples on a corner take the later branch
-        t_region = t
-        for j in range(nb):
-            if abs(t - breaks[j]) <= 1e-12 * max(1.0, t):
-                t_region = breaks[j] + 1e-9
-        evaluate(t, t_region, states[k], p, dy, None, aux)
-        for c in range(aux.shape[0]):
-            out_aux[k, c] = aux[c]
-        for c in range(n):
-            out_dy[k, c] = dy[c]
+def _sum_link(prev, term, b: int, on: int):
+    """``prev`` plus ``term`` (an additive hook: piston_force, rod_cap_leak_flow) when
+    the term's "on" slot ``p[on]`` is not 0; ``b`` is the first slot of its block.
+
+    The switch sits in a function of its own and the link adds without a branch: a
+    branch around a call that takes the parameter vector would keep numba from pruning
+    the vector's reference counting (two atomic operations per link and evaluation,
+    ~15 ns); written this way an effect that is off costs a compare."""
+
+    def gated(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p):
+        if p[on] != 0.0:
+            return term(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p, b)
+        return 0.0, 0.0, 0.0, 0.0, 0.0
+
+    gated = closure_kernel(gated, inline=True)
+
+    def link(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p):
+        f, f_pr, f_pc, f_x, f_v = prev(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p)
+        g, g_pr, g_pc, g_x, g_v = gated(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p)
+        return f + g, f_pr + g_pr, f_pc + g_pc, f_x + g_x, f_v + g_v
+
+    return closure_kernel(link, inline=True)
+
+
+def _map_link(prev, term, b: int, on: int):
+    """``term`` applied to the result of ``prev`` (a transforming hook:
+    rod_cap_leak_area) when the term's "on" slot ``p[on]`` is not 0 (switch in a
+    function of its own, as in :func:`_sum_link`)."""
+
+    def gated(area_m2, darea_dpr, darea_dpc, pressure_rod_Pa, pressure_cap_Pa, p):
+        if p[on] != 0.0:
+            return term(area_m2, darea_dpr, darea_dpc, pressure_rod_Pa, pressure_cap_Pa, p, b)
+        return area_m2, darea_dpr, darea_dpc
+
+    gated = closure_kernel(gated, inline=True)
+
+    def link(area_m2, darea_dpr, darea_dpc, pressure_rod_Pa, pressure_cap_Pa, p):
+        a, a_pr, a_pc = prev(area_m2, darea_dpr, darea_dpc, pressure_rod_Pa, pressure_cap_Pa, p)
+        return gated(a, a_pr, a_pc, pressure_rod_Pa, pressure_cap_Pa, p)
+
+    return closure_kernel(link, inline=True)
+
+
+#: each hook: the function with no term and how a term joins the chain
+_HOOK_CHAINS = {"piston_force": (_no_force, _sum_link), "rod_cap_leak_flow": (_no_flow, _sum_link),
+                "rod_cap_leak_area": (_same_area, _map_link)}
+
+
+def hook_chains(layout: ModelLayout) -> dict:
+    """hook name -> the compiled chain of the layout's term effects at that hook."""
+    chains = {hook: empty for hook, (empty, _) in _HOOK_CHAINS.items()}
+    for eff in layout.effects:
+        if eff.hook not in _HOOK_CHAINS:
+            raise ValueError(f"effect {eff.name}: the circuit has no hook {eff.hook!r}; hooks: {sorted(_HOOK_CHAINS)}")
+        chains[eff.hook] = _HOOK_CHAINS[eff.hook][1](chains[eff.hook], eff.kernel, layout.first[eff.name],
+                                                      layout.on[eff.name])
+    return chains
+
+
+@dataclass(frozen=True)
+class Circuit:
+    """The compiled circuit of one set of term effects (built by :func:`make_circuit`).
+
+    Attributes
+    ----------
+    layout : ModelLayout
+        Its parameter vector's layout.
+    evaluate : numba dispatcher
+        ``evaluate(t, t_region, y, p, dy, jac, aux) -> (df_i/dt, df_z/dt)``: ``dy = f(t, y; p)``,
+        ``jac = df/dy`` unless ``jac`` is None, derived signals into ``aux`` unless
+        ``aux`` is None; returns the non-zero components of ``df/dt`` (current and
+        integrator, through the command only).
+    lift_rhs, lift_jacobian : numba dispatchers
+        ``evaluate`` in the integrator's protocol (``fun``, ``jac`` of
+        :func:`hafo_id.solvers.make_rodas4`).
+    derived_signals : numba dispatcher
+        ``derived_signals(t_eval, states, p, breaks, out_aux, out_dy)``: derived
+        signals and state derivatives at the samples.
+    """
+
+    layout: ModelLayout
+    evaluate: object
+    lift_rhs: object
+    lift_jacobian: object
+    derived_signals: object
+
+
+def make_circuit(layout: ModelLayout) -> Circuit:
+    """Build the circuit's compiled functions for ``layout``'s term effects.
+
+    Parameters
+    ----------
+    layout : ModelLayout
+        The base slots and the term effects' blocks
+        (:func:`hafo_id.circuit.layout.model_layout`).
+
+    Returns
+    -------
+    Circuit
+        Compiled lazily on first call, or loaded from the on-disk cache.
+    """
+    hooks = hook_chains(layout)
+    piston_force = hooks["piston_force"]
+    leak_flow = hooks["rod_cap_leak_flow"]
+    leak_area = hooks["rod_cap_leak_area"]
+
+    def evaluate(t, t_region, y, p, dy, jac, aux):
+        """Right-hand side ``dy = f(t, y; p)``; ``jac`` = df/dy unless ``jac`` is None;
+        derived signals into ``aux`` unless ``aux`` is None (numba compiles a version per
+        combination and prunes the unused branches).  Returns the non-zero components of
+        df/dt (current and integrator; through the command only)."""
+        i = y[0]
+        w = y[1]
+        z = y[2]
+        pr = y[3]
+        pc = y[4]
+        x = y[5]
+        v = y[6]
+
+        # ---- drive: PI speed loop, current limit, supply saturation (motor.py)
+        wc, wc_rate = speed_command(t, t_region, p)
+        kp = p[P_CONTROLLER_KP_V_S_RAD]
+        ki = p[P_CONTROLLER_KI_V_RAD]
+        kaw = p[P_CONTROLLER_ANTIWINDUP_GAIN_1_S]
+        vs = p[P_SUPPLY_VOLTAGE_V]
+        e = wc - w
+        u = pi_controller_output_V(e, z, kp)
+        volt, dv_du, dv_di = drive_voltage_V(u, i, vs, p[P_CONTROLLER_SATURATION_SMOOTHING_V],
+                                             p[P_CURRENT_LIMIT_ON], p[P_CURRENT_LIMIT_A],
+                                             p[P_CURRENT_LIMIT_GAIN_V_A], p[P_CURRENT_LIMIT_SMOOTHING_A])
+        res = p[P_MOTOR_RESISTANCE_OHM]
+        ind = p[P_MOTOR_INDUCTANCE_H]
+        kb = p[P_MOTOR_BACK_EMF_CONSTANT_V_S_RAD]
+        kt = p[P_MOTOR_TORQUE_CONSTANT_NM_A]
+        jm = p[P_MOTOR_INERTIA_KG_M2]
+        dy[0] = current_rate_A_s(volt, w, i, res, ind, kb)
+        dy[2] = integrator_rate_V_s(e, u, volt, ki, kaw)
+
+        # ---- pump and pipe (pump.py, pipe.py)
+        q, dq_dw, dq_dpr, dq_dpc, drop, ddrop = solve_pump_pipe(w, pr, pc, p)
+        dpp = p[P_PUMP_DISPLACEMENT_M3_RAD]
+        eta = p[P_PUMP_MECHANICAL_EFFICIENCY]
+        dp_pump = pr - pc + drop
+        tp = pump_torque_Nm(dp_pump, dpp, eta)
+        tf, dtf = friction_torque_Nm(w, p[P_MOTOR_FRICTION_TORQUE_NM], p[P_MOTOR_FRICTION_SPEED_SCALE_RAD_S])
+        dy[1] = speed_rate_rad_s2(i, tf, tp, kt, jm)
+
+        # ---- cylinder leakage (cylinder.py eq. 2.21; hooks rod_cap_leak_area, rod_cap_leak_flow)
+        rho = p[P_FLUID_DENSITY_KG_M3]
+        ptr = p[P_ORIFICE_TRANSITION_PRESSURE_PA]
+        a0, da_dpr, da_dpc = leak_area(p[P_CYLINDER_LEAK_AREA_M2], 0.0, 0.0, pr, pc, p)
+        ql, dql_dd, dql_da = orifice_flow_m3_s(pr - pc, a0, p[P_CYLINDER_LEAK_DISCHARGE_COEFFICIENT], rho, ptr)
+        dql_dpr = dql_dd + dql_da * da_dpr
+        dql_dpc = -dql_dd + dql_da * da_dpc
+        tq, tq_dpr, tq_dpc, dql_dx, dql_dv = leak_flow(pr, pc, x, v, p)
+        ql += tq
+        dql_dpr += tq_dpr
+        dql_dpc += tq_dpc
+
+        # ---- cap-side relief (valves.py)
+        pt = p[P_TANK_PRESSURE_PA]
+        mode = p[P_CAP_MODE]
+        cd = p[P_VALVE_DISCHARGE_COEFFICIENT]
+        sm = p[P_VALVE_SMOOTHING]
+        qcv = 0.0
+        dqcv = 0.0
+        qmk = 0.0
+        dqmk = 0.0
+        if mode == CAP_CHECK_VALVE:
+            qcv, dqcv = check_valve_flow_m3_s(pc - pt, p[P_CHECK_VALVE_CAP_CRACKING_PA], p[P_CHECK_VALVE_CAP_RANGE_PA],
+                                              p[P_CHECK_VALVE_CAP_AREA_MAX_M2], p[P_CHECK_VALVE_CAP_AREA_LEAK_M2],
+                                              cd, rho, ptr, sm)
+            qmk, dqmk_d = check_valve_flow_m3_s(pt - pc, p[P_CHECK_VALVE_ROD_CRACKING_PA], p[P_CHECK_VALVE_ROD_RANGE_PA],
+                                                p[P_CHECK_VALVE_ROD_AREA_MAX_M2], p[P_CHECK_VALVE_ROD_AREA_LEAK_M2],
+                                                cd, rho, ptr, sm)
+            dqmk = -dqmk_d
+        elif mode == CAP_TANK:
+            qcv, dqcv, _ = orifice_flow_m3_s(pc - pt, p[P_TANK_CONNECTION_AREA_M2], cd, rho, ptr)
+
+        # ---- chambers (cylinder.py eqs. 2.10, 2.20; fluid.py eq. 2.22)
+        ar = p[P_CYLINDER_AREA_ROD_M2]
+        ac = p[P_CYLINDER_AREA_CAP_M2]
+        vr, vc = chamber_volumes_m3(x, ar, ac, p[P_CYLINDER_DEAD_VOLUME_ROD_M3], p[P_CYLINDER_DEAD_VOLUME_CAP_M3],
+                                    p[P_CYLINDER_STROKE_M])
+        el = p[P_FLUID_BULK_MODULUS_PA]
+        alpha = p[P_GAS_FRACTION]
+        npoly = p[P_POLYTROPIC_INDEX]
+        pa = p[P_ATMOSPHERIC_PRESSURE_PA]
+        er, der = effective_bulk_modulus(pr, el, alpha, npoly, pa)
+        ec, dec = effective_bulk_modulus(pc, el, alpha, npoly, pa)
+        qnet_r = q - ql - ar * v
+        qnet_c = ac * v + ql - q - qcv + qmk
+        dy[3] = pressure_rate_Pa_s(er, vr, qnet_r)
+        dy[4] = pressure_rate_Pa_s(ec, vc, qnet_c)
+
+        # ---- piston (cylinder.py eqs. 2.9, 2.18; end stops; hook piston_force)
+        fh = hydraulic_force_N(pr, pc, ar, ac)
+        fe, dfe_dpr, dfe_dpc, dfe_dx, dfe_dv = piston_force(pr, pc, x, v, p)
+        fs, dfs_dx, dfs_dv = end_stop_force_N(x, v, p[P_CYLINDER_STROKE_M], p[P_END_STOP_STIFFNESS_N_M],
+                                              p[P_END_STOP_DAMPING_N_S_M], p[P_END_STOP_SMOOTHING_M])
+        m = p[P_MOVING_MASS_KG]
+        dmp = p[P_CYLINDER_DAMPING_N_S_M]
+        fl = p[P_LOAD_N]
+        dy[5] = v
+        dy[6] = piston_acceleration_m_s2(fh, fl, dmp, v, fs + fe, m)
+
+        # ---- df/dt (only the command depends on time explicitly)
+        dfdt_i = dv_du * kp * wc_rate / ind
+        dfdt_z = (ki + kaw * (dv_du * kp - kp)) * wc_rate
+
+        if jac is not None:
+            for r in range(7):
+                for c in range(7):
+                    jac[r, c] = 0.0
+            dv_dw = -dv_du * kp
+            jac[0, 0] = (dv_di - res) / ind
+            jac[0, 1] = (dv_dw - kb) / ind
+            jac[0, 2] = dv_du / ind
+            ddp_dw = ddrop * dq_dw
+            ddp_dpr = 1.0 + ddrop * dq_dpr
+            ddp_dpc = -1.0 + ddrop * dq_dpc
+            jac[1, 0] = kt / jm
+            jac[1, 1] = (-dtf - dpp / eta * ddp_dw) / jm
+            jac[1, 3] = -dpp / eta * ddp_dpr / jm
+            jac[1, 4] = -dpp / eta * ddp_dpc / jm
+            jac[2, 0] = kaw * dv_di
+            jac[2, 1] = -ki + kaw * (dv_dw + kp)
+            jac[2, 2] = kaw * (dv_du - 1.0)
+            gr = er / vr
+            jac[3, 1] = gr * dq_dw
+            jac[3, 3] = gr * (dq_dpr - dql_dpr) + der / vr * qnet_r
+            jac[3, 4] = gr * (dq_dpc - dql_dpc)
+            jac[3, 5] = -er * ar / (vr * vr) * qnet_r - gr * dql_dx
+            jac[3, 6] = -gr * (ar + dql_dv)
+            gc = ec / vc
+            jac[4, 1] = -gc * dq_dw
+            jac[4, 3] = gc * (dql_dpr - dq_dpr)
+            jac[4, 4] = gc * (dql_dpc - dq_dpc - dqcv + dqmk) + dec / vc * qnet_c
+            jac[4, 5] = ec * ac / (vc * vc) * qnet_c + gc * dql_dx
+            jac[4, 6] = gc * (ac + dql_dv)
+            jac[5, 6] = 1.0
+            jac[6, 3] = (ar + dfe_dpr) / m
+            jac[6, 4] = (-ac + dfe_dpc) / m
+            jac[6, 5] = (dfs_dx + dfe_dx) / m
+            jac[6, 6] = (-dmp + dfs_dv + dfe_dv) / m
+
+        if aux is not None:
+            aux[A_MOTOR_SPEED_COMMAND_RAD_S] = wc
+            aux[A_CONTROLLER_OUTPUT_V] = u
+            aux[A_MOTOR_VOLTAGE_V] = volt
+            aux[A_SUPPLY_CURRENT_A] = supply_current_A(volt, i, vs)
+            aux[A_MOTOR_TORQUE_NM] = kt * i
+            aux[A_MOTOR_FRICTION_TORQUE_NM] = tf
+            aux[A_PUMP_TORQUE_NM] = tp
+            aux[A_PUMP_FLOW_M3_S] = q
+            aux[A_PUMP_PRESSURE_DIFFERENCE_PA] = dp_pump
+            aux[A_PUMP_OUTLET_PRESSURE_PA] = pr + drop
+            aux[A_PIPE_PRESSURE_DROP_PA] = drop
+            aux[A_FLOW_LEAK_M3_S] = ql
+            aux[A_FLOW_CHECK_CAP_M3_S] = qcv
+            aux[A_FLOW_CHECK_ROD_M3_S] = qmk
+            aux[A_HYDRAULIC_FORCE_N] = fh
+            aux[A_FRICTION_FORCE_N] = -fe
+            aux[A_END_STOP_FORCE_N] = fs
+            aux[A_BULK_MODULUS_ROD_PA] = er
+            aux[A_BULK_MODULUS_CAP_PA] = ec
+            aux[A_VOLUME_ROD_M3] = vr
+            aux[A_VOLUME_CAP_M3] = vc
+            aux[A_FLOW_COMPRESSION_ROD_M3_S] = qnet_r
+            aux[A_FLOW_COMPRESSION_CAP_M3_S] = qnet_c
+            aux[A_ACCELERATION_M_S2] = dy[6]
+            # power flow: electrical in = sum of the terms below (energy balance)
+            aux[A_POWER_ELECTRICAL_W] = electrical_power_W(volt, i)
+            aux[A_POWER_MOTOR_COPPER_W] = res * i * i
+            aux[A_POWER_MOTOR_INDUCTANCE_W] = ind * i * dy[0]
+            aux[A_POWER_MOTOR_CONVERSION_W] = (kb - kt) * i * w
+            aux[A_POWER_MOTOR_KINETIC_W] = jm * w * dy[1]
+            aux[A_POWER_MOTOR_FRICTION_W] = tf * w
+            aux[A_POWER_PUMP_SHAFT_W] = tp * w
+            aux[A_POWER_PUMP_HYDRAULIC_W] = q * dp_pump
+            aux[A_POWER_PUMP_LOSS_W] = tp * w - q * dp_pump
+            aux[A_POWER_PIPE_LOSS_W] = q * drop
+            aux[A_POWER_LEAK_LOSS_W] = ql * (pr - pc)
+            aux[A_POWER_CHECK_VALVE_LOSS_W] = qcv * (pc - pt) + qmk * (pt - pc)
+            aux[A_POWER_TANK_W] = (qcv - qmk) * pt
+            aux[A_POWER_COMPRESSION_W] = pr * qnet_r + pc * qnet_c
+            aux[A_POWER_CYLINDER_INPUT_W] = q * (pr - pc)
+            aux[A_POWER_PISTON_KINETIC_W] = m * v * dy[6]
+            aux[A_POWER_DAMPING_W] = dmp * v * v
+            aux[A_POWER_FRICTION_W] = -fe * v
+            aux[A_POWER_END_STOP_W] = -fs * v
+            aux[A_POWER_LOAD_W] = fl * v
+        return dfdt_i, dfdt_z
+
+    evaluate = closure_kernel(evaluate)
+
+    def lift_rhs(t, t_seg, y, p, dy):
+        """``dy = f(t, y; p)`` (the integrator's ``fun``)."""
+        evaluate(t, t_seg, y, p, dy, None, None)
+
+    def lift_jacobian(t, t_seg, y, p, dy, dfdy, dfdt):
+        """``f``, ``df/dy`` and ``df/dt`` in one evaluation (the integrator's ``jac``)."""
+        dfi, dfz = evaluate(t, t_seg, y, p, dy, dfdy, None)
+        for c in range(dfdt.shape[0]):
+            dfdt[c] = 0.0
+        dfdt[0] = dfi
+        dfdt[2] = dfz
+
+    def derived_signals(t_eval, states, p, breaks, out_aux, out_dy):
+        """Derived signals (flows, forces, powers) and state derivatives at the samples."""
+        n = states.shape[1]
+        dy = np.empty(n)
+        aux = np.empty(out_aux.shape[1])
+        nb = breaks.shape[0]
+        for k in range(t_eval.shape[0]):
+            t = t_eval[k]
+            # the region a sample belongs to: samples on a corner take the later branch
+            t_region = t
+            for j in range(nb):
+                if abs(t - breaks[j]) <= 1e-12 * max(1.0, t):
+                    t_region = breaks[j] + 1e-9
+            evaluate(t, t_region, states[k], p, dy, None, aux)
+            for c in range(aux.shape[0]):
+                out_aux[k, c] = aux[c]
+            for c in range(n):
+                out_dy[k, c] = dy[c]
+
+    return Circuit(layout, evaluate, closure_kernel(lift_rhs), closure_kernel(lift_jacobian),
+                   closure_kernel(derived_signals))
+
+
+@lru_cache(maxsize=16)
+def circuit_for(layout: ModelLayout) -> Circuit:
+    """The circuit of ``layout`` (built once per process and layout)."""
+    return make_circuit(layout)
+
+
+def circuit() -> Circuit:
+    """The circuit of the registry's current term effects."""
+    from hafo_id.circuit.packing import current_layout
+
+    return circuit_for(current_layout())
+
+
+def evaluate(t, t_region, y, p, dy, jac=None, aux=None):
+    """The current circuit's ``evaluate`` (see :class:`Circuit`), for calls from Python
+    (the scipy reference path, tests).
+
+    Returns
+    -------
+    tuple of float
+        The non-zero components of ``df/dt`` (current, integrator).
+    """
+    c = circuit()
+    if p.shape != (c.layout.n_params,):
+        raise ValueError(f"parameter vector of shape {p.shape}; the circuit's layout has {c.layout.n_params} "
+                         "slots (packed before an effect was registered or unregistered?)")
+    return c.evaluate(t, t_region, y, p, dy, jac, aux)
+
+
+def derived_signals(t_eval, states, p, breaks, out_aux, out_dy) -> None:
+    """The current circuit's ``derived_signals`` (see :class:`Circuit`)."""
+    c = circuit()
+    if p.shape != (c.layout.n_params,):
+        raise ValueError(f"parameter vector of shape {p.shape}; the circuit's layout has {c.layout.n_params} "
+                         "slots (packed before an effect was registered or unregistered?)")
+    c.derived_signals(t_eval, states, p, breaks, out_aux, out_dy)

@@ -1,24 +1,25 @@
 """``simulate``, ``simulate_batch`` and ``simulate_scipy``: the lift test's entry points.
 
-The circuit's right-hand side and Jacobian (:func:`~hafo_id.circuit.rhs.lift_rhs`,
-:func:`~hafo_id.circuit.rhs.lift_jacobian`) and its structured linear solver
-(:mod:`hafo_id.circuit.linalg`) are handed to the model-free RODAS4 factory
-(:func:`hafo_id.solvers.make_rodas4`); the compiled integrator is built once per
-process, on first use, and its machine code comes from the on-disk cache.
+The circuit's right-hand side and Jacobian (``lift_rhs``, ``lift_jacobian`` of
+:func:`~hafo_id.circuit.rhs.make_circuit`, built for the registered term effects) and
+its structured linear solver (:mod:`hafo_id.circuit.linalg`) are handed to the
+model-free RODAS4 factory (:func:`hafo_id.solvers.make_rodas4`); the compiled
+integrator is built once per process and set of term effects, on first use, and its
+machine code comes from the on-disk cache.
 """
 
 from __future__ import annotations
 
 import math
 from collections.abc import Sequence
-from functools import cache
+from functools import lru_cache
 
 import numba
 import numpy as np
 
 from hafo_id.circuit import layout as L
 from hafo_id.circuit.experiment import LiftExperiment
-from hafo_id.circuit.packing import initial_state, pack, slot_values
+from hafo_id.circuit.packing import current_layout, initial_state, pack, slot_values
 from hafo_id.circuit.result import SimulationResult
 from hafo_id.effects.registry import EffectsSpec, resolve_effects
 from hafo_id.parameters import Parameters
@@ -33,21 +34,27 @@ STATE_SCALE = np.array([1.0, 100.0, 10.0, 1e6, 1e6, 1e-2, 1e-2])
 H_INIT = 1e-5
 
 
-@cache
 def lift_integrator() -> Rodas4:
-    """The RODAS4 integrator of the lift-test circuit (built once per process).
+    """The RODAS4 integrator of the lift-test circuit with the registry's current term
+    effects (built once per process and set of term effects).
 
     Returns
     -------
     Rodas4
-        Compiled over :func:`~hafo_id.circuit.rhs.lift_rhs`,
-        :func:`~hafo_id.circuit.rhs.lift_jacobian` and the structured LU of
+        Compiled over the circuit's ``lift_rhs`` and ``lift_jacobian``
+        (:func:`hafo_id.circuit.rhs.make_circuit`) and the structured LU of
         :mod:`hafo_id.circuit.linalg`.
     """
-    from hafo_id.circuit.linalg import factor, solve
-    from hafo_id.circuit.rhs import lift_jacobian, lift_rhs
+    return _integrator(current_layout())
 
-    return make_rodas4(lift_rhs, lift_jacobian, L.N_STATES, factor, solve)
+
+@lru_cache(maxsize=16)
+def _integrator(layout: L.ModelLayout) -> Rodas4:
+    from hafo_id.circuit.linalg import factor, solve
+    from hafo_id.circuit.rhs import circuit_for
+
+    c = circuit_for(layout)
+    return make_rodas4(c.lift_rhs, c.lift_jacobian, L.N_STATES, factor, solve)
 
 
 def _atol(rtol: float, atol) -> np.ndarray:
@@ -241,8 +248,9 @@ def simulate_scipy(params: Parameters, experiment: LiftExperiment, effects: Effe
     """
     from scipy.integrate import solve_ivp
 
-    from hafo_id.circuit.rhs import evaluate
+    from hafo_id.circuit.rhs import circuit
 
+    evaluate = circuit().evaluate
     pvec = pack(params, experiment, effects)
     y = initial_state(pvec)
     t_all = experiment.sample_times_s() if t_eval is None else np.asarray(t_eval, dtype=float)

@@ -1,30 +1,36 @@
 """Named, documented model extensions the identification switches on when the data
-call for them.  With every effect off the model is exactly the thesis's.
+call for them.  With every effect off the model is exactly the thesis's.  Each effect
+is one module (see :mod:`hafo_id.effects.registry` and docs/effects.md).
 
 >>> from hafo_id.effects import EFFECTS, get_effect, list_effects
 >>> get_effect("seal_friction").defaults()["F_coulomb_N"]
 20.0
 """
 
-from hafo_id.effects import (  # noqa: F401  (registration side effect)
-    check_valve_cracking,
-    entrained_air,
-    entrained_air_by_load,
-    laminar_leakage,
-    load_inertia,
-    motor_torque_limit,
-    pressure_dependent_leakage,
-    seal_friction,
-    speed_dependent_seal_leakage,
-    speed_proportional_flow_loss,
-)
+from importlib import import_module
+
 from hafo_id.effects.registry import (
     EFFECTS,
+    HOOKS,
     Effect,
     EffectParameter,
+    Fit,
     get_effect,
     list_effects,
+    register,
+    registered,
     resolve_effects,
+    term_effects,
+    unregister,
 )
 
-__all__ = ["EFFECTS", "Effect", "EffectParameter", "get_effect", "list_effects", "resolve_effects"]
+#: the effect modules, registered in this order: the order of the term effects' slot
+#: blocks and of the diagnosis's candidates (it decides between equally good ones)
+MODULES = ("seal_friction", "entrained_air", "entrained_air_by_load", "laminar_leakage",
+           "speed_dependent_seal_leakage", "speed_proportional_flow_loss", "check_valve_cracking",
+           "motor_torque_limit", "pressure_dependent_leakage", "load_inertia")
+for _module in MODULES:
+    import_module(f"hafo_id.effects.{_module}")
+
+__all__ = ["EFFECTS", "HOOKS", "Effect", "EffectParameter", "Fit", "MODULES", "get_effect", "list_effects",
+           "register", "registered", "resolve_effects", "term_effects", "unregister"]

@@ -11,7 +11,7 @@ compresses: the rise time of the lift test is its signature.
 
 from __future__ import annotations
 
-from hafo_id.effects.registry import Effect, EffectParameter, register
+from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
 
 
 def _apply(slots: dict, v: dict) -> None:
@@ -24,7 +24,8 @@ EFFECT = register(Effect(
     summary="entrained gas in the oil: pressure-dependent effective bulk modulus (eq. 2.22)",
     physics=__doc__,
     parameters=(
-        EffectParameter("alpha", "1", 0.01, 0.0, 0.3, "relative gas content at atmospheric pressure"),
+        EffectParameter("alpha", "1", 0.01, 0.0, 0.3, "relative gas content at atmospheric pressure",
+                        off=0.0, fit=Fit(1e-3, 1e-6, 0.1)),
         EffectParameter("polytropic_index", "1", 1.4, 1.0, 1.4, "gas polytropic index n"),
     ),
     apply=_apply,

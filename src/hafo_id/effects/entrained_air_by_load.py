@@ -23,7 +23,7 @@ from __future__ import annotations
 
 import math
 
-from hafo_id.effects.registry import Effect, EffectParameter, register
+from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
 from hafo_id.io.units import LBF_N
 
 
@@ -38,6 +38,12 @@ def _apply(slots: dict, v: dict) -> None:
     slots["polytropic_index"] = v["polytropic_index"]
 
 
+def _reference_load(runs) -> dict[str, float]:
+    """The reference load is the mean load of the training runs: ``alpha_ref`` is then the
+    gas content of a typical run, and nearly uncorrelated with the slope."""
+    return {"reference_load_N": sum(r.load_N for r in runs) / len(runs)}
+
+
 def _describe(values: dict, loads_N: list[float]) -> str:
     v = {"reference_load_N": 356.0, **values}
     parts = [f"{100 * gas_fraction(v['alpha_ref'], v['load_slope'], f, v['reference_load_N']):.3g} % at "
@@ -50,12 +56,15 @@ EFFECT = register(Effect(
     summary="entrained gas whose content trends with the run's load (rig history), eq. (2.22)",
     physics=__doc__,
     parameters=(
-        EffectParameter("alpha_ref", "1", 0.01, 0.0, 0.3, "relative gas content of a run at the reference load"),
-        EffectParameter("load_slope", "1", 0.0, -5.0, 5.0, "d ln(alpha) / d(F/F_ref): trend of the gas content"),
+        EffectParameter("alpha_ref", "1", 0.01, 0.0, 0.3, "relative gas content of a run at the reference load",
+                        off=0.0, fit=Fit(1e-3, 1e-6, 0.1)),
+        EffectParameter("load_slope", "1", 0.0, -5.0, 5.0, "d ln(alpha) / d(F/F_ref): trend of the gas content",
+                        fit=Fit(0.0, -5.0, 5.0, log=False)),
         EffectParameter("reference_load_N", "N", 356.0, 1.0, 1e5, "reference load F_ref (80 lbf by default)"),
         EffectParameter("polytropic_index", "1", 1.4, 1.0, 1.4, "gas polytropic index n"),
     ),
     apply=_apply,
     excludes=("entrained_air",),
     describe_runs=_describe,
+    set_from_runs=_reference_load,
 ))

@@ -9,11 +9,15 @@ A narrow annular gap past a worn or under-energised piston seal leaks laminarly
 
 from __future__ import annotations
 
-from hafo_id.effects.registry import Effect, EffectParameter, register
+from hafo_id._jit import kernel
+from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
 
 
-def _apply(slots: dict, v: dict) -> None:
-    slots["laminar_leak_coefficient_m3_s_Pa"] = v["coefficient_m3_s_Pa"]
+@kernel
+def leak_flow(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p, b):
+    """Hook ``rod_cap_leak_flow``: ``k_lam (p_R - p_C)`` and its derivatives (``p[b]`` = k_lam)."""
+    k = p[b]
+    return k * (pressure_rod_Pa - pressure_cap_Pa), k, -k, 0.0, 0.0
 
 
 EFFECT = register(Effect(
@@ -21,7 +25,10 @@ EFFECT = register(Effect(
     summary="cross-piston leakage linear in p_R - p_C (laminar gap)",
     physics=__doc__,
     parameters=(
-        EffectParameter("coefficient_m3_s_Pa", "m3/(s Pa)", 2e-12, 0.0, 1e-9, "laminar conductance k_lam"),
+        EffectParameter("coefficient_m3_s_Pa", "m3/(s Pa)", 2e-12, 0.0, 1e-9, "laminar conductance k_lam",
+                        off=0.0, fit=Fit(1e-14, 1e-17, 1e-10), slot="laminar_leak_coefficient_m3_s_Pa"),
     ),
-    apply=_apply,
+    hook="rod_cap_leak_flow",
+    kernel=leak_flow,
+    on_slot="laminar_leak_on",
 ))

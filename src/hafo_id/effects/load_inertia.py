@@ -22,7 +22,8 @@ EFFECT = register(Effect(
     summary="the weight's mass added to the moving mass",
     physics=__doc__,
     parameters=(
-        EffectParameter("mass_fraction", "1", 1.0, 0.0, 1.0, "fraction of load mass moving with the rod"),
+        EffectParameter("mass_fraction", "1", 1.0, 0.0, 1.0, "fraction of load mass moving with the rod",
+                        off=0.0),
     ),
     apply=_apply,
 ))

@@ -11,7 +11,7 @@ The EC 45 flat 370426 datasheet gives 3.8 A maximum current (154 mNm).
 
 from __future__ import annotations
 
-from hafo_id.effects.registry import Effect, EffectParameter, register
+from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
 
 
 def _apply(slots: dict, v: dict) -> None:
@@ -26,7 +26,10 @@ EFFECT = register(Effect(
     summary="the drive's current (torque) limit",
     physics=__doc__,
     parameters=(
-        EffectParameter("current_limit_A", "A", 3.8, 0.05, 50.0, "current limit i_max"),
+        EffectParameter("current_limit_A", "A", 3.8, 0.05, 50.0, "current limit i_max",
+                        # a threshold: from a start where it is never reached the data do not
+                        # depend on it (a start problem), so four starts across its active range
+                        fit=Fit(15.0, 0.5, 45.0, starts=(1.5, 2.5, 3.5, 5.0))),
         EffectParameter("gain_V_A", "V/A", 50.0, 1.0, 1e4, "limiter gain K_lim"),
         EffectParameter("smoothing_A", "A", 0.05, 1e-4, 1.0, "C1 corner width"),
     ),

@@ -13,20 +13,16 @@ from __future__ import annotations
 
 from hafo_id._jit import kernel
 from hafo_id.components.smoothing import soft_ramp
-from hafo_id.effects.registry import Effect, EffectParameter, register
+from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
 
 
 @kernel
-def leak_area_m2(base_area_m2, pressure_rod_Pa, reference_pressure_Pa):
-    """Returns (A_eff, dA_eff/dp_R)."""
+def leak_area(area_m2, darea_dpr, darea_dpc, pressure_rod_Pa, pressure_cap_Pa, p, b):
+    """Hook ``rod_cap_leak_area``: ``A / (1 + ramp(p_R)/p_ref)`` with the chain rule on the
+    incoming derivatives (``p[b]`` = p_ref)."""
     r, dr = soft_ramp(pressure_rod_Pa, 1000.0)
-    d = 1.0 + r / reference_pressure_Pa
-    return base_area_m2 / d, -base_area_m2 * dr / reference_pressure_Pa / (d * d)
-
-
-def _apply(slots: dict, v: dict) -> None:
-    slots["leak_pressure_dependence_on"] = 1.0
-    slots["leak_reference_pressure_Pa"] = v["reference_pressure_Pa"]
+    d = 1.0 + r / p[b]
+    return (area_m2 / d, darea_dpr / d - area_m2 * dr / p[b] / (d * d), darea_dpc / d)
 
 
 EFFECT = register(Effect(
@@ -34,7 +30,10 @@ EFFECT = register(Effect(
     summary="cross-piston orifice area shrinking with rod pressure, A0/(1 + p_R/p_ref)",
     physics=__doc__,
     parameters=(
-        EffectParameter("reference_pressure_Pa", "Pa", 2e6, 1e4, 1e9, "pressure that halves the area"),
+        EffectParameter("reference_pressure_Pa", "Pa", 2e6, 1e4, 1e9, "pressure that halves the area",
+                        fit=Fit(5e7, 1e4, 1e9), slot="leak_reference_pressure_Pa"),
     ),
-    apply=_apply,
+    hook="rod_cap_leak_area",
+    kernel=leak_area,
+    on_slot="leak_pressure_dependence_on",
 ))

@@ -16,7 +16,7 @@ import math
 
 from hafo_id._jit import kernel
 from hafo_id.components.smoothing import smooth_abs
-from hafo_id.effects.registry import Effect, EffectParameter, register
+from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
 
 
 @kernel
@@ -36,14 +36,14 @@ def seal_friction_force_N(velocity_m_s, pressure_rod_Pa, pressure_cap_Pa, coulom
     return f, dfv, pressure_coefficient_m2 * dar * th, pressure_coefficient_m2 * dac * th
 
 
-def _apply(slots: dict, v: dict) -> None:
-    slots["seal_on"] = 1.0
-    slots["seal_coulomb_N"] = v["F_coulomb_N"]
-    slots["seal_stribeck_N"] = v["F_stribeck_N"]
-    slots["seal_stribeck_speed_m_s"] = v["v_stribeck_m_s"]
-    slots["seal_viscous_N_s_m"] = v["viscous_N_s_m"]
-    slots["seal_pressure_coefficient_m2"] = v["pressure_coefficient_m2"]
-    slots["seal_smoothing_speed_m_s"] = v["v_smoothing_m_s"]
+@kernel
+def piston_force(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p, b):
+    """Hook ``piston_force``: minus the seal friction and its derivatives.  Block
+    ``p[b:]``: the parameters in declaration order, then the pressure smoothing."""
+    f, dfv, dfpr, dfpc = seal_friction_force_N(
+        velocity_m_s, pressure_rod_Pa, pressure_cap_Pa, p[b], p[b + 3], p[b + 4], p[b + 2], p[b + 1],
+        p[b + 5], p[b + 6])
+    return -f, -dfpr, -dfpc, 0.0, -dfv
 
 
 EFFECT = register(Effect(
@@ -51,13 +51,24 @@ EFFECT = register(Effect(
     summary="Coulomb + Stribeck + viscous seal friction with an optional pressure-dependent part",
     physics=__doc__,
     parameters=(
-        EffectParameter("F_coulomb_N", "N", 20.0, 0.0, 500.0, "Coulomb friction level"),
-        EffectParameter("F_stribeck_N", "N", 0.0, 0.0, 500.0, "breakaway excess over Coulomb"),
-        EffectParameter("v_stribeck_m_s", "m/s", 5e-3, 1e-5, 0.1, "Stribeck decay speed"),
-        EffectParameter("viscous_N_s_m", "N s/m", 0.0, 0.0, 1e5, "viscous seal friction (adds to D)"),
+        # the seal family the diagnosis frees: preload, pressure-proportional part, viscous
+        # part (the data separate them as far as they can; a flat one is flagged, not fatal)
+        EffectParameter("F_coulomb_N", "N", 20.0, 0.0, 500.0, "Coulomb friction level", off=0.0,
+                        fit=Fit(2.0, 0.05, 400.0), slot="seal_coulomb_N"),
         EffectParameter("pressure_coefficient_m2", "N/Pa", 0.0, 0.0, 1e-4,
-                        "Coulomb increase per Pa of |p_R| + |p_C|"),
-        EffectParameter("v_smoothing_m_s", "m/s", 1e-4, 1e-7, 1e-2, "tanh regularisation speed"),
+                        "Coulomb increase per Pa of |p_R| + |p_C|", off=0.0, fit=Fit(1e-9, 1e-11, 1e-5),
+                        slot="seal_pressure_coefficient_m2"),
+        EffectParameter("viscous_N_s_m", "N s/m", 0.0, 0.0, 1e5, "viscous seal friction (adds to D)", off=0.0,
+                        fit=Fit(1.0, 1e-2, 5e3), slot="seal_viscous_N_s_m"),
+        EffectParameter("F_stribeck_N", "N", 0.0, 0.0, 500.0, "breakaway excess over Coulomb", off=0.0,
+                        slot="seal_stribeck_N"),
+        EffectParameter("v_stribeck_m_s", "m/s", 5e-3, 1e-5, 0.1, "Stribeck decay speed",
+                        slot="seal_stribeck_speed_m_s"),
+        EffectParameter("v_smoothing_m_s", "m/s", 1e-4, 1e-7, 1e-2, "tanh regularisation speed",
+                        slot="seal_smoothing_speed_m_s"),
     ),
-    apply=_apply,
+    hook="piston_force",
+    kernel=piston_force,
+    constants=(("seal_pressure_smoothing_Pa", 1000.0),),
+    on_slot="seal_on",
 ))

@@ -10,7 +10,8 @@ so the leakage is linear in the pressure difference and in the sliding speed.  T
 thesis saw exactly this signature without a name for it: its leakage orifice area
 "was dependent on pressure across the cylinder and piston speed" (§2.4.3, Table
 2.4), and "a tight seal would leak less at low speeds" (§4.1).  At rest the film
-collapses and the term vanishes (|v| is rounded off below 0.1 mm/s).
+collapses and the term vanishes (|v| is rounded off below 0.1 mm/s:
+``|v| ~ sqrt(v^2 + v_0^2) - v_0``).
 
 Range: ``k_v`` 0 (off) to 1e-8 m3/(s Pa) per m/s; 1e-10 leaks 2e-6 m3/s at 20 mm/s and
 1 MPa, about 15 % of the prototype pump's flow at 2000 rpm.
@@ -18,11 +19,25 @@ Range: ``k_v`` 0 (off) to 1e-8 m3/(s Pa) per m/s; 1e-10 leaks 2e-6 m3/s at 20 mm
 
 from __future__ import annotations
 
-from hafo_id.effects.registry import Effect, EffectParameter, register
+import math
+
+from hafo_id._jit import kernel
+from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
+
+#: speed below which the seal film's speed dependence is rounded off (C1 |v|)
+SEAL_FILM_SPEED_SMOOTHING_M_S = 1e-4
 
 
-def _apply(slots: dict, v: dict) -> None:
-    slots["seal_film_leak_coefficient_m3_s_Pa_per_m_s"] = v["coefficient_m3_s_Pa_per_m_s"]
+@kernel
+def leak_flow(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p, b):
+    """Hook ``rod_cap_leak_flow``: ``k_v |v| (p_R - p_C)`` and its derivatives (``p[b]`` = k_v)."""
+    k = p[b]
+    v0 = SEAL_FILM_SPEED_SMOOTHING_M_S
+    sv = math.sqrt(velocity_m_s * velocity_m_s + v0**2) - v0
+    dsv = velocity_m_s / (sv + v0)
+    kl = k * sv
+    dp = pressure_rod_Pa - pressure_cap_Pa
+    return kl * dp, kl, -kl, 0.0, k * dsv * dp
 
 
 EFFECT = register(Effect(
@@ -31,7 +46,10 @@ EFFECT = register(Effect(
     physics=__doc__,
     parameters=(
         EffectParameter("coefficient_m3_s_Pa_per_m_s", "m3/(s Pa) per m/s", 1e-10, 0.0, 1e-8,
-                        "film conductance per unit sliding speed k_v"),
+                        "film conductance per unit sliding speed k_v", off=0.0, fit=Fit(1e-12, 1e-14, 5e-9),
+                        slot="seal_film_leak_coefficient_m3_s_Pa_per_m_s"),
     ),
-    apply=_apply,
+    hook="rod_cap_leak_flow",
+    kernel=leak_flow,
+    on_slot="seal_film_leak_on",
 ))
