@@ -202,151 +202,138 @@ def profile_intervals(
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
     obj = _Objective(residuals, lower, upper, fd_step)
     r_hat = obj.one(u_hat)
-    if callable(unit):
-        unit = float(unit(r_hat))
-    s_ref = [float(r_hat @ r_hat)]
-    J = obj.jac(u_hat, range(u_hat.size))
-    H = J.T @ J
+    s_hat = float(r_hat @ r_hat)
+    walker = _Walker(obj, u_hat, float(unit(r_hat)) if callable(unit) else float(unit), s_hat,
+                     threshold, max_nfev, max_points, max_refine, tol_dev)
+    H = (lambda J: J.T @ J)(obj.jac(u_hat, range(u_hat.size)))
+    # coordinates on a bound at the optimum stay there to first order: the predictor
+    # and the local curvature hold them (the constrained problem's active set)
+    active = {j for j in range(u_hat.size) if _on_bound(u_hat[j], lower[j], upper[j])}
     walks = []
     for k in indices:
         n0 = obj.n
         others = [j for j in range(u_hat.size) if j != k]
+        free = [j for j in others if j not in active]
         # linear prediction of the conditional optimum's shift per unit step of u_k
-        slope = (
-            -np.linalg.lstsq(H[np.ix_(others, others)], H[others, k], rcond=1e-10)[0]
-            if others
-            else np.empty(0)
-        )
-        hkk = H[k, k] - (H[k, others] @ -slope if others else 0.0)
-        sd = math.sqrt(unit / hkk) if hkk > 1e-300 else math.inf
-        sides, notes = {}, []
-        for d in (-1.0, 1.0):
-            sides[d] = _walk(
-                obj,
-                u_hat,
-                k,
-                d,
-                others,
-                slope,
-                sd,
-                s_ref,
-                unit,
-                threshold,
-                max_nfev,
-                max_points,
-                max_refine,
-                tol_dev,
-                notes,
-            )
-        walks.append((k, sides, notes, n0))
+        slope = np.zeros(len(others))
+        hkk = H[k, k]
+        if free:
+            s_free = -np.linalg.lstsq(H[np.ix_(free, free)], H[free, k], rcond=1e-10)[0]
+            slope[[others.index(j) for j in free]] = s_free
+            hkk += float(H[k, free] @ s_free)
+        sd = math.sqrt(walker.unit / hkk) if hkk > 1e-300 else math.inf
+        notes: list[str] = []
+        sides = {d: walker.walk(k, d, others, slope, sd, notes) for d in (-1.0, 1.0)}
+        walks.append((k, sides, notes, obj.n - n0))
     profiles = []
-    for k, sides, notes, n0 in walks:
-        if s_ref[0] < float(r_hat @ r_hat) * (1 - 1e-9):
-            notes.append(
-                f"the profile found a lower objective than the fit's optimum (ΔS / s²τ = "
-                f"{(s_ref[0] - float(r_hat @ r_hat)) / unit:.2f}): the fit had not converged"
-            )
-        ends = {
-            d: _crossing(u_hat[k], pts, s_ref[0], unit, threshold) if reached else None
-            for d, (pts, reached) in sides.items()
-        }
-        pts_all = sorted(
-            {(t, s) for pts, _ in sides.values() for t, s in pts} | {(u_hat[k], s_ref[0])}
-        )
-        profiles.append(
-            Profile(k, float(u_hat[k]), ends[-1.0], ends[1.0], pts_all, obj.n - n0, notes)
-        )
+    for k, sides, notes, n_eval in walks:
+        if walker.s_ref < s_hat * (1 - 1e-9):
+            notes.append(f"the profile found a lower objective than the fit's optimum (ΔS / s²τ = "
+                         f"{(walker.s_ref - s_hat) / walker.unit:.2f}): the fit had not converged")
+        ends = {d: _crossing(u_hat[k], pts, walker.s_ref, walker.unit, threshold) if hit else None
+                for d, (pts, hit) in sides.items()}
+        pts_all = {(t, s) for pts, _ in sides.values() for t, s in pts}
+        pts_all = sorted(pts_all | {(u_hat[k], s_hat)})
+        profiles.append(Profile(k, float(u_hat[k]), ends[-1.0], ends[1.0], pts_all, n_eval, notes))
     return profiles
 
 
-def _walk(
-    obj: _Objective,
-    u_hat,
-    k,
-    d,
-    others,
-    slope,
-    sd,
-    s_ref,
-    unit,
-    threshold,
-    max_nfev,
-    max_points,
-    max_refine,
-    tol_dev,
-    notes,
-) -> tuple[list[tuple[float, float]], bool]:
-    """Profile points along one side; ``(points, crossed)``."""
-    bound = obj.upper[k] if d > 0 else obj.lower[k]
-    span = abs(bound - u_hat[k])
-    width = obj.upper[k] - obj.lower[k]
-    if span <= 1e-6 * max(1.0, width if math.isfinite(width) else abs(u_hat[k])):
-        return [], False  # the optimum sits on this bound (the fit's test): one-sided, no look
-    dist = min(sd if math.isfinite(sd) and sd > 0 else 0.1 * min(span, 10.0), span)
-    pts: list[tuple[float, float]] = [(float(u_hat[k]), s_ref[0])]
-    u_prev = u_hat.copy()
-    for _ in range(max_points):
-        at_bound = dist >= span * (1 - 1e-12)
-        t = float(bound) if at_bound else float(u_hat[k] + d * dist)
-        u_prev, s = _inner(obj, u_prev, k, t, others, slope, max_nfev)
-        pts.append((t, s))
-        if s < s_ref[0]:
-            s_ref[0] = s
-        dev = (s - s_ref[0]) / unit
-        if dev >= threshold:
-            # refine: profile at the interpolated crossing until it is where D = threshold
-            for _ in range(max_refine):
-                t_hit = _crossing(u_hat[k], pts, s_ref[0], unit, threshold)
-                _, s_hit = _inner(obj, u_prev, k, t_hit, others, slope, max_nfev)
-                pts.append((t_hit, s_hit))
-                s_ref[0] = min(s_ref[0], s_hit)
-                if abs((s_hit - s_ref[0]) / unit - threshold) <= tol_dev:
-                    break
-            return pts, True
-        if at_bound:
-            return pts, False
-        c = dev / dist**2
-        step = math.sqrt(1.25 * threshold / c) if c > 0 else 4 * dist
-        dist = min(min(max(step, 1.5 * dist), 4 * dist), span)
-    notes.append(
-        f"u[{k}] side {d:+.0f}: below the threshold after {max_points} points "
-        f"(up to u = {pts[-1][0]:.4g}); taken as one-sided"
-    )
-    return pts, False
+def _bound_tol(x: float, lo: float, hi: float) -> float:
+    """The fit's on-bound test: within 1e-6 of the bounds' span (at least of 1)."""
+    width = hi - lo
+    return 1e-6 * max(1.0, width if math.isfinite(width) else abs(x))
 
 
-def _inner(obj: _Objective, u_start, k, t, others, slope, max_nfev) -> tuple[np.ndarray, float]:
-    """Minimise over the other coordinates with ``u_k = t``: (u, S)."""
-    u0 = u_start.copy()
-    if others:
-        u0[others] = np.clip(
-            u0[others] + slope * (t - u_start[k]), obj.lower[others], obj.upper[others]
-        )
-    u0[k] = t
-    if not others:
-        r = obj.one(u0)
-        return u0, float(r @ r)
+def _on_bound(x: float, lo: float, hi: float) -> bool:
+    tol = _bound_tol(x, lo, hi)
+    return x - lo <= tol or hi - x <= tol
 
-    def full(x):
-        u = u0.copy()
-        u[others] = x
-        return u
 
-    res = least_squares(
-        lambda x: obj.one(full(x)),
-        u0[others],
-        jac=lambda x: obj.jac(full(x), others),
-        bounds=(obj.lower[others], obj.upper[others]),
-        method="trf",
-        x_scale="jac",
-        max_nfev=max_nfev,
-        xtol=1e-8,
-        ftol=1e-10,
-        gtol=1e-10,
-    )
-    u = full(res.x)
-    r = obj.one(u)
-    return u, float(r @ r)
+@dataclass
+class _Walker:
+    """The state one profile walk shares with the others: the objective, the optimum,
+    the unit ``s² τ`` and the reference ``S_min`` (lowered if a profile beats it)."""
+
+    obj: _Objective
+    u_hat: np.ndarray
+    unit: float
+    s_ref: float
+    threshold: float
+    max_nfev: int
+    max_points: int
+    max_refine: int
+    tol_dev: float
+
+    def walk(self, k, d, others, slope, sd, notes) -> tuple[list[tuple[float, float]], bool]:
+        """Profile points along one side of ``u_k``; ``(points, crossed)``."""
+        lo, hi = self.obj.lower[k], self.obj.upper[k]
+        bound = hi if d > 0 else lo
+        span = abs(bound - self.u_hat[k])
+        if span <= _bound_tol(self.u_hat[k], lo, hi):
+            return [], False  # the optimum sits on this bound: one-sided, without a look
+        dist = min(sd if math.isfinite(sd) and sd > 0 else 0.1 * min(span, 10.0), span)
+        pts: list[tuple[float, float]] = [(float(self.u_hat[k]), self.s_ref)]
+        u_prev = self.u_hat.copy()
+        for _ in range(self.max_points):
+            at_bound = dist >= span * (1 - 1e-12)
+            t = float(bound) if at_bound else float(self.u_hat[k] + d * dist)
+            u_prev, s = self.inner(u_prev, k, t, others, slope)
+            pts.append((t, s))
+            dev = (s - self.s_ref) / self.unit
+            if dev >= self.threshold:
+                # refine: profile at the interpolated crossing until D there is the threshold
+                for _ in range(self.max_refine):
+                    t_hit = _crossing(self.u_hat[k], pts, self.s_ref, self.unit, self.threshold)
+                    _, s_hit = self.inner(u_prev, k, t_hit, others, slope)
+                    pts.append((t_hit, s_hit))
+                    if abs((s_hit - self.s_ref) / self.unit - self.threshold) <= self.tol_dev:
+                        break
+                return pts, True
+            if at_bound:
+                return pts, False
+            c = dev / dist**2
+            step = math.sqrt(1.25 * self.threshold / c) if c > 0 else 4 * dist
+            dist = min(min(max(step, 1.5 * dist), 4 * dist), span)
+        notes.append(f"u[{k}] side {d:+.0f}: below the threshold after {self.max_points} points "
+                     f"(up to u = {pts[-1][0]:.4g}); taken as one-sided")
+        return pts, False
+
+    def inner(self, u_prev, k, t, others, slope) -> tuple[np.ndarray, float]:
+        """``S_p(t)``: minimise over the other coordinates with ``u_k = t``; (u, S).
+
+        Two starts, evaluated together: the previous point's others, and those shifted
+        by the linear predictor; the better one starts a trust-region fit with one
+        forward-difference Jacobian (taken there) for its iterations.  Every point it
+        tries has ``u_k = t``, so the lowest is an upper bound of ``S_p(t)``."""
+        obj = self.obj
+        plain = u_prev.copy()
+        plain[k] = t
+        if not others:
+            r = obj.one(plain)
+            return plain, self._lower(float(r @ r))
+        shifted = plain.copy()
+        shifted[others] = np.clip(plain[others] + slope * (t - u_prev[k]), obj.lower[others],
+                                  obj.upper[others])
+        ra, rb = obj.many([plain, shifted])
+        u0 = plain if ra @ ra <= rb @ rb else shifted
+        J = obj.jac(u0, others)
+
+        def full(x):
+            u = u0.copy()
+            u[others] = x
+            return u
+
+        res = least_squares(lambda x: obj.one(full(x)), u0[others], jac=lambda x: J,
+                            bounds=(obj.lower[others], obj.upper[others]), method="trf",
+                            x_scale="jac", max_nfev=self.max_nfev, xtol=1e-10, ftol=1e-10,
+                            gtol=1e-10)
+        best = min((u0, full(res.x)), key=lambda u: float(obj.one(u) @ obj.one(u)))
+        r = obj.one(best)
+        return best, self._lower(float(r @ r))
+
+    def _lower(self, s: float) -> float:
+        self.s_ref = min(self.s_ref, s)
+        return s
 
 
 def _crossing(u_hat_k, pts, s_ref, unit, threshold) -> float:
