@@ -60,6 +60,7 @@ from hafo_id.diagnose.candidates import (
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
 from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError
+from hafo_id.identify.profile import parameters_with_intervals
 from hafo_id.identify.transient import (
     ModelSpec,
     RunData,
@@ -682,7 +683,8 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         "priors": {k: {"mean": m, "sd": sd} for k, (m, sd) in sorted(priors.items())},
         "final": {"effects": selected, "metrics": final_report, "validation_metrics": cur_summary,
                   "effect_notes": _effect_notes(current, selected, everything),
-                  "parameters": current.parameters_doc(), "fit": current.fit_doc(),
+                  "parameters": parameters_with_intervals(current, train, selected, s.n_jobs, counter),
+                  "fit": current.fit_doc(),
                   "flags": current.flags},
         "noise_floor": {"metrics": floor, "validation_metrics": floor_cv, "final_to_noise": ratio,
                         "stopped_at_noise": stopped_at_noise, "explained_factor": EXPLAINED_FACTOR},
