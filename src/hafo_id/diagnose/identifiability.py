@@ -617,9 +617,17 @@ def analyse(result: FitResult, runs: list[RunData], metadata: dict | None = None
                          "words": f"add one lift with {load / LBF_N:.0f} lbf at {speed:.0f} rpm: the "
                                   f"uncertainty of {about} would shrink {f:.1f}-fold"})
         rows.sort(key=lambda r: -r["factor"])
-        kept = [r for r in rows if r["factor"] >= MIN_FACTOR] or rows[:1]
+        kept = [r for r in rows if r["factor"] >= MIN_FACTOR]
         for r in kept:
             advice.append({"shrinks": comb["combination"], **r})
+        if not kept and rows:
+            best = rows[0]
+            advice.append({"shrinks": comb["combination"], "record": "nothing among the candidates",
+                           "kind": "none", "factor": best["factor"], "best_candidate": best["record"],
+                           "words": f"none of the candidate channels or runs would shrink the uncertainty "
+                                    f"of {about} {MIN_FACTOR:.1f}-fold or more (the best, "
+                                    f"{best['record']}, {best['factor']:.2f}-fold): another kind of test "
+                                    "is needed"})
         if _involves(comb["members"], "seal_friction.") and _involves(comb["members"], "check_valve_cracking."):
             advice.append({"record": "lowering the weight", "kind": "protocol", "shrinks": comb["combination"],
                            "factor": None, "computed": False, "words": LOWERING_NOTE})
@@ -820,7 +828,7 @@ def analysis_block(final, dataset, n_jobs: int = 2) -> dict:
     recorded = sorted({c for r in dataset.runs for c in (getattr(r, "channels", None) or [])})
     try:
         out = analyse(result, runs, dataset.metadata_si, recorded, n_jobs)
-    except (IdentificationError, np.linalg.LinAlgError) as exc:
+    except (IdentificationError, np.linalg.LinAlgError, ValueError) as exc:
         msg = f"dataset {dataset.id}: identifiability analysis of the final model failed: {exc}"
         log.warning(msg)
         return {"identifiability": None, "advice": None, "identifiability_error": msg}

@@ -85,7 +85,7 @@ def record_next_section(doc: dict) -> list[list]:
     for rest in by_comb.values():
         out += [_advice_paragraph(a) for a in rest]
     out += [_advice_paragraph(a) for a in items if not (isinstance(a, dict) and a.get("shrinks") is not None)]
-    if out and (ident or items):
+    if any(isinstance(a, dict) and _float(a.get("factor")) is not None for a in items):
         out.append(["Computed from the final fit's information matrix: each factor is by how much the "
                     "standard deviation of the combination would shrink with the added channel or run, "
                     "assuming the model explains it as well, relative to its noise, as it explains the "
