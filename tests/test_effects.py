@@ -132,3 +132,43 @@ def test_load_inertia_adds_the_weight_mass():
     assert v[L.P_MOVING_MASS_KG] == pytest.approx(P.piston_mass_kg + 467.0 / 9.80665)
     r = simulate(P, EXP, ["load_inertia"])
     assert np.isfinite(r["pressure_rod_Pa"]).all()
+
+
+def test_every_effect_at_its_declared_off_values_is_the_thesis_model():
+    """The declarations' ``off`` values: an effect switched on with every parameter that
+    has one at it (the others at their defaults) simulates the thesis model exactly."""
+    exp = EXP.replace(duration_s=1.5)
+    base = simulate(P, exp)
+    checked = []
+    for name, eff in EFFECTS.items():
+        off = {p.name: p.off for p in eff.parameters if p.off is not None}
+        if not off:
+            continue
+        r = simulate(P, exp, {name: off})
+        assert np.array_equal(r.states, base.states), name
+        checked.append(name)
+    assert {"seal_friction", "entrained_air", "laminar_leakage", "speed_proportional_flow_loss"} <= set(checked)
+
+
+def test_a_declaration_that_cannot_work_is_refused():
+    from hafo_id.effects import Effect, EffectParameter, Fit, registered
+
+    prm = EffectParameter("k", "1", 0.5, 0.0, 1.0, "a coefficient", off=0.0)
+    kernel = get_effect("laminar_leakage").kernel
+    with pytest.raises(ValueError, match="hook and a kernel"):
+        Effect("x", "s", "p", (prm,), hook="piston_force")
+    with pytest.raises(ValueError, match="unknown hook"):
+        Effect("x", "s", "p", (prm,), hook="no_such_hook", kernel=kernel)
+    with pytest.raises(ValueError, match="neither"):
+        Effect("x", "s", "p", (prm,))
+    bad_fit = EffectParameter("k", "1", 0.5, 0.0, 1.0, "a coefficient", fit=Fit(2.0, 0.1, 5.0))
+    with pytest.raises(ValueError, match="fit start"):
+        Effect("x", "s", "p", (bad_fit,), hook="rod_cap_leak_flow", kernel=kernel)
+    eff = Effect("throwaway_leak", "s", "p", (prm,), hook="rod_cap_leak_flow", kernel=kernel)
+    with registered(eff):
+        assert "throwaway_leak" in list_effects()
+        with pytest.raises(ValueError, match="registered twice"):
+            with registered(eff):
+                pass
+        assert "throwaway_leak" in list_effects()
+    assert "throwaway_leak" not in list_effects()
