@@ -631,6 +631,15 @@ def analyse(result: FitResult, runs: list[RunData], metadata: dict | None = None
         if _involves(comb["members"], "seal_friction.") and _involves(comb["members"], "check_valve_cracking."):
             advice.append({"record": "lowering the weight", "kind": "protocol", "shrinks": comb["combination"],
                            "factor": None, "computed": False, "words": LOWERING_NOTE})
+    # a member on its bound: the posterior there is cut off on one side, and the local
+    # (Gaussian) analysis overstates how loose the combination is on that side
+    bounds = dict(getattr(result, "on_bound", None) or {})
+    for c in loose:
+        hit = [m for m in c["members"] if m in bounds]
+        if hit:
+            c["on_bound"] = {m: bounds[m] for m in hit}
+            c["words"] += ("; " + _joined([f"{lab_words(m)} is on its {bounds[m]} bound" for m in hit])
+                           + ", where this local analysis overstates the spread on that side")
     ident = [{k: v for k, v in c.items() if not k.startswith("_")} for c in loose]
     return {"identifiability": ident, "advice": advice, "_loose": loose,
             "cost": {"simulations": counter.n, "elapsed_s": time.perf_counter() - t0},
