@@ -210,3 +210,24 @@ def test_what_to_record_next_in_a_labs_words():
     failed = record_next_section({"identifiability": None, "advice": None,
                                   "identifiability_error": "dataset x: solver failed"})
     assert "did not run" in failed[0][0]
+
+
+@pytest.mark.slow
+def test_the_report_says_what_to_record_next(tmp_path):
+    import json
+
+    import pypdf
+    from test_report import CONFIG, DIAGNOSIS, populate, squash
+
+    from hafo_id.report.build import build_dataset_report
+
+    processed, reports = populate(tmp_path)
+    (reports / "diagnosis.json").write_text(json.dumps({**DIAGNOSIS, **_doc()}))
+    pdf = build_dataset_report(processed, reports, "lift-example", CONFIG, reports / "lift-example.pdf")
+    first = squash(pypdf.PdfReader(pdf).pages[0].extract_text())
+    start = first.index("Whattorecordnext")
+    assert "Loose:" in first[start:]
+    assert "Recordthecap-sidepressure" in first[start:] and "6.0-fold" in first[start:]
+    # the best advice comes before the weaker one, and the lowering remark follows
+    assert first.index("Recordthecap-sidepressure") < first.index("Recordthesupplycurrent") \
+        < first.index("Lowertheweight")
