@@ -109,6 +109,18 @@ def test_a_constant_opposing_force_shifts_the_rod_plateau_by_force_over_area(spr
     assert steady(base, "friction_force_N") == 0.0
 
 
+def test_a_result_keeps_its_circuit_when_the_registry_changes(spring):
+    """Derived signals are computed on first request, by the circuit the run was
+    simulated with, not by whatever the registry holds by then."""
+    r = simulate(P, EXP.replace(duration_s=2.0), {NAME: {"preload_N": 40.0}})
+    unregister(NAME)
+    try:
+        late = r["friction_force_N"][-1]
+    finally:
+        register(SPRING)
+    assert late == pytest.approx(40.0, rel=1e-12)
+
+
 def test_the_analytic_jacobian_with_the_spring_matches_finite_differences(spring):
     p = pack(P, EXP, {NAME: {"preload_N": 30.0, "stiffness_N_m": 4e4}, "seal_friction": {}})
     states = [np.array([3.0, 150.0, 5.0, 1.5e6, 0.8e6, 0.05, 0.01]),

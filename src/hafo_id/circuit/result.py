@@ -33,6 +33,10 @@ class SimulationResult:
     effects: dict
     stats: dict = field(default_factory=dict)
     method: str = "rodas4"
+    #: the parameter vector's layout (:func:`hafo_id.circuit.packing.current_layout` at
+    #: simulation time): the derived signals are computed by that layout's circuit even
+    #: if effects are registered or unregistered in between
+    layout: Any = field(default=None, repr=False)
     _table: np.ndarray | None = field(default=None, repr=False)
     _dy: np.ndarray | None = field(default=None, repr=False)
     _frame: Any = field(default=None, repr=False)
@@ -44,7 +48,7 @@ class SimulationResult:
 
     def _derived(self) -> np.ndarray:
         if self._table is None:
-            from hafo_id.circuit.rhs import derived_signals
+            from hafo_id.circuit.rhs import circuit, circuit_for
 
             n = self.time_s.size
             table = np.empty((n, len(COLUMNS)))
@@ -52,8 +56,12 @@ class SimulationResult:
             table[:, 1:1 + L.N_STATES] = self.states
             self._dy = np.empty((n, L.N_STATES))
             breaks = np.asarray(self.experiment.breakpoints_s(), dtype=float)
-            derived_signals(self.time_s, np.ascontiguousarray(self.states), self.pvec, breaks,
-                            table[:, 1 + L.N_STATES:], self._dy)
+            c = circuit() if self.layout is None else circuit_for(self.layout)
+            if self.pvec.shape != (c.layout.n_params,):
+                raise ValueError(f"parameter vector of shape {self.pvec.shape}; the circuit's layout has "
+                                 f"{c.layout.n_params} slots")
+            c.derived_signals(self.time_s, np.ascontiguousarray(self.states), self.pvec, breaks,
+                              table[:, 1 + L.N_STATES:], self._dy)
             self._table = table
         return self._table
 

@@ -126,7 +126,8 @@ def simulate(params: Parameters, experiment: LiftExperiment, effects: EffectsSpe
     >>> bool(abs(q_net_m3_s / params.cylinder_area_rod_m2 - end["velocity_m_s"]) < 1e-6)
     True
     """
-    integrate = lift_integrator().integrate
+    layout = current_layout()
+    integrate = _integrator(layout).integrate
     pvec = pack(params, experiment, effects)
     y0 = initial_state(pvec)
     t_eval = experiment.sample_times_s()
@@ -138,7 +139,8 @@ def simulate(params: Parameters, experiment: LiftExperiment, effects: EffectsSpe
                        out, info, y_fail)
     _check_result(int(info[0]), t_fail, y_fail, out, pvec, params, experiment)
     stats = {"steps": int(info[1]), "accepted": int(info[2]), "rejected": int(info[3]), "rhs_evaluations": int(info[4])}
-    return SimulationResult(t_eval, out, pvec, experiment, params, resolve_effects(effects), stats, "rodas4")
+    return SimulationResult(t_eval, out, pvec, experiment, params, resolve_effects(effects), stats, "rodas4",
+                            layout)
 
 
 def simulate_batch(params_list: Sequence[Parameters], experiments: LiftExperiment | Sequence[LiftExperiment],
@@ -169,7 +171,8 @@ def simulate_batch(params_list: Sequence[Parameters], experiments: LiftExperimen
     m = len(params_list)
     if m == 0:
         return []
-    integrate_batch = lift_integrator().integrate_batch
+    layout = current_layout()
+    integrate_batch = _integrator(layout).integrate_batch
     exps = [experiments] * m if isinstance(experiments, LiftExperiment) else list(experiments)
     if isinstance(effects, Sequence) and not isinstance(effects, str) and len(effects) == m and (
             m > 0 and (effects[0] is None or isinstance(effects[0], dict | list | tuple))):
@@ -218,7 +221,7 @@ def simulate_batch(params_list: Sequence[Parameters], experiments: LiftExperimen
         stats = {"steps": int(INFO[j, 1]), "accepted": int(INFO[j, 2]), "rejected": int(INFO[j, 3]),
                  "rhs_evaluations": int(INFO[j, 4])}
         results.append(SimulationResult(times[j], out.copy(), P[j].copy(), exps[j], params_list[j],
-                                        resolve_effects(effs[j]), stats, "rodas4"))
+                                        resolve_effects(effs[j]), stats, "rodas4", layout))
     return results
 
 
@@ -250,7 +253,8 @@ def simulate_scipy(params: Parameters, experiment: LiftExperiment, effects: Effe
 
     from hafo_id.circuit.rhs import circuit
 
-    evaluate = circuit().evaluate
+    c = circuit()
+    evaluate = c.evaluate
     pvec = pack(params, experiment, effects)
     y = initial_state(pvec)
     t_all = experiment.sample_times_s() if t_eval is None else np.asarray(t_eval, dtype=float)
@@ -290,4 +294,4 @@ def simulate_scipy(params: Parameters, experiment: LiftExperiment, effects: Effe
     if not math.isclose(edges[-1], t_all[-1]):
         raise ValueError("t_eval must end at the experiment duration")
     return SimulationResult(t_all, out, pvec, experiment, params, resolve_effects(effects),
-                            {"steps": steps, "rhs_evaluations": nfev}, f"scipy-{method}")
+                            {"steps": steps, "rhs_evaluations": nfev}, f"scipy-{method}", c.layout)
