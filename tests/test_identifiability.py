@@ -144,6 +144,12 @@ def test_plant_advised_channel_shrinks_the_loose_combination_as_predicted(tmp_pa
     free = baseline_spec(params, None).free + (cand["seal_friction"][0], cand["check_valve_cracking"][0])
     spec = ModelSpec(params, {}, free).with_priors(nuisance_priors(ds.metadata_si, params))
     res = fit(spec, runs, max_nfev=60, n_jobs=2)
+    # the information is the fit's own: its inverse gives back the fit's standard errors
+    sens = idf.sensitivities(res, runs)
+    sd_u = np.sqrt(np.diag(np.linalg.inv(idf.fisher_information(sens.jac, sens.s2, sens.tau))))
+    for fp, sdu, x in zip(res.spec.free, sd_u, res.u, strict=True):
+        expected = fp.from_u(float(x)) * sdu if fp.log else sdu
+        assert res.stderr[fp.key] == pytest.approx(expected, rel=0.02), fp.key
     out = idf.analyse(res, runs, ds.metadata_si, recorded=["position", "pressure_rod"])
     crack = "check_valve_cracking.cracking_pressure_Pa"
     pre = "seal_friction.F_coulomb_N"
