@@ -696,9 +696,25 @@ class CurrentOutput:
 
     @classmethod
     def from_stages(cls, pump_doc: dict | None, motor_doc: dict | None) -> CurrentOutput | None:
-        """The output equation from the pump and motor stages' documents; ``None``
-        when neither is given (the datasheet model's current lacks the drag and the
-        quiescent current of the real parts: not compared)."""
+        """The output equation from the pump and motor stages' documents.
+
+        Parameters
+        ----------
+        pump_doc, motor_doc : dict or None
+            ``identified/pump/<id>.json`` and ``identified/motor/<id>.json`` of the
+            datasets the lift test's ``characterization`` names.
+
+        Returns
+        -------
+        CurrentOutput or None
+            The motor stage's ``quiescent_current`` and ``friction_viscous``, the pump
+            stage's torque terms (``torque_coulomb``, ``torque_viscous``,
+            ``friction_pressure_inf``, ``friction_pressure_stribeck``,
+            ``friction_stribeck_speed``; all or none), ``sd(eta_mech)/eta_mech`` of
+            ``eta_mech_nominal`` (else ``eta_mech``) and the drag terms' stderr.
+            ``None`` when neither document is given: the datasheet model's current
+            lacks the real parts' drag and quiescent current, so it is not compared.
+        """
         if not pump_doc and not motor_doc:
             return None
         mp = (motor_doc or {}).get("parameters", {})
@@ -776,10 +792,24 @@ class CurrentOutput:
 
 
 def run_viscosity_m2_s(ds: Dataset, run) -> float | None:
-    """The oil's kinematic viscosity during a run from its mean recorded
-    ``temperature_degC`` (the contract's law, ``components.fluid``; the dataset's
-    ``fluid`` reference viscosity, temperature and coefficient, else their documented
-    defaults); ``None`` when the run has no (finite) temperature."""
+    """The oil's kinematic viscosity during a run from its mean recorded temperature.
+
+    Parameters
+    ----------
+    ds : Dataset
+        The lift-test dataset (its ``fluid`` reference viscosity, reference
+        temperature and coefficient, else their documented defaults,
+        ``io.contract.LIFT_OPTIONAL``).
+    run : hafo_id.io.dataset.Run
+        One of its runs.
+
+    Returns
+    -------
+    float or None
+        ``nu(T_mean)`` [m2/s] by the raw-data contract's law
+        (``components.fluid.viscosity_at_temperature_m2_s``); ``None`` when the run
+        has no (finite) ``temperature_degC``.
+    """
     from hafo_id.components.fluid import viscosity_at_temperature_m2_s
     from hafo_id.io.contract import lift_option
 
