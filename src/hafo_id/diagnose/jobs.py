@@ -244,6 +244,19 @@ def channels_report(ds, runs) -> dict:
     ``channels_note`` says what is recorded but not used, and why;
     ``channels_missing`` what is not recorded and what the diagnosis does instead
     (what it did before the channel existed).
+
+    Parameters
+    ----------
+    ds : Dataset
+        The lift-test dataset (its runs' ``channels``).
+    runs : list of RunData
+        Its runs as prepared for the fit (``identify.transient.prepare_runs``).
+
+    Returns
+    -------
+    dict
+        ``channels_used``, ``channels_recorded`` and, when there is something to say,
+        ``channels_note`` (one string) and ``channels_missing`` (a list).
     """
     from hafo_id.io.contract import COLUMNS, channel_name
 
