@@ -54,12 +54,22 @@ def differentiate(t_s: np.ndarray, x: np.ndarray, window_s: float = VELOCITY_WIN
     n = t_s.size
     if n < polyorder + 2:
         return np.gradient(x, t_s) if n > 1 else np.zeros_like(x)
-    dt = float(np.median(np.diff(t_s)))
+    dt = _median(np.diff(t_s))
     win = max(polyorder + 2, int(round(window_s / dt)))
     win += 1 - win % 2
     if win > n:
         win = n - (1 - n % 2)
     return _savgol_derivative_operator(n, win, polyorder, dt) @ np.asarray(x, dtype=float)
+
+
+def _median(d: np.ndarray) -> float:
+    """``np.median`` of a 1-D array without its overhead (it is called per simulation)."""
+    m = d.size
+    k = m // 2
+    if m % 2:
+        return float(np.partition(d, k)[k])
+    p = np.partition(d, (k - 1, k))
+    return float((p[k - 1] + p[k]) / 2.0)
 
 
 @functools.lru_cache(maxsize=64)
