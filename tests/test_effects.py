@@ -164,6 +164,9 @@ def test_a_declaration_that_cannot_work_is_refused():
     bad_fit = EffectParameter("k", "1", 0.5, 0.0, 1.0, "a coefficient", fit=Fit(2.0, 0.1, 5.0))
     with pytest.raises(ValueError, match="fit start"):
         Effect("x", "s", "p", (bad_fit,), hook="rod_cap_leak_flow", kernel=kernel)
+    log_at_zero = EffectParameter("k", "1", 0.5, 0.0, 1.0, "a coefficient", fit=Fit(0.1, 0.0, 1.0))
+    with pytest.raises(ValueError, match="log scale"):
+        Effect("x", "s", "p", (log_at_zero,), hook="rod_cap_leak_flow", kernel=kernel)
     eff = Effect("throwaway_leak", "s", "p", (prm,), hook="rod_cap_leak_flow", kernel=kernel)
     with registered(eff):
         assert "throwaway_leak" in list_effects()

@@ -150,9 +150,14 @@ class Effect:
         for p in self.parameters:
             if not p.lower <= p.default <= p.upper:
                 raise ValueError(f"effect {self.name}: default of {p.name} outside its bounds")
-            if p.fit is not None and not (max(p.fit.lower, p.lower) <= p.fit.start
-                                          <= min(p.fit.upper, p.upper)):
+            if p.fit is None:
+                continue
+            lo, hi = max(p.fit.lower, p.lower), min(p.fit.upper, p.upper)
+            if not lo <= p.fit.start <= hi or not all(lo <= s <= hi for s in p.fit.starts):
                 raise ValueError(f"effect {self.name}: fit start of {p.name} outside its fit bounds")
+            if p.fit.log and lo <= 0.0:
+                raise ValueError(f"effect {self.name}: {p.name} is fitted on a log scale, so its fit bounds "
+                                 f"must be positive (lower {lo:g})")
 
     @property
     def is_term(self) -> bool:
