@@ -202,3 +202,45 @@ def test_the_transient_fit_recovers_the_preload_from_the_declared_candidate(spri
     assert res.success, res.message
     assert sd is not None and 0 < sd < 0.1 * truth
     assert abs(got - truth) <= 3 * sd, (got, sd)
+
+
+EDITED = '''"""A throw-away effect whose constant force is a module constant (edited between runs)."""
+
+from hafo_id._jit import kernel
+from hafo_id.effects import Effect, EffectParameter, register
+
+FORCE_N = {force!r}
+
+
+@kernel
+def force(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p, b):
+    return -FORCE_N * p[b], 0.0, 0.0, 0.0, 0.0
+
+
+EFFECT = register(Effect("edited_force", "constant force (test)", __doc__, (
+    EffectParameter("scale", "1", 1.0, 0.0, 2.0, "scale", off=0.0),), hook="piston_force", kernel=force))
+'''
+
+RUN = '''import sys
+sys.path.insert(0, {folder!r})
+import edited_effect  # noqa: F401
+from hafo_id.circuit import LiftExperiment
+from hafo_id.circuit.simulation import simulate
+from hafo_id.parameters import load_parameters
+r = simulate(load_parameters(), LiftExperiment.from_rpm(2000, 467.0, duration_s=1.0), {{"edited_force": {{}}}})
+print(r["friction_force_N"][-1])
+'''
+
+
+@pytest.mark.slow
+def test_an_edited_effect_is_recompiled_in_the_next_process_not_run_stale(tmp_path):
+    """Across processes (the on-disk cache): the kernel's text is unchanged, only a
+    constant of its file is edited; the second process must simulate the new force."""
+    import subprocess
+
+    for force_N in (10.0, 30.0):
+        (tmp_path / "edited_effect.py").write_text(EDITED.format(force=force_N))
+        proc = subprocess.run([sys.executable, "-c", RUN.format(folder=str(tmp_path))], capture_output=True,
+                              text=True, timeout=600)
+        assert proc.returncode == 0, proc.stderr
+        assert float(proc.stdout.split()[-1]) == pytest.approx(force_N, rel=1e-12)
