@@ -375,11 +375,11 @@ def plot_features(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis: dict):
                 sub = f[f["model"] == model]
                 if sub.empty or col not in sub:
                     continue
-                x = sub[xcol].to_numpy(float) + dx * span
-                y = sub[col].to_numpy(float) * k
                 # one point per run: the model fitted on the selection runs (the
                 # cross-validated rows, split "validation", are the diagnosis's own score)
                 sub = sub[sub["split"] != "validation"] if (sub["split"] == "test").any() else sub
+                x = sub[xcol].to_numpy(float) + dx * span
+                y = sub[col].to_numpy(float) * k
                 held = sub["split"].isin(HELD_OUT).to_numpy()
                 ax.plot(x[~held], y[~held], linestyle="none", marker="o", color=color,
                         label=f"{model} (training runs)")
