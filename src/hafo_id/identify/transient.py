@@ -116,6 +116,12 @@ BASELINE_FREE = (
 )
 
 
+#: the directly measured lift-test channels ``RunData.measured`` keeps (SI columns, and
+#: the transducers' voltages: a reading on the DAQ's rail is censored)
+MEASURED_CHANNELS = ("position_m", "pressure_rod_Pa", "pressure_cap_Pa", "current_A",
+                     "motor_speed_rad_s", "position_V", "pressure_V", "pressure_cap_V")
+
+
 @dataclass
 class RunData:
     """One lift run prepared for fitting: experiment, measured instants and signals."""
@@ -134,6 +140,10 @@ class RunData:
     #: every measured instant of the run (the differentiator sees the whole record,
     #: as at ingestion, so that the window's edge is treated alike in both)
     t_full_s: np.ndarray | None = None
+    #: the directly measured channels at every instant of ``t_full_s`` (SI columns of
+    #: ``MEASURED_CHANNELS`` the record has), for the residual tests of
+    #: ``hafo_id.diagnose.residual_tests``
+    measured: dict[str, np.ndarray] = field(default_factory=dict)
     # ---- the optional outputs (issue #14 item 1; ``prepare_runs``): absent -> as before
     #: measured drive supply current at ``t_s`` [A] and its uncertainty per sample
     #: (noise, calibration accuracy, the current output's model error; ``current_sigma``)
@@ -212,7 +222,8 @@ def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25,
             out.append(RunData(ds.id, run.name, exp, t[keep], f["velocity_m_s"].to_numpy(float)[keep],
                                f["pressure_rod_Pa"].to_numpy(float)[keep],
                                float(m["speed_command_rad_s"]) * 30 / math.pi, float(m["load_N"]),
-                               velocity_window_s, sigma_x, t))
+                               velocity_window_s, sigma_x, t,
+                               {c: f[c].to_numpy(float) for c in MEASURED_CHANNELS if c in f}))
             _optional_channels(out[-1], ds, f, keep, current_output)
     if not out:
         raise IdentificationError("no lift runs to fit")
