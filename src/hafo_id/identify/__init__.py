@@ -4,6 +4,13 @@
 ``(document, points)``: the JSON document of ``identified/<stage>.json`` and the
 per-plateau table.  A dataset that cannot support a stage raises
 ``IdentificationError``.
+
+Every stage, and the transient fit of the diagnosis, writes its fit in one dialect
+(docs/outputs.md, "The fit block and parameter entries"), through the helpers here:
+:func:`fit_block` (the ``fit`` block: ``n_data``, ``n_varys``, ``correlations`` keyed
+by :func:`correlation_key`, ``on_bound``), :func:`param_entry` (``value``, ``stderr``,
+``unit``, ``interval95``), :func:`bound_flag` (the flag's one wording) and
+:func:`lmfit_name` (model key -> lmfit parameter name).
 """
 
 
