@@ -117,7 +117,8 @@ def populate(root: Path, with_transient: bool = True, with_diagnosis: bool = Tru
             "friction_viscous": {"value": 2.31e-6, "stderr": 4.2e-7, "unit": "N m s/rad"},
             "current_limit": {"value": 3.01, "stderr": None, "unit": "A"},
         },
-        "fit": {**fit, "correlations": {"resistance~friction_viscous": -0.934},
+        "fit": {**fit, "correlations": {"resistance~friction_viscous": -0.934,
+                                "resistance~current_limit": 0.04},
                 "on_bound": {"current_limit": "upper"}},
         "provenance": {**PROV, "raw_sha256": hashes["dyno-example"]},
         "flags": ["current_limit on its upper bound (3.01 A)"],
@@ -315,6 +316,7 @@ def test_fit_table_in_the_manner_of_lmfit(built):
     assert "datapoints(n_data)42" in text and "effectivedatapoints(n_eff)—" in text
     # the fit block's correlations, keyed "a~b" (hafo_id.identify.correlation_key)
     assert f"resistance–friction_viscous{fmt_text(fmt(-0.934))}" in text
+    assert "resistance–current_limit" not in text  # below 0.1, as lmfit's report leaves it out
 
 
 @pytest.mark.slow

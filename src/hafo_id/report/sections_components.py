@@ -72,13 +72,19 @@ def _rel_error(value: Any, stderr: Any) -> float | None:
     return 100.0 * abs(e / v)
 
 
+#: correlations smaller in magnitude are not listed (lmfit's fit report: ``min_correl``)
+MIN_CORRELATION = 0.1
+
+
 def _correlations(doc: dict) -> list[tuple[str, str, float]]:
     """Correlations between fitted parameters: the fit block's ``correlations``
-    (``{"a~b": c}``, :func:`hafo_id.identify.correlation_key`), largest first."""
+    (``{"a~b": c}``, :func:`hafo_id.identify.correlation_key`) of magnitude at least
+    ``MIN_CORRELATION``, largest first."""
     from hafo_id.identify import split_correlation_key
 
     raw = (doc.get("fit") or {}).get("correlations") or {}
-    out = [(*split_correlation_key(str(k)), float(v)) for k, v in raw.items() if _float(v) is not None]
+    out = [(*split_correlation_key(str(k)), float(v)) for k, v in raw.items()
+           if _float(v) is not None and abs(float(v)) >= MIN_CORRELATION]
     return sorted(out, key=lambda r: -abs(r[2]))
 
 
@@ -241,7 +247,9 @@ def _stage_section(res: Results, name: str, doc: dict | None, ds_filter: str | N
     base["correlations_table"] = ({
         "header": ["parameters", "correlation"],
         "rows": [[f"{a} – {b}", _n(c)] for a, b, c in corr], "align": ["left", "right"],
-        "caption": "Correlations between fitted parameters that the stage recorded."} if corr else None)
+        "caption": "Correlations between fitted parameters that the stage recorded (as in lmfit's "
+                   f"fit report, those smaller than {MIN_CORRELATION:g} in magnitude are not "
+                   "listed)."} if corr else None)
     base["tables"] = _stage_tables(res, name, ds_filter)
     figs, missing = _figures_for(name, stems, ds_filter, known_ids, build_dir)
     base["figures"], base["figures_not_embedded"] = figs, missing
