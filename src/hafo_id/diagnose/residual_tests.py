@@ -545,3 +545,19 @@ def residual_tests(spec, runs, n_jobs: int = 2, counter=None, alpha: float = ALP
                          for (ds, ch), m in models.items()},
         "tests": tests,
     }
+
+
+def residual_block(spec, runs, n_jobs: int = 2, counter=None, alpha: float = ALPHA) -> dict:
+    """The residual tests' entries of a ``diagnosis.json`` residual block:
+    ``whiteness_p``, ``cross_correlation_p``, ``structure_remains``, ``rejected`` and
+    the whole of :func:`residual_tests` as ``prewhitened``.  Runs without their
+    measured channels (synthetic ``RunData``) give ``None`` entries and the reason,
+    never a p-value made up."""
+    try:
+        block = residual_tests(spec, runs, n_jobs, counter, alpha)
+    except IdentificationError as exc:
+        return {"whiteness_p": None, "cross_correlation_p": None, "structure_remains": None,
+                "rejected": [], "prewhitened": {"error": str(exc)}}
+    return {"whiteness_p": block["whiteness_p"], "cross_correlation_p": block["cross_correlation_p"],
+            "structure_remains": block["structure_remains"], "rejected": block["rejected"],
+            "prewhitened": block}

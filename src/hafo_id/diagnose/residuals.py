@@ -1,8 +1,14 @@
 """Residual analysis of a fitted transient model.
 
-* Whiteness: the normalised autocorrelation of each run's residual against its
-  99 % band ``±2.58/sqrt(N)``, and the Ljung-Box portmanteau test (20 lags) pooled
-  over runs (Fisher's method) as ``whiteness_p``.
+* Whiteness, described: the normalised autocorrelation of each run's output-error
+  residual (velocity and rod pressure) against the 99 % band ``±2.58/sqrt(N)`` of a
+  white sequence, averaged (``acf_mean``, ``fraction_outside_band``: for the
+  figures).  No test on it: the velocity is a Savitzky-Golay derivative and the
+  pressure noise is coloured, so this residual is not white even for the exact model
+  (a Ljung-Box test on it rejected every model).  The tests, with a measured size,
+  are :mod:`hafo_id.diagnose.residual_tests` (prewhitened measured channels, per
+  phase, Holm-controlled); :func:`describe` says "structure remains" only when they
+  reject.
 * Cross-correlation of the residuals with the inputs (commanded speed, load: per
   run, as residual *features* against the run's settings) and with the states
   (velocity, its sign, pressure, its rate of change: pooled over samples).
@@ -31,18 +37,11 @@ def acf(x: np.ndarray, max_lag: int) -> np.ndarray:
     return np.array([1.0] + [float(x[:-k] @ x[k:]) / den for k in range(1, max_lag + 1)])
 
 
-def ljung_box_p(x: np.ndarray, lags: int = 20) -> float:
-    n = x.size
-    r = acf(x, lags)[1:]
-    from scipy import stats  # lazy: figure jobs import acf() without needing scipy.stats
-
-    q = n * (n + 2) * float(np.sum(r**2 / (n - np.arange(1, lags + 1))))
-    return float(stats.chi2.sf(q, lags))
-
-
 def whiteness(residuals: list[np.ndarray], lags: int = 20) -> dict:
-    """Pooled whiteness of per-run residual sequences."""
-    ps, outside, total = [], 0, 0
+    """Mean normalised autocorrelation of per-run output-error residual sequences and
+    the fraction of lags outside the 99 % band (descriptive: see the module's note;
+    the whiteness *test* is :func:`hafo_id.diagnose.residual_tests.residual_tests`)."""
+    outside, total = 0, 0
     acfs = []
     for r in residuals:
         if r.size <= lags + 5:
@@ -51,16 +50,11 @@ def whiteness(residuals: list[np.ndarray], lags: int = 20) -> dict:
         band = BAND_Z / math.sqrt(r.size)
         outside += int(np.sum(np.abs(a[1:]) > band))
         total += lags
-        ps.append(max(ljung_box_p(r, lags), 1e-300))
         acfs.append(a)
-    if not ps:
-        return {"whiteness_p": None, "fraction_outside_band": None, "acf_mean": []}
-    from scipy import stats
-
-    chi = -2.0 * float(np.sum(np.log(ps)))
-    p = float(stats.chi2.sf(chi, 2 * len(ps)))
-    return {"whiteness_p": p, "fraction_outside_band": outside / total,
-            "acf_mean": np.mean(acfs, axis=0).tolist(), "band_z": BAND_Z}
+    if not acfs:
+        return {"fraction_outside_band": None, "acf_mean": []}
+    return {"fraction_outside_band": outside / total, "acf_mean": np.mean(acfs, axis=0).tolist(),
+            "band_z": BAND_Z}
 
 
 def _corr(a, b) -> float:
@@ -121,7 +115,12 @@ def signatures(runs, sims, metrics: list[dict]) -> dict:
 
 
 def describe(sig: dict, white: dict) -> str:
-    """Words for what a residual looks like (for the report and diagnosis.json)."""
+    """Words for what a residual looks like (for the report and diagnosis.json).
+
+    ``white``: the residual tests' entries (``structure_remains``, ``rejected``,
+    ``whiteness_p``, ``cross_correlation_p`` of
+    :func:`hafo_id.diagnose.residual_tests.residual_block`); "structure remains" is
+    said only when a Holm-controlled test rejects."""
     parts = []
     d = sig.get("detail", {})
     words = {"velocity_ss_error_rel": "steady velocity error (model - record, relative)",
@@ -133,10 +132,17 @@ def describe(sig: dict, white: dict) -> str:
             if c is not None and abs(c) >= 0.6:
                 trend = "grows" if c > 0 else "falls"
                 parts.append(f"the {label} {trend} with {setting} (r = {c:+.2f})")
-    if white.get("whiteness_p") is not None:
-        if white["whiteness_p"] < 0.01:
-            parts.append(f"the residual is not white ({100 * white['fraction_outside_band']:.0f} % of "
-                         "autocorrelation lags outside the 99 % band): structure remains")
+    if white.get("structure_remains") is not None:
+        if white["structure_remains"]:
+            rejected = white.get("rejected") or []
+            kinds = sorted({r.split("/")[1] + " " + r.split("/")[2] for r in rejected})
+            p_values = [f"{name} p = {white[key]:.2g}" for name, key in
+                        (("whiteness", "whiteness_p"), ("input cross-correlation", "cross_correlation_p"))
+                        if white.get(key) is not None and white[key] < 0.05]
+            parts.append(f"structure remains: {len(rejected)} of the prewhitened residual tests reject "
+                         f"after Holm's correction ({', '.join(kinds[:6])}"
+                         f"{', ...' if len(kinds) > 6 else ''}; family-wise {'; '.join(p_values)})")
         else:
-            parts.append("the residual is consistent with white noise")
+            parts.append("the prewhitened residuals of the measured channels are consistent with the "
+                         "instruments' noise (no test rejects after Holm's correction)")
     return "; ".join(parts) if parts else "no pattern against load or speed"

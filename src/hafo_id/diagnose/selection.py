@@ -57,6 +57,7 @@ from hafo_id.diagnose.candidates import (
     excluded_by,
     fixed_parameters,
 )
+from hafo_id.diagnose.residual_tests import residual_block
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
 from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError
@@ -624,9 +625,11 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         floor_runs = None
     floor = ({k: float(np.mean([floors[r.name][k] for r in floor_runs])) for k in keys} if floor_runs
              else dict(floor_cv))
-    white_base = whiteness(_residuals(base_sims, everything))
+    white_base = {**whiteness(_residuals(base_sims, everything)),
+                  **residual_block(baseline_fit.spec, everything, s.n_jobs, counter)}
     sig_base = signatures(everything, base_sims, base_rows)
-    white_final = whiteness(_residuals(final_sims, everything))
+    white_final = {**whiteness(_residuals(final_sims, everything)),
+                   **residual_block(current.spec, everything, s.n_jobs, counter)}
     sig_final = signatures(everything, final_sims, final_rows)
     ratio = {k: (final_report[k] / floor[k]) if floor[k] > 0 and final_report[k] is not None else None
              for k in floor}
@@ -669,6 +672,9 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                      "parameters": baseline_fit.parameters_doc(), "fit": baseline_fit.fit_doc(),
                      "flags": baseline_fit.flags},
         "residual_tests": {"whiteness_p": white_base["whiteness_p"],
+                           "cross_correlation_p": white_base["cross_correlation_p"],
+                           "structure_remains": white_base["structure_remains"],
+                           "prewhitened": white_base["prewhitened"],
                            "fraction_outside_band": white_base["fraction_outside_band"],
                            "acf_mean": white_base["acf_mean"],
                            "signatures": {k: v for k, v in sig_base.items() if k != "detail"},
@@ -691,6 +697,9 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         "unexplained": {"remaining": remaining,
                         "closest_candidate": closest,
                         "whiteness_p": white_final["whiteness_p"],
+                        "cross_correlation_p": white_final["cross_correlation_p"],
+                        "structure_remains": white_final["structure_remains"],
+                        "prewhitened": white_final["prewhitened"],
                         "fraction_outside_band": white_final["fraction_outside_band"],
                         "signatures": {k: v for k, v in sig_final.items() if k != "detail"},
                         "description": (describe(sig_final, white_final) + _closest_words(closest)
