@@ -109,3 +109,37 @@ def test_drive_fit_names_a_current_limit_only_where_the_plant_has_one():
     rec, runs = _drive_runs(free, seed=3)
     assert rec.truth["registry_terms"]["drive_current_limit"]["status"] == "absent"
     assert identify_drive(params, runs)["selected"] == []
+
+
+def test_the_model_driven_by_its_own_speed_gives_its_own_hydraulics():
+    """Limit case: the hydraulic model driven by the speed its own drive produced (a
+    table at 1 kHz) reproduces that simulation's pressures and stroke, and the shaft's
+    torque balance gives back the drive's current (eq. 2.12 holds exactly)."""
+    from hafo_id.circuit import LiftExperiment, simulate
+    from hafo_id.parameters import load_parameters
+
+    params = load_parameters("prototype")
+    lift = LiftExperiment.from_test_point(1400, 80, duration_s=3.0, command_start_s=0.5)
+    ref = simulate(params, lift)
+    fine = simulate(params, lift.replace(sample_rate_Hz=1000.0))
+    after = fine.time_s >= 0.5
+    table = make_table(0.5, 1e-3, fine["motor_speed_rad_s"][after], fine.derivatives()[after, 1])
+    res = simulate(params, lift.replace(speed_input=table))
+    for name in ("pressure_rod_Pa", "pressure_cap_Pa", "position_m", "motor_speed_rad_s"):
+        assert np.max(np.abs(res[name] - ref[name])) < 1e-4 * np.max(np.abs(ref[name])), name
+    assert np.max(np.abs(res["drive_current_A"] - ref["motor_current_A"])) < 1e-3
+    # the drive's own states are held in input mode
+    assert np.all(res["motor_current_A"] == 0.0) and np.all(res["controller_integrator_V"] == 0.0)
+    # a batch mixes runs with and without a table
+    from hafo_id.circuit.simulation import simulate_batch
+
+    both = simulate_batch([params, params], [lift, lift.replace(speed_input=table)])
+    assert np.allclose(both[1]["pressure_rod_Pa"], res["pressure_rod_Pa"], rtol=1e-9, atol=1e-3)
+    assert np.allclose(both[0]["pressure_rod_Pa"], ref["pressure_rod_Pa"], rtol=1e-9, atol=1e-3)
+
+
+def test_a_bad_speed_table_is_refused():
+    from hafo_id.circuit import LiftExperiment
+
+    with pytest.raises(ValueError, match="recorded-input table"):
+        LiftExperiment.from_test_point(800, 55, speed_input=np.array([0.5, 0.01, 4.0, 1.0]))

@@ -10,7 +10,7 @@ lifts the weight.  The bench recorded rod pressure and position at 100 Hz.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass, replace
+from dataclasses import dataclass, field, replace
 
 import numpy as np
 
@@ -29,6 +29,10 @@ class LiftExperiment:
     ``fluid_viscosity_m2_s``: the oil's kinematic viscosity during this run (from its
     recorded temperature, ``components.fluid.viscosity_at_temperature_m2_s``); ``None``
     keeps the parameter set's ``fluid_viscosity_m2_s``.
+    ``speed_input``: the recorded pump speed as the model's input, a table of
+    :mod:`hafo_id.circuit.recorded_input` (:meth:`hafo_id.identify.speed_input.SpeedInput.table`);
+    the drive's model (PI loop, current limit, eqs 2.11-2.12) is then not integrated and
+    the pump turns at the recorded speed.  ``None``: the drive follows the command.
     """
 
     speed_command_rad_s: float
@@ -39,6 +43,7 @@ class LiftExperiment:
     command_ramp_rate_rad_s2: float | None = None
     cap_relief: str = "check_valve"
     fluid_viscosity_m2_s: float | None = None
+    speed_input: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("speed_command_rad_s", "load_N", "command_start_s", "duration_s", "sample_rate_Hz"):
@@ -59,6 +64,16 @@ class LiftExperiment:
                              f"got {self.fluid_viscosity_m2_s!r}")
         if self.cap_relief not in CAP_RELIEFS:
             raise ValueError(f"LiftExperiment.cap_relief must be one of {CAP_RELIEFS}")
+        if self.speed_input is not None:
+            tab = np.asarray(self.speed_input, dtype=float)
+            from hafo_id.circuit.recorded_input import TABLE_HEADER
+
+            if tab.ndim != 1 or tab.size < TABLE_HEADER or tab.size != TABLE_HEADER + 2 * int(tab[2]):
+                raise ValueError("LiftExperiment.speed_input must be a recorded-input table "
+                                 "[t_first, dt, n, values..., slopes...]")
+            if not np.all(np.isfinite(tab)):
+                raise ValueError("LiftExperiment.speed_input holds non-finite values")
+            object.__setattr__(self, "speed_input", tab)
 
     @classmethod
     def from_rpm(cls, speed_command_rpm: float, load_N: float, **kw) -> LiftExperiment:

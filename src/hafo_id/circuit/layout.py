@@ -99,6 +99,10 @@ BASE_SLOTS = (
     "command_start_s",
     "command_ramp_rate_rad_s2",
     "duration_s",
+    # the recorded pump speed as the input (LiftExperiment.speed_input): off, and the
+    # index of its table (appended after the last slot)
+    ("speed_input_on", 0.0),
+    ("speed_input_table_index", 0.0),
 )
 SLOTS = tuple(s if isinstance(s, str) else s[0] for s in BASE_SLOTS)
 #: the thesis's value of each slot an effect re-parameterises
@@ -153,6 +157,9 @@ AUX_NAMES = (
     "power_friction_W",
     "power_end_stop_W",
     "power_load_W",
+    # the motor current the drive delivers: the state i, or with the recorded speed as
+    # the input the current the shaft's torque balance requires (eq. 2.12 solved for i)
+    "drive_current_A",
 )
 N_AUX = len(AUX_NAMES)
 for _k, _name in enumerate(AUX_NAMES):

@@ -86,8 +86,13 @@ def pack(params: Parameters, experiment: LiftExperiment, effects: EffectsSpec = 
         missing = sorted(index.keys() - s.keys())
         extra = sorted(s.keys() - index.keys())
         raise RuntimeError(f"parameter vector layout mismatch: missing {missing}, unexpected {extra}")
+    if experiment.speed_input is not None:  # the recorded speed drives the pump
+        s["speed_input_on"] = 1.0
+        s["speed_input_table_index"] = float(layout.n_params)
     vec = np.empty(layout.n_params)
     vec[[index[k] for k in s]] = list(s.values())
+    if experiment.speed_input is not None:
+        vec = np.concatenate([vec, experiment.speed_input])
     return vec
 
 
@@ -101,10 +106,24 @@ def initial_state(pvec: np.ndarray) -> np.ndarray:
     return y
 
 
+def check_vector(pvec: np.ndarray, layout: L.ModelLayout) -> None:
+    """Raise unless ``pvec`` has ``layout``'s slots (and, with the recorded speed as the
+    input, its table after them)."""
+    n = layout.n_params
+    ok = pvec.ndim == 1 and pvec.shape[0] >= n
+    if ok and pvec[L.P_SPEED_INPUT_ON] != 0.0:
+        ok = int(pvec[L.P_SPEED_INPUT_TABLE_INDEX]) == n and pvec.shape[0] == n + 3 + 2 * int(pvec[n + 2])
+    elif ok:
+        ok = pvec.shape[0] == n
+    if not ok:
+        raise ValueError(f"a parameter vector of {pvec.shape} does not have the layout's {n} slots "
+                         "(packed before an effect was registered or unregistered?)")
+
+
 def slot_values(pvec: np.ndarray, layout: L.ModelLayout | None = None) -> dict[str, float]:
     """Name -> value of a packed vector (for error messages and reports)."""
     layout = layout or current_layout()
-    if pvec.shape != (layout.n_params,):
+    if pvec.ndim != 1 or pvec.shape[0] < layout.n_params:
         raise ValueError(f"a parameter vector of {pvec.shape} does not have the layout's {layout.n_params} slots "
                          "(packed before an effect was registered or unregistered?)")
     return {n: float(pvec[i]) for i, n in enumerate(layout.slots)}

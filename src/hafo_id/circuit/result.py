@@ -57,9 +57,9 @@ class SimulationResult:
             self._dy = np.empty((n, L.N_STATES))
             breaks = np.asarray(self.experiment.breakpoints_s(), dtype=float)
             c = circuit() if self.layout is None else circuit_for(self.layout)
-            if self.pvec.shape != (c.layout.n_params,):
-                raise ValueError(f"parameter vector of shape {self.pvec.shape}; the circuit's layout has "
-                                 f"{c.layout.n_params} slots")
+            from hafo_id.circuit.packing import check_vector
+
+            check_vector(self.pvec, c.layout)
             c.derived_signals(self.time_s, np.ascontiguousarray(self.states), self.pvec, breaks,
                               table[:, 1 + L.N_STATES:], self._dy)
             self._table = table

@@ -46,6 +46,7 @@ from hafo_id.circuit.layout import (
     A_BULK_MODULUS_CAP_PA,
     A_BULK_MODULUS_ROD_PA,
     A_CONTROLLER_OUTPUT_V,
+    A_DRIVE_CURRENT_A,
     A_END_STOP_FORCE_N,
     A_FLOW_CHECK_CAP_M3_S,
     A_FLOW_CHECK_ROD_M3_S,
@@ -143,6 +144,8 @@ from hafo_id.circuit.layout import (
     P_PUMP_MECHANICAL_EFFICIENCY,
     P_PUMP_SPEED_LOSS_FRACTION,
     P_SPEED_COMMAND_RAD_S,
+    P_SPEED_INPUT_ON,
+    P_SPEED_INPUT_TABLE_INDEX,
     P_SUPPLY_VOLTAGE_V,
     P_TANK_CONNECTION_AREA_M2,
     P_TANK_PRESSURE_PA,
@@ -150,6 +153,7 @@ from hafo_id.circuit.layout import (
     P_VALVE_SMOOTHING,
     ModelLayout,
 )
+from hafo_id.circuit.recorded_input import table_input
 from hafo_id.components.cylinder import (
     chamber_volumes_m3,
     end_stop_force_N,
@@ -312,10 +316,10 @@ class Circuit:
     layout : ModelLayout
         Its parameter vector's layout.
     evaluate : numba dispatcher
-        ``evaluate(t, t_region, y, p, dy, jac, aux) -> (df_i/dt, df_z/dt)``: ``dy = f(t, y; p)``,
+        ``evaluate(t, t_region, y, p, dy, jac, aux) -> (df_i/dt, df_w/dt, df_z/dt)``: ``dy = f(t, y; p)``,
         ``jac = df/dy`` unless ``jac`` is None, derived signals into ``aux`` unless
-        ``aux`` is None; returns the non-zero components of ``df/dt`` (current and
-        integrator, through the command only).
+        ``aux`` is None; returns the non-zero components of ``df/dt``: current and
+        integrator through the command, or the speed through the recorded speed input.
     lift_rhs, lift_jacobian : numba dispatchers
         ``evaluate`` in the integrator's protocol (``fun``, ``jac`` of
         :func:`hafo_id.solvers.make_rodas4`).
@@ -354,7 +358,8 @@ def make_circuit(layout: ModelLayout) -> Circuit:
         """Right-hand side ``dy = f(t, y; p)``; ``jac`` = df/dy unless ``jac`` is None;
         derived signals into ``aux`` unless ``aux`` is None (numba compiles a version per
         combination and prunes the unused branches).  Returns the non-zero components of
-        df/dt (current and integrator; through the command only)."""
+        df/dt (current and integrator through the command; the speed through the
+        recorded speed input)."""
         i = y[0]
         w = y[1]
         z = y[2]
@@ -381,6 +386,15 @@ def make_circuit(layout: ModelLayout) -> Circuit:
         jm = p[P_MOTOR_INERTIA_KG_M2]
         dy[0] = current_rate_A_s(volt, w, i, res, ind, kb)
         dy[2] = integrator_rate_V_s(e, u, volt, ki, kaw)
+        # the recorded speed as the input (LiftExperiment.speed_input): the pump turns at
+        # the tabulated speed; the drive's states are held and not integrated
+        speed_in = p[P_SPEED_INPUT_ON] != 0.0
+        ws_rate = 0.0
+        ws_curv = 0.0
+        if speed_in:
+            _ws, ws_rate, ws_curv = table_input(t, p, int(p[P_SPEED_INPUT_TABLE_INDEX]))
+            dy[0] = 0.0
+            dy[2] = 0.0
 
         # ---- pump and pipe (pump.py, pipe.py)
         q, dq_dw, dq_dpr, dq_dpc, drop, ddrop = solve_pump_pipe(w, pr, pc, p)
@@ -390,6 +404,13 @@ def make_circuit(layout: ModelLayout) -> Circuit:
         tp = pump_torque_Nm(dp_pump, dpp, eta)
         tf, dtf = friction_torque_Nm(w, p[P_MOTOR_FRICTION_TORQUE_NM], p[P_MOTOR_FRICTION_SPEED_SCALE_RAD_S])
         dy[1] = speed_rate_rad_s2(i, tf, tp, kt, jm)
+        i_drive = i
+        if speed_in:
+            dy[1] = ws_rate
+            # the current the shaft needs (eq. 2.12 solved for i) and the terminal voltage
+            # that drives it (eq. 2.11, L di/dt neglected beside R i at the record's rate)
+            i_drive = (jm * ws_rate + tf + tp) / kt
+            volt = res * i_drive + kb * w
 
         # ---- cylinder leakage (cylinder.py eq. 2.21; hooks rod_cap_leak_area, rod_cap_leak_flow)
         rho = p[P_FLUID_DENSITY_KG_M3]
@@ -450,9 +471,14 @@ def make_circuit(layout: ModelLayout) -> Circuit:
         dy[5] = v
         dy[6] = piston_acceleration_m_s2(fh, fl, dmp, v, fs + fe, m)
 
-        # ---- df/dt (only the command depends on time explicitly)
+        # ---- df/dt (only the command and the recorded speed depend on time explicitly)
         dfdt_i = dv_du * kp * wc_rate / ind
         dfdt_z = (ki + kaw * (dv_du * kp - kp)) * wc_rate
+        dfdt_w = 0.0
+        if speed_in:
+            dfdt_i = 0.0
+            dfdt_z = 0.0
+            dfdt_w = ws_curv
 
         if jac is not None:
             for r in range(7):
@@ -472,6 +498,10 @@ def make_circuit(layout: ModelLayout) -> Circuit:
             jac[2, 0] = kaw * dv_di
             jac[2, 1] = -ki + kaw * (dv_dw + kp)
             jac[2, 2] = kaw * (dv_du - 1.0)
+            if speed_in:  # the drive's rows: given speed, held current and integrator
+                for r in range(3):
+                    for c in range(7):
+                        jac[r, c] = 0.0
             gr = er / vr
             jac[3, 1] = gr * dq_dw
             jac[3, 3] = gr * (dq_dpr - dql_dpr) + der / vr * qnet_r
@@ -494,8 +524,8 @@ def make_circuit(layout: ModelLayout) -> Circuit:
             aux[A_MOTOR_SPEED_COMMAND_RAD_S] = wc
             aux[A_CONTROLLER_OUTPUT_V] = u
             aux[A_MOTOR_VOLTAGE_V] = volt
-            aux[A_SUPPLY_CURRENT_A] = supply_current_A(volt, i, vs)
-            aux[A_MOTOR_TORQUE_NM] = kt * i
+            aux[A_SUPPLY_CURRENT_A] = supply_current_A(volt, i_drive, vs)
+            aux[A_MOTOR_TORQUE_NM] = kt * i_drive
             aux[A_MOTOR_FRICTION_TORQUE_NM] = tf
             aux[A_PUMP_TORQUE_NM] = tp
             aux[A_PUMP_FLOW_M3_S] = q
@@ -516,10 +546,10 @@ def make_circuit(layout: ModelLayout) -> Circuit:
             aux[A_FLOW_COMPRESSION_CAP_M3_S] = qnet_c
             aux[A_ACCELERATION_M_S2] = dy[6]
             # power flow: electrical in = sum of the terms below (energy balance)
-            aux[A_POWER_ELECTRICAL_W] = electrical_power_W(volt, i)
-            aux[A_POWER_MOTOR_COPPER_W] = res * i * i
-            aux[A_POWER_MOTOR_INDUCTANCE_W] = ind * i * dy[0]
-            aux[A_POWER_MOTOR_CONVERSION_W] = (kb - kt) * i * w
+            aux[A_POWER_ELECTRICAL_W] = electrical_power_W(volt, i_drive)
+            aux[A_POWER_MOTOR_COPPER_W] = res * i_drive * i_drive
+            aux[A_POWER_MOTOR_INDUCTANCE_W] = ind * i_drive * dy[0]
+            aux[A_POWER_MOTOR_CONVERSION_W] = (kb - kt) * i_drive * w
             aux[A_POWER_MOTOR_KINETIC_W] = jm * w * dy[1]
             aux[A_POWER_MOTOR_FRICTION_W] = tf * w
             aux[A_POWER_PUMP_SHAFT_W] = tp * w
@@ -536,7 +566,8 @@ def make_circuit(layout: ModelLayout) -> Circuit:
             aux[A_POWER_FRICTION_W] = -fe * v
             aux[A_POWER_END_STOP_W] = -fs * v
             aux[A_POWER_LOAD_W] = fl * v
-        return dfdt_i, dfdt_z
+            aux[A_DRIVE_CURRENT_A] = i_drive
+        return dfdt_i, dfdt_w, dfdt_z
 
     evaluate = closure_kernel(evaluate)
 
@@ -546,10 +577,11 @@ def make_circuit(layout: ModelLayout) -> Circuit:
 
     def lift_jacobian(t, t_seg, y, p, dy, dfdy, dfdt):
         """``f``, ``df/dy`` and ``df/dt`` in one evaluation (the integrator's ``jac``)."""
-        dfi, dfz = evaluate(t, t_seg, y, p, dy, dfdy, None)
+        dfi, dfw, dfz = evaluate(t, t_seg, y, p, dy, dfdy, None)
         for c in range(dfdt.shape[0]):
             dfdt[c] = 0.0
         dfdt[0] = dfi
+        dfdt[1] = dfw
         dfdt[2] = dfz
 
     def derived_signals(t_eval, states, p, breaks, out_aux, out_dy):
@@ -595,19 +627,19 @@ def evaluate(t, t_region, y, p, dy, jac=None, aux=None):
     Returns
     -------
     tuple of float
-        The non-zero components of ``df/dt`` (current, integrator).
+        The components of ``df/dt`` that can be non-zero (current, speed, integrator).
     """
     c = circuit()
-    if p.shape != (c.layout.n_params,):
-        raise ValueError(f"parameter vector of shape {p.shape}; the circuit's layout has {c.layout.n_params} "
-                         "slots (packed before an effect was registered or unregistered?)")
+    from hafo_id.circuit.packing import check_vector
+
+    check_vector(p, c.layout)
     return c.evaluate(t, t_region, y, p, dy, jac, aux)
 
 
 def derived_signals(t_eval, states, p, breaks, out_aux, out_dy) -> None:
     """The current circuit's ``derived_signals`` (see :class:`Circuit`)."""
     c = circuit()
-    if p.shape != (c.layout.n_params,):
-        raise ValueError(f"parameter vector of shape {p.shape}; the circuit's layout has {c.layout.n_params} "
-                         "slots (packed before an effect was registered or unregistered?)")
+    from hafo_id.circuit.packing import check_vector
+
+    check_vector(p, c.layout)
     c.derived_signals(t_eval, states, p, breaks, out_aux, out_dy)

@@ -181,7 +181,12 @@ def simulate_batch(params_list: Sequence[Parameters], experiments: LiftExperimen
         effs = [effects] * m
     if len(exps) != m or len(effs) != m:
         raise ValueError("experiments/effects must be one for all or one per parameter set")
-    P = np.stack([pack(p, e, f) for p, e, f in zip(params_list, exps, effs, strict=True)])
+    packed = [pack(p, e, f) for p, e, f in zip(params_list, exps, effs, strict=True)]
+    # vectors with a recorded-speed table are longer; pad to one width (the tail is unread)
+    width = max(v.size for v in packed)
+    P = np.zeros((m, width))
+    for j, v in enumerate(packed):
+        P[j, :v.size] = v
     Y0 = np.stack([initial_state(row) for row in P])
     times = [e.sample_times_s() for e in exps]
     nmax = max(t.size for t in times)
@@ -220,7 +225,7 @@ def simulate_batch(params_list: Sequence[Parameters], experiments: LiftExperimen
             continue
         stats = {"steps": int(INFO[j, 1]), "accepted": int(INFO[j, 2]), "rejected": int(INFO[j, 3]),
                  "rhs_evaluations": int(INFO[j, 4])}
-        results.append(SimulationResult(times[j], out.copy(), P[j].copy(), exps[j], params_list[j],
+        results.append(SimulationResult(times[j], out.copy(), packed[j], exps[j], params_list[j],
                                         resolve_effects(effs[j]), stats, "rodas4", layout))
     return results
 
