@@ -371,8 +371,11 @@ class FitResult:
         """``{key: flag}`` of the parameters on a bound, in the one wording
         (:func:`hafo_id.identify.bound_flag`; the same text is in ``flags``)."""
         fps = {fp.key: fp for fp in self.spec.free}
-        return {k: bound_flag(k, side, fps[k].lower if side == "lower" else fps[k].upper, fps[k].unit)
-                for k, side in self.on_bound.items()}
+        out = {}
+        for k, side in self.on_bound.items():
+            fp = fps[k]
+            out[k] = bound_flag(k, side, fp.lower if side == "lower" else fp.upper, fp.unit)
+        return out
 
     def parameters_doc(self) -> dict:
         """The parameter entries (:func:`hafo_id.identify.param_entry`) of the free
@@ -388,12 +391,13 @@ class FitResult:
         number of data ``n_eff``, the residuals' ``tau_int`` and ``elapsed_s``."""
         k = len(self.values)
         return fit_block(
-            "lmfit least_squares (trust region reflective) on scaled velocity and pressure residuals; "
-            "covariance scaled by the residuals' integrated autocorrelation time",
+            "lmfit least_squares (trust region reflective) on scaled velocity and pressure "
+            "residuals; covariance scaled by the residuals' integrated autocorrelation time",
             success=self.success, nfev=self.nfev, chisqr=self.chisqr,
             redchi=self.chisqr / max(self.n_data - k, 1), aic=self.aic, bic=self.bic,
             n_data=self.n_data, n_varys=k, message=self.message, correlations=self.correlations,
-            on_bound=self.on_bound, n_eff=self.n_eff, tau_int=self.tau_int, elapsed_s=self.elapsed_s)
+            on_bound=self.on_bound, n_eff=self.n_eff, tau_int=self.tau_int,
+            elapsed_s=self.elapsed_s)
 
 
 @dataclass
@@ -626,7 +630,8 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         if min(x - a, b - x) < 1e-6 * max(1.0, abs(b - a)):
             side = "lower" if x - a <= b - x else "upper"
             on_bound[fp.key] = side
-            flags.append(bound_flag(fp.key, side, fp.lower if side == "lower" else fp.upper, fp.unit))
+            bound = fp.lower if side == "lower" else fp.upper
+            flags.append(bound_flag(fp.key, side, bound, fp.unit))
         if fp.prior is not None:
             z = (fp.from_u(x) - fp.prior[0]) / fp.prior[1]
             if abs(z) > 3.0:
