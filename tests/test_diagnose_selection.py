@@ -183,3 +183,23 @@ def _baseline():
     free = (FreeParameter("cylinder_leak_area_m2", 1.5e-7, 1e-10, 2e-6, "m2"),
             FreeParameter("fluid_bulk_modulus_Pa", 0.7e9, 5e7, 2.5e9, "Pa"))
     return ModelSpec(load_parameters("prototype", {"cylinder_stroke_m": 0.0508}), {}, free)
+
+
+@pytest.mark.slow
+def test_the_gauss_newton_fold_step_agrees_with_refitting_each_fold():
+    """The default fold refit (one Gauss-Newton step from the fit on every selection
+    run) against least-squares refits of every fold, for a baseline that lacks the gas
+    in the records (so that the fold models do move): the held-out errors agree."""
+    from hafo_id.diagnose.selection import cross_validate, plan_split
+    from hafo_id.identify.transient import fit
+
+    runs = _simulated_grid()
+    plan = plan_split(runs)
+    res = fit(_baseline(), plan.selection, max_nfev=30)
+    one_step = cross_validate(res, plan.folds, plan.selection, 2)
+    refits = cross_validate(res, plan.folds, plan.selection, 2, fold_max_nfev=20,
+                            refit=lambda spec, on, n: fit(spec, on, n))
+    assert set(one_step["folds"]) == set(refits["folds"]) == {f.name for f in plan.folds}
+    for name, m in refits["folds"].items():
+        for key in ("velocity_nrmse", "pressure_nrmse"):
+            assert one_step["folds"][name][key] == pytest.approx(m[key], rel=0.15), (name, key)

@@ -547,7 +547,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
             say(f"step {len(steps) + 1}: candidate {name}")
             fits, errors = [], []
             for start in _best_start(_extend(current.spec, name, current.values, train).with_priors(priors),
-                                     candidate_starts(name), train, current.prior_weight, s.n_jobs, counter):
+                                     candidate_starts(name), train, current, s.n_jobs, counter):
                 try:
                     fits.append(refit(_extend(current.spec, name, current.values, train).with_values(start)))
                 except Exception as exc:  # a candidate whose fit fails is reported, not fatal
@@ -720,23 +720,31 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     return doc
 
 
-def _best_start(spec: ModelSpec, starts: list[dict], runs: list[RunData], weight: float, n_jobs: int,
-                counter: SimulationCounter | None = None) -> list[dict]:
+def _best_start(spec: ModelSpec, starts: list[dict], runs: list[RunData], current, n_jobs: int,
+                counter: SimulationCounter | None = None, keep: int = 2) -> list[dict]:
     """Of several starting points of a candidate (a threshold effect across its active
-    range, ``candidates.MULTI_STARTS``), the one whose MAP objective is lowest, as a
-    one-element list: one simulation of every run per start instead of one fit per
-    start (from a start where the threshold is never reached the objective is the
-    current model's; the start that lowers it most is where the data ask for it)."""
-    if len(starts) <= 1:
+    range, ``candidates.MULTI_STARTS``), the ``keep`` to fit from: one simulation of
+    every run per start, and ``keep`` fits instead of one per start.
+
+    From a start where the threshold is never reached the objective is the current
+    model's (``current.chisqr``) and the data do not depend on the threshold: a flat
+    start.  Of the starts where the effect acts (the MAP objective differs from the
+    current model's), the ``keep`` with the lowest objective are fitted (the best fit
+    is kept by the caller); when none acts, the lowest."""
+    if len(starts) <= keep:
         return starts
     points = [spec.with_values(st).u0() for st in starts]
+    w = float(getattr(current, "prior_weight", 0.0) or 0.0)
     costs = []
     for u, row in zip(points, simulate_runs(spec, points, runs, n_jobs, counter), strict=True):
         r = residual_vector(row, runs)
-        if weight:
-            r = np.concatenate([r, prior_residuals(spec, u, weight)])
+        if w:
+            r = np.concatenate([r, prior_residuals(spec, u, w)])
         costs.append(float(r @ r) if all(sim is not None for sim in row) else math.inf)
-    return [starts[int(np.argmin(costs))]]
+    acting = [k for k, c in enumerate(costs)
+              if math.isfinite(c) and abs(c - current.chisqr) > 1e-6 * max(current.chisqr, 1e-300)]
+    pool = sorted(acting or range(len(starts)), key=lambda k: costs[k])
+    return [starts[k] for k in sorted(pool[:keep])]
 
 
 def _n_fitted(row: dict) -> int:
