@@ -175,3 +175,19 @@ def test_a_declaration_that_cannot_work_is_refused():
                 pass
         assert "throwaway_leak" in list_effects()
     assert "throwaway_leak" not in list_effects()
+
+
+def test_a_reparameterising_effect_writes_only_the_slots_it_declares():
+    """``apply`` changes the declared base slots and nothing else; a term effect's
+    switch-on writes its own block only."""
+    base = base_slots(P)
+    base.update(load_N=EXP.load_N)
+    for name, eff in EFFECTS.items():
+        s = dict(base)
+        eff.switch_on(s, eff.resolve({}))
+        changed = {k for k in s if s[k] != base.get(k)}
+        assert s.keys() == base.keys(), name
+        if eff.is_term:
+            assert changed <= {slot for slot, _ in eff.block()}, name
+        else:
+            assert changed <= set(eff.sets) and set(eff.sets) <= set(L.SLOTS) | {"load_mass_fraction"}, name

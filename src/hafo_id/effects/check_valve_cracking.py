@@ -26,4 +26,5 @@ EFFECT = register(Effect(
                                                           "check_valve.cracking_tolerance_rel"))),
     ),
     apply=_apply,
+    sets=("check_valve_cap_cracking_Pa",),
 ))

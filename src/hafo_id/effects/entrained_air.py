@@ -29,5 +29,6 @@ EFFECT = register(Effect(
         EffectParameter("polytropic_index", "1", 1.4, 1.0, 1.4, "gas polytropic index n"),
     ),
     apply=_apply,
+    sets=("gas_fraction", "polytropic_index"),
     excludes=("entrained_air_by_load",),
 ))

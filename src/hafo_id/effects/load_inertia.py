@@ -26,4 +26,5 @@ EFFECT = register(Effect(
                         off=0.0),
     ),
     apply=_apply,
+    sets=("load_mass_fraction",),
 ))

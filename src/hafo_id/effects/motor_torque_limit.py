@@ -34,4 +34,5 @@ EFFECT = register(Effect(
         EffectParameter("smoothing_A", "A", 0.05, 1e-4, 1.0, "C1 corner width"),
     ),
     apply=_apply,
+    sets=("current_limit_on", "current_limit_A", "current_limit_gain_V_A", "current_limit_smoothing_A"),
 ))

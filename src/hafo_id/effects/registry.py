@@ -117,8 +117,8 @@ class Effect:
     parameters; ``on_slot``: the name of its "on" slot (default ``"<name>.on"``).
     ``apply(slots, values)``: writes base slots (re-parameterising effects; a term
     effect may use it for slots of its block derived from several values).
-    ``set_from_runs(runs) -> {parameter: value}``: parameters the diagnosis does not
-    fit but sets from the training runs.
+    ``sets``: the slots ``apply`` writes.  ``set_from_runs(runs) -> {parameter: value}``:
+    parameters the diagnosis does not fit but sets from the training runs.
     """
 
     name: str
@@ -136,6 +136,8 @@ class Effect:
     constants: tuple[tuple[str, float], ...] = ()
     on_slot: str | None = None
     set_from_runs: Callable[[list], dict[str, float]] | None = field(default=None, repr=False)
+    #: the base slots (or packing inputs) ``apply`` writes (tests/test_effects.py checks it)
+    sets: tuple[str, ...] = ()
 
     def __post_init__(self) -> None:
         if (self.hook is None) != (self.kernel is None):
@@ -144,6 +146,8 @@ class Effect:
             raise ValueError(f"effect {self.name}: unknown hook {self.hook!r}; hooks: {sorted(HOOKS)}")
         if self.hook is None and self.apply is None:
             raise ValueError(f"effect {self.name}: neither a term (hook + kernel) nor an apply")
+        if self.apply is not None and not self.sets:
+            raise ValueError(f"effect {self.name}: an apply must declare the slots it sets (sets=...)")
         names = [p.name for p in self.parameters]
         if len(set(names)) != len(names):
             raise ValueError(f"effect {self.name}: parameter names repeat: {names}")

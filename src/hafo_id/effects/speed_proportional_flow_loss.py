@@ -25,4 +25,5 @@ EFFECT = register(Effect(
                         fit=Fit(5e-3, 1e-5, 0.5)),
     ),
     apply=_apply,
+    sets=("pump_speed_loss_fraction",),
 ))
