@@ -112,11 +112,13 @@ def physical_entry(entry: dict, spec, *, name: str, stage: str, dataset: str,
         return entry
     c = clip_to_range(spec, value, stderr, allowance)
     if not c.explained:
-        msg = f"{stage} stage, dataset {dataset}: " + outside_message(name, spec, c, stderr, allowance_note)
+        msg = f"{stage} stage, dataset {dataset}: " + outside_message(name, spec, c, stderr,
+                                                                      allowance_note)
         raise NonPhysicalEstimate(msg + (f"; check {check}" if check else ""))
     if c.clipped:
         msg = clip_message(name, spec, c, stderr, allowance_note)
-        entry.update(value=c.value, raw_value=c.raw_value, clipped=True, noise_tolerance=c.tolerance)
+        entry.update(value=c.value, raw_value=c.raw_value, clipped=True,
+                     noise_tolerance=c.tolerance)
         entry.setdefault("flags", []).append(msg)
         if flags is not None:
             flags.append(msg)

@@ -119,20 +119,23 @@ def _limitations(stages: dict[str, dict | None], stage_sections: list[dict], met
         if not s["ran"]:
             run.append(s["not_run"])
         elif s["flags"]:
-            run.append([f"The {s['name']} fit carries {len(s['flags'])} flag(s); its parameters marked FLAG "
-                        "should not be used without review."])
+            run.append([f"The {s['name']} fit carries {len(s['flags'])} flag(s); its parameters "
+                        "marked FLAG should not be used without review."])
     if not metrics.get("ran"):
         run.append(metrics["not_run"])
     for diagnosis in diagnoses:
-        of = f" of {diagnosis['dataset']}" if len(diagnoses) > 1 and diagnosis.get("dataset") else ""
+        of = (f" of {diagnosis['dataset']}" if len(diagnoses) > 1 and diagnosis.get("dataset")
+              else "")
         if not diagnosis.get("ran"):
             run.append(diagnosis["not_run"])
-        elif diagnosis.get("unexplained") and diagnosis["unexplained"][0][0].startswith("Something"):
-            run.append([f"The final model{of} leaves a systematic remainder (see the diagnosis); its "
-                        "predictions carry that error."])
+        elif (diagnosis.get("unexplained")
+              and diagnosis["unexplained"][0][0].startswith("Something")):
+            run.append([f"The final model{of} leaves a systematic remainder (see the diagnosis); "
+                        "its predictions carry that error."])
     n_warn = sum(len(i.get("warnings", [])) for i in infos.values())
     if n_warn:
-        run.append([f"Ingestion raised {n_warn} warning(s) on the raw data (listed in the data overview)."])
+        run.append([f"Ingestion raised {n_warn} warning(s) on the raw data (listed in the data "
+                    "overview)."])
     return {"fixed": [[t] for t in LIMITATIONS_FIXED], "run": run}
 
 
@@ -148,47 +151,54 @@ def _assemble(res: Results, ids: list[str], config: dict, title: str, subtitle: 
     stems = res.figure_stems()
     known_ids = res.dataset_ids() or ids
     stage_sections = [sec for n in stage_names
-                      for sec in _stage_sections(res, n, stages[n], ds_filter, build_dir, stems, known_ids)]
+                      for sec in _stage_sections(res, n, stages[n], ds_filter, build_dir, stems,
+                                                 known_ids)]
     ds_kind = infos[ds_filter]["kind"] if ds_filter else None
     metrics = (_metrics_section(res, config, ds_filter) if ds_kind in (None, "lift_test")
-               else {"ran": False, "not_run": [f"Validation metrics concern the lift tests; a {ds_kind} "
-                                               "dataset has none."]})
+               else {"ran": False, "not_run": [f"Validation metrics concern the lift tests; a "
+                                               f"{ds_kind} dataset has none."]})
     if ds_filter is None:  # every lift test's own diagnosis, else the primary's diagnosis.json
         lifts = [ds for ds in ids if infos[ds]["kind"] == "lift_test"
                  and (res.reports / "diagnosis" / f"{ds}.json").is_file()]
-        diagnoses = [_diagnosis_section(res, None, ds) for ds in lifts] or [_diagnosis_section(res, None, None)]
+        diagnoses = ([_diagnosis_section(res, None, ds) for ds in lifts]
+                     or [_diagnosis_section(res, None, None)])
     else:
         diagnoses = [_diagnosis_section(res, ds_kind, ds_filter)]
     diag_figs, diag_missing = _figures_for("diagnosis", stems, ds_filter, known_ids, build_dir)
     if any(g["ran"] for g in diagnoses):
-        stage_sections.append({"name": "diagnosis", "title": "Diagnosis — diagnosis.json", "ran": True,
-                               "figures": diag_figs, "figures_not_embedded": diag_missing, "flags": [],
-                               "tables": [], "figure_only": True})
+        stage_sections.append({"name": "diagnosis", "title": "Diagnosis — diagnosis.json",
+                               "ran": True, "figures": diag_figs,
+                               "figures_not_embedded": diag_missing, "flags": [], "tables": [],
+                               "figure_only": True})
     provenance = _provenance(res, ids, infos, config, stages, built)
     datasets = [_dataset_section(res, ds, infos[ds], build_dir) for ds in ids]
     provenance["results_read"] = list(res.read)
     if not stage_names:
         params_intro = [f"No identification stage applies to a {ds_kind} dataset."]
     else:
-        params_intro = ["Parameters as the identification stages wrote them: value ± standard error, "
-                        "3 significant digits, SI units. 'not estimated' marks a standard error the fit "
-                        "could not give; FLAG marks a fit that failed, a parameter at a bound, or an "
-                        "estimate clipped to its physical range (within what noise explains)."]
+        params_intro = ["Parameters as the identification stages wrote them: value ± standard "
+                        "error, 3 significant digits, SI units. 'not estimated' marks a standard "
+                        "error the fit could not give; FLAG marks a fit that failed, a parameter "
+                        "at a bound, or an estimate clipped to its physical range (within what "
+                        "noise explains)."]
     data = {
         "title": title,
         "subtitle": subtitle,
-        "answer": {"verdict": metrics.get("verdict") if metrics.get("ran") else metrics.get("not_run"),
+        "answer": {"verdict": (metrics.get("verdict") if metrics.get("ran")
+                               else metrics.get("not_run")),
                    "diagnoses": [{**g["answer"], "many": len(diagnoses) > 1} if g.get("ran")
                                  else {"not_run": g["not_run"]} for g in diagnoses]},
         "provenance": provenance,
-        "data_intro": ["The ingested data: runs, samples and the range of each main channel after "
-                       "calibration to SI (processed/<id>/ingest.json and the run parquet files). The "
-                       "figures show the channels against time; they involve no model."],
+        "data_intro": ["The ingested data: runs, samples and the range of each main channel "
+                       "after calibration to SI (processed/<id>/ingest.json and the run parquet "
+                       "files). The figures show the channels against time; they involve no "
+                       "model."],
         "datasets": datasets,
         "parameters_intro": params_intro,
-        "stages": [s for s in stage_sections if not s.get("figure_only")] ,
-        "figures_intro": ["Every figure of the figures folder that belongs to a stage that applies here, with "
-                          "its caption; they compare model and measurement as in §3.3–3.4 of the reference thesis."],
+        "stages": [s for s in stage_sections if not s.get("figure_only")],
+        "figures_intro": ["Every figure of the figures folder that belongs to a stage that applies "
+                          "here, with its caption; they compare model and measurement as in "
+                          "§3.3–3.4 of the reference thesis."],
         "metrics": metrics,
         "diagnoses": diagnoses,
         "limitations": _limitations(stages, stage_sections, metrics, diagnoses, infos),
@@ -208,7 +218,8 @@ def _build(processed_dir, reports_dir, config, out_pdf, ids, title, subtitle, ds
     res = Results(processed_dir, reports_dir)
     built = _build_time()
     out_pdf = Path(out_pdf)
-    with tempfile.TemporaryDirectory(prefix=".report-", dir=out_pdf.parent if out_pdf.parent.is_dir() else None) as tmp:
+    parent = out_pdf.parent if out_pdf.parent.is_dir() else None
+    with tempfile.TemporaryDirectory(prefix=".report-", dir=parent) as tmp:
         build_dir = Path(tmp)
         data = _assemble(res, ids, config or {}, title, subtitle, ds_filter, build_dir, built)
         compile_report(data, build_dir, out_pdf, built)
@@ -220,10 +231,12 @@ def _build(processed_dir, reports_dir, config, out_pdf, ids, title, subtitle, ds
 
 def build_dataset_report(processed_dir: str | Path, reports_dir: str | Path, dataset_id: str,
                          config: dict, out_pdf: str | Path) -> Path:
-    """Typeset the report of one dataset into ``out_pdf`` (``<reports_dir>/datasets/<id>.pdf``)."""
+    """Typeset the report of one dataset into ``out_pdf``
+    (``<reports_dir>/datasets/<id>.pdf``)."""
     Path(out_pdf).parent.mkdir(parents=True, exist_ok=True)
     return _build(processed_dir, reports_dir, config, out_pdf, [dataset_id],
-                  f"Dataset report: {dataset_id}", "hafo-id — HAFO power transmission", dataset_id)
+                  f"Dataset report: {dataset_id}", "hafo-id — HAFO power transmission",
+                  dataset_id)
 
 
 def build_validation_report(processed_dir: str | Path, reports_dir: str | Path, config: dict,

@@ -69,8 +69,10 @@ def figure_caption(stem: str, files: dict[str, Path]) -> str:
     words = re.sub(r"[-_]+", " ", Path(stem).name)
     m = re.match(r"fig\s?(\d+) (\d+)\s*(.*)", words)
     if m:
-        return f"Comparison as in Fig. {m.group(1)}.{m.group(2)} of the reference thesis: {m.group(3)}."
-    return f"Figure {Path(stem).name} (no caption recorded; the file name is all that says what it shows)."
+        return (f"Comparison as in Fig. {m.group(1)}.{m.group(2)} of the reference thesis: "
+                f"{m.group(3)}.")
+    return (f"Figure {Path(stem).name} (no caption recorded; the file name is all that says what "
+            "it shows).")
 
 
 def _known_caption(name: str) -> str | None:
@@ -83,10 +85,10 @@ def _known_caption(name: str) -> str | None:
         return CAPTIONS[name]
     if name in THESIS_FIGURES:
         return THESIS_FIGURES[name][2] + ", over the gait cycle of the gait dataset (design study)."
-    return {"design_pareto": "Battery power against mass of the sampled designs (feasible and not), the "
-                             "Pareto front and the optima (design optimisation).",
-            "design_exploration": "Model exploration of the design space: requirement traces and peak "
-                                  "values across the explored designs."}.get(name)
+    return {"design_pareto": "Battery power against mass of the sampled designs (feasible and "
+                             "not), the Pareto front and the optima (design optimisation).",
+            "design_exploration": "Model exploration of the design space: requirement traces and "
+                                  "peak values across the explored designs."}.get(name)
 
 
 def _print_size(path: Path) -> tuple[float | None, float | None]:
@@ -141,7 +143,8 @@ def _figures_for(stage: str, stems: dict[str, dict[str, Path]], ds_filter: str |
             continue
         src = files.get("png") or files.get("svg")
         if src is None:
-            missing.append(f"figures/{stem}.pdf exists only as PDF and cannot be embedded; see the file.")
+            missing.append(f"figures/{stem}.pdf exists only as PDF and cannot be embedded; "
+                           "see the file.")
             continue
         figs.append(_stage_figure(src, build_dir, figure_caption(stem, files)))
     return figs, missing

@@ -78,7 +78,8 @@ def unit_text(u: str | None) -> str:
     out = str(u)
     for pat, rep in _UNIT_MAP:
         out = pat.sub(rep, out)
-    out = re.sub(r"(?<=[A-Za-zΩ])\^?(-?\d+(?:\.\d+)?)", lambda m: m.group(1).translate(_SUPERS), out)
+    out = re.sub(r"(?<=[A-Za-zΩ])\^?(-?\d+(?:\.\d+)?)", lambda m: m.group(1).translate(_SUPERS),
+                 out)
     out = re.sub(r"(?<=\S) (?=\S)", "·", out)
     return out
 

@@ -168,7 +168,8 @@ class Results:
         if not self.figures_dir.is_dir():
             return out
         for p in sorted(self.figures_dir.rglob("*")):
-            if p.is_file() and p.suffix.lower() in (".png", ".svg", ".pdf") and not p.name.startswith("."):
+            if (p.is_file() and p.suffix.lower() in (".png", ".svg", ".pdf")
+                    and not p.name.startswith(".")):
                 stem = str(p.relative_to(self.figures_dir).with_suffix(""))
                 out.setdefault(stem, {})[p.suffix.lower()[1:]] = p
         return out

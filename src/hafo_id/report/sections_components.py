@@ -97,7 +97,8 @@ def _fit_statistics(doc: dict) -> dict:
     if n_varys is None and params:  # a stage that did not count them: its non-fixed entries
         n_varys = sum(1 for p in params if not p.get("fixed"))
     rows = [["fitting method", fit.get("method") or "—"],
-            ["converged", "—" if fit.get("success") is None else ("yes" if fit.get("success") else "NO")],
+            ["converged", "—" if fit.get("success") is None
+             else ("yes" if fit.get("success") else "NO")],
             ["function evaluations", fmt_int(fit.get("nfev"))],
             ["data points (n_data)", fmt_int(fit.get("n_data"))],
             ["effective data points (n_eff)", _n(fit.get("n_eff"))],
@@ -121,10 +122,11 @@ def _input_rows(doc: dict) -> list[list]:
     for name, p in (doc.get("inputs") or {}).items():
         if not isinstance(p, dict):
             continue
-        note = "input from an earlier stage" + (", clipped to its physical range: " if p.get("clipped") else ": ")
+        note = "input from an earlier stage" + (", clipped to its physical range: "
+                                                if p.get("clipped") else ": ")
         note += "; ".join(str(f) for f in p.get("flags") or [])
-        rows.append([_code(name), "—", "—", _n(p.get("value")), "—", unit_text(p.get("unit")) or "—", note,
-                     {"flag": "FLAG"}])
+        rows.append([_code(name), "—", "—", _n(p.get("value")), "—",
+                     unit_text(p.get("unit")) or "—", note, {"flag": "FLAG"}])
     return rows
 
 
@@ -138,50 +140,59 @@ def _stage_tables(res: Results, name: str, ds_filter: str | None) -> list[dict]:
             # the mean of the run's own dataset (a table from before it named its dataset: by speed)
             mean = {(r.get("dataset"), _float(r["speed_command_rpm"])): r for r in (by_speed or [])}
             body = []
-            for r in sorted(sel, key=lambda r: (r.get("dataset", ""), -(_float(r["speed_command_rpm"]) or 0),
+            for r in sorted(sel, key=lambda r: (r.get("dataset", ""),
+                                                -(_float(r["speed_command_rpm"]) or 0),
                                                 -(_float(r["load_lbf"]) or 0))):
                 sp = _float(r["speed_command_rpm"])
                 m = mean.get((r.get("dataset"), sp)) or mean.get((None, sp))
-                body.append([r.get("dataset", ""), fmt_int(sp), fmt_int(r["load_lbf"]), r.get("run", ""),
-                             _n(_float(r["orifice_area_m2"]), "m2"),
+                body.append([r.get("dataset", ""), fmt_int(sp), fmt_int(r["load_lbf"]),
+                             r.get("run", ""), _n(_float(r["orifice_area_m2"]), "m2"),
                              _n(_float(m["orifice_area_m2"]), "m2") if m else "—"])
             out.append({"header": ["dataset", "speed (rpm)", "load (lbf)", "run", "orifice area",
                                    "simulation area"],
                         "rows": body, "align": ["left", "right", "right", "left", "right", "right"],
-                        "caption": "Table 2.4 reproduced: leakage orifice area per lift run (eq. 2.24) and "
-                                   "the mean over loads at each commanded speed used by the simulation "
-                                   "(tables/leakage_areas.csv, tables/leakage_areas_by_speed.csv)."})
+                        "caption": "Table 2.4 reproduced: leakage orifice area per lift run "
+                                   "(eq. 2.24) and the mean over loads at each commanded speed "
+                                   "used by the simulation (tables/leakage_areas.csv, "
+                                   "tables/leakage_areas_by_speed.csv)."})
         elif by_speed is not None:
-            sel = [r for r in by_speed if ds_filter is None or r.get("dataset") in (None, ds_filter)]
+            sel = [r for r in by_speed
+                   if ds_filter is None or r.get("dataset") in (None, ds_filter)]
             out.append({"header": ["dataset", "speed (rpm)", "simulation area", "runs"],
                         "rows": [[r.get("dataset", ""), fmt_int(r["speed_command_rpm"]),
-                                  _n(_float(r["orifice_area_m2"]), "m2"), fmt_int(r["n_runs"])] for r in sel],
+                                  _n(_float(r["orifice_area_m2"]), "m2"), fmt_int(r["n_runs"])]
+                                 for r in sel],
                         "caption": "Mean leakage orifice area by commanded speed (Table 2.4)."})
     elif name == "pump":
         rows = res.table("pump_points.csv")
         if rows is not None:
             sel = [r for r in rows if ds_filter is None or r.get("dataset") == ds_filter]
             body = [[r.get("run", ""), _n(_float(r["speed_rpm"])), _n(_float(r["pressure_Pa"])),
-                     _n(_float(r["flow_m3_s"])), _n(_float(r["torque_Nm"])), _n(_float(r["eta_vol"])),
-                     _n(_float(r["eta_mech"])), _n(_float(r["eta_total"]))] for r in sel]
-            out.append({"header": ["run", "speed (rpm)", "pressure (Pa)", "flow (m³/s)", "torque (N·m)",
-                                   "η vol", "η mech", "η total"], "rows": body,
-                        "caption": f"Steady pressure plateaus ({len(body)}; tables/pump_points.csv)."})
+                     _n(_float(r["flow_m3_s"])), _n(_float(r["torque_Nm"])),
+                     _n(_float(r["eta_vol"])), _n(_float(r["eta_mech"])),
+                     _n(_float(r["eta_total"]))] for r in sel]
+            out.append({"header": ["run", "speed (rpm)", "pressure (Pa)", "flow (m³/s)",
+                                   "torque (N·m)", "η vol", "η mech", "η total"], "rows": body,
+                        "caption": f"Steady pressure plateaus ({len(body)}; "
+                                   "tables/pump_points.csv)."})
     elif name == "motor":
         rows = res.table("motor_points.csv")
         if rows is not None:
             sel = [r for r in rows if ds_filter is None or r.get("dataset") == ds_filter]
             body = [[r.get("run", ""), r.get("direction", ""), fmt_int(r["speed_command_rpm"]),
-                     _n(_float(r["speed_rpm"])), _n(_float(r["torque_Nm"])), _n(_float(r["voltage_V"])),
-                     _n(_float(r["current_A"])), _n(_float(r["efficiency"]))] for r in sel]
-            out.append({"header": ["run", "dir.", "command (rpm)", "speed (rpm)", "torque (N·m)", "voltage (V)",
-                                   "current (A)", "efficiency"], "rows": body,
-                        "caption": f"Steady torque plateaus ({len(body)}; tables/motor_points.csv)."})
+                     _n(_float(r["speed_rpm"])), _n(_float(r["torque_Nm"])),
+                     _n(_float(r["voltage_V"])), _n(_float(r["current_A"])),
+                     _n(_float(r["efficiency"]))] for r in sel]
+            out.append({"header": ["run", "dir.", "command (rpm)", "speed (rpm)", "torque (N·m)",
+                                   "voltage (V)", "current (A)", "efficiency"], "rows": body,
+                        "caption": f"Steady torque plateaus ({len(body)}; "
+                                   "tables/motor_points.csv)."})
     return out
 
 
 def _stage_sections(res: Results, name: str, doc: dict | None, ds_filter: str | None,
-                    build_dir: Path, stems: dict[str, dict[str, Path]], known_ids: list[str]) -> list[dict]:
+                    build_dir: Path, stems: dict[str, dict[str, Path]],
+                    known_ids: list[str]) -> list[dict]:
     """The sections of a stage: one, or in the validation report one per dataset when
     the stage ran on several (its combined document holds only the primary's
     parameters; every dataset's own document is under ``by_dataset``)."""
@@ -194,7 +205,8 @@ def _stage_sections(res: Results, name: str, doc: dict | None, ds_filter: str | 
         if own is None or own.get("datasets") != [ds]:
             own = dict(doc["by_dataset"][ds])
         out.append(_stage_section(res, name, own, ds, build_dir, stems, known_ids,
-                                  f"{STAGES[name]['title']} of {ds} — identified/{name}/{ds}.json"))
+                                  f"{STAGES[name]['title']} of {ds} — "
+                                  f"identified/{name}/{ds}.json"))
     return out
 
 
@@ -223,7 +235,8 @@ def _stage_section(res: Results, name: str, doc: dict | None, ds_filter: str | N
     if fit:
         summary += [f"Method: {fit.get('method', 'not recorded')}. Converged: ",
                     {"b": "yes" if fit.get("success") else "NO"}, "; ",
-                    {"num": fmt_int(fit.get("nfev"))}, " function evaluations; χ² = ", _n(fit.get("chisqr")),
+                    {"num": fmt_int(fit.get("nfev"))}, " function evaluations; χ² = ",
+                    _n(fit.get("chisqr")),
                     ", reduced χ² = ", _n(fit.get("redchi")), ", AIC = ", _n(fit.get("aic")),
                     ", BIC = ", _n(fit.get("bic"))]
         if fit.get("n_data") is not None:
@@ -232,15 +245,15 @@ def _stage_section(res: Results, name: str, doc: dict | None, ds_filter: str | N
     base["summary"] = summary
     base["flags"] = flags
     base["parameters_table"] = {
-        "header": ["parameter", "start", "bounds", "value ± std. error", "rel. error", "unit", "note",
-                   "FLAG"],
+        "header": ["parameter", "start", "bounds", "value ± std. error", "rel. error", "unit",
+                   "note", "FLAG"],
         "rows": _param_rows(doc) + _input_rows(doc),
         "align": ["left", "right", "right", "right", "right", "left", "left", "center"],
-        "caption": f"Parameters of the {name} stage (identified/{name}.json), as in lmfit's fit report: "
-                   "start and bounds where the stage recorded them (— where it did not), value and "
-                   "standard error, relative error |σ/value|; FLAG marks a parameter named in a flag of "
-                   "the fit or clipped to its physical range (the note gives the raw estimate and the "
-                   "value used).",
+        "caption": f"Parameters of the {name} stage (identified/{name}.json), as in lmfit's fit "
+                   "report: start and bounds where the stage recorded them (— where it did not), "
+                   "value and standard error, relative error |σ/value|; FLAG marks a parameter "
+                   "named in a flag of the fit or clipped to its physical range (the note gives "
+                   "the raw estimate and the value used).",
     }
     base["fit_table"] = _fit_statistics(doc)
     corr = _correlations(doc)

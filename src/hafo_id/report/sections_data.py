@@ -44,10 +44,10 @@ def _provenance(res: Results, ids: list[str], infos: dict[str, dict], config: di
         version = prov.get("package_version", "unknown")
         if not hashes:
             verdict = "records no raw-file hashes"
-        elif mine and not mine <= hashes:
-            verdict = "was computed from raw files that differ from the ingested ones (stale result)"
-        elif hashes - current and set(doc.get("datasets", [])) <= set(ids):
-            verdict = "was computed from raw files that differ from the ingested ones (stale result)"
+        elif (mine and not mine <= hashes) or (hashes - current
+                                                and set(doc.get("datasets", [])) <= set(ids)):
+            verdict = ("was computed from raw files that differ from the ingested ones "
+                       "(stale result)")
         else:
             verdict = "was computed from exactly the ingested raw files listed above"
         checks.append([{"b": f"identified/{name}.json"}, f" (package {version}) {verdict}."])
@@ -94,7 +94,8 @@ def _dataset_section(res: Results, ds: str, info: dict, build_dir: Path) -> dict
             durations.append(dur)
         meta = r.get("meta") or {}
         setpoints = ", ".join(f"{k} {v}" for k, v in meta.items()
-                              if k != "file" and isinstance(v, str | int | float) and not isinstance(v, bool))
+                              if k != "file" and isinstance(v, str | int | float)
+                              and not isinstance(v, bool))
         run_rows.append([r["name"], fmt_int(r.get("n_samples")), _n(dur, "s"), setpoints or "—"])
     columns = sorted({c for r in info.get("runs", []) for c in r.get("columns", [])})
     chan_rows = []
@@ -120,8 +121,8 @@ def _dataset_section(res: Results, ds: str, info: dict, build_dir: Path) -> dict
     summary.append(".")
     char = info.get("characterization")
     if char:
-        summary.append(" Characterized by motor dataset " + str(char.get("motor")) + " and pump dataset "
-                       + str(char.get("pump")) + ".")
+        summary.append(f" Characterized by motor dataset {char.get('motor')} and pump dataset "
+                       f"{char.get('pump')}.")
     png = res.figures_dir / f"data-{ds}.png"
     if not png.is_file():
         from hafo_id.report.figures_data import save_data_overview
@@ -144,7 +145,8 @@ def _dataset_section(res: Results, ds: str, info: dict, build_dir: Path) -> dict
 
 
 def _fallbacks_table(info: dict, ds: str) -> dict | None:
-    """The table "Values not stated by the dataset" from ingest.json ``fallbacks`` (None if empty)."""
+    """The table "Values not stated by the dataset" from ingest.json ``fallbacks`` (None if
+    empty)."""
     fallbacks = info.get("fallbacks") or {}
     rows = [[_code(name), _n(f.get("value"), f.get("unit") if f.get("unit") != "1" else None),
              str(f.get("source", "")) + (f"; dataset.yaml key {f['key']} states it"
