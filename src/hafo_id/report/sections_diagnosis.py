@@ -196,7 +196,7 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
         s.append(" and the effects " + ", ".join(base["effects"]))
     else:
         s.append(" and no added effect")
-    s.append(" — left, as means over the held-out runs, ")
+    s.append(f" — left, as means over {_reported_runs(doc)}, ")
     parts = [[f"a {_metric_words(m)} of ", _n(v)] for m, v in bm.items()]
     for i, p in enumerate(parts):
         s += p
@@ -279,8 +279,10 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
         "file": doc["_file"],
         "residual": residual,
         "candidates_intro": ["Each candidate effect of the library was added to the baseline and fitted on the "
-                             "training runs; it is judged on the held-out runs (relative improvement of the "
-                             "error) and by ΔBIC (negative favours the effect)."],
+                             "selection runs; it is judged on held-out runs (relative improvement of the "
+                             "error, cross-validated over held-out loads and speeds where the diagnosis "
+                             "says so: " + ((doc.get("split") or {}).get("selection") or "one held-out split")
+                             + ") and by ΔBIC (negative favours the effect)."],
         "candidates_table": {"header": ["step", "effect", "held-out improvement", "ΔBIC", "velocity NRMSE",
                                         "pressure NRMSE", "accepted", "parameters"],
                              "rows": crow,
@@ -288,7 +290,8 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
                              "caption": "Candidate effects (diagnosis.json)."},
         "selected": sel,
         "before_after_table": {"header": ["metric (held-out mean)", "before (baseline)", "after (final)", "change"],
-                               "rows": ba_rows, "caption": "Error before and after the selected effects."},
+                               "rows": ba_rows,
+                               "caption": f"Error before and after the selected effects, on {_reported_runs(doc)}."},
         "unexplained": unexplained,
         "selected_effects": selected,
         "steps_table": _steps_table(doc),
@@ -338,7 +341,7 @@ def _answer(doc: dict, whose: str | None, selected: list[str], ba_rows: list, un
               for r in doc.get("rivals") or [] if isinstance(r, dict)]
     return {"dataset": whose or "", "trust": trust_s, "before_after_table": {
                 "header": ["metric (held-out mean)", "before (baseline)", "after (final)", "change"],
-                "rows": ba_rows, "caption": "Error before and after the selected effects."},
+                "rows": ba_rows, "caption": f"Error before and after the selected effects, on {_reported_runs(doc)}."},
             "selected": (["Selected effects: ", {"b": ", ".join(selected)}, "."] if selected else
                          ["No effect was selected: the final model is the baseline."]),
             "effects_table": effects_table, "unexplained": unexplained, "rivals": rivals,
@@ -377,6 +380,16 @@ def _record_next(doc: dict) -> list[list]:
         out.append(["diagnosis.json names nothing further to record (no advice, no rivals, no unused "
                     "channels)."])
     return out
+
+
+def _reported_runs(doc: dict) -> str:
+    """Which runs the diagnosis's before/after error is of, in words (its ``split``)."""
+    split = doc.get("split") or {}
+    if split.get("test"):
+        return f"the test runs ({', '.join(split['test'])}), which took part in no choice"
+    if "selection" in split:
+        return "the held-out runs, cross-validated (no test run: " + str(split.get("test_reason") or "") + ")"
+    return "the held-out runs"
 
 
 def _steps_table(doc: dict) -> dict | None:
