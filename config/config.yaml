@@ -16,6 +16,7 @@ leakage:
   calibration_uncertainty_rel: 0.005
 diagnosis:
   split: load+speed
+  speed_input: true
   fold_max_nfev: 0
   min_improvement: 0.10
   max_delta_bic: -10.0

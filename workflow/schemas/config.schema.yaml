@@ -90,6 +90,13 @@ properties:
           leave-one-speed-out (load+speed), or one family; a test run near the
           centre of the (load, speed) grid takes part in no choice and gives the
           reported error before and after.
+      speed_input:
+        type: boolean
+        default: true
+        description: >-
+          Where every run of a lift test records the motor speed, drive the hydraulic
+          model by that speed (smoothed) and identify the drive on its own against it;
+          false: the drive's model follows the command as in the thesis.
       fold_max_nfev:
         type: integer
         minimum: 0

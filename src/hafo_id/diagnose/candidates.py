@@ -35,7 +35,9 @@ def candidate_parameters() -> dict[str, tuple[FreeParameter, ...]]:
 #: nuisance parameters whose prior comes from the dataset's stated instrument accuracy
 #: (``calibration.<channel>.accuracy_rel``, one standard deviation; documented defaults)
 SENSOR_PRIORS = {"sensor.pressure_gain_error": "calibration.pressure.accuracy_rel",
-                 "sensor.position_gain_error": "calibration.position.accuracy_rel"}
+                 "sensor.position_gain_error": "calibration.position.accuracy_rel",
+                 # the speed monitor's gain, when the recorded speed drives the model
+                 "sensor.speed_gain_error": "calibration.motor_speed.accuracy_rel"}
 
 
 def nuisance_priors(metadata: dict, params) -> dict[str, tuple[float, float]]:

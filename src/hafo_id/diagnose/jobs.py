@@ -205,10 +205,17 @@ def flagged_inputs(params) -> dict[str, dict]:
     return out
 
 
-def baseline_spec(params, leakage_doc: dict | None):
+#: with the recorded speed as the input, the speed monitor's gain replaces the drive's
+#: gains among the baseline's free parameters (its prior: the monitor's accuracy)
+SPEED_GAIN = ("speed_gain_error", 0.0, -0.03, 0.03)
+
+
+def baseline_spec(params, leakage_doc: dict | None, speed_input: bool = False):
     """Baseline free parameters (a ``ModelSpec``), starting from the leakage stage's
-    mean orifice area."""
-    from hafo_id.identify.transient import BASELINE_FREE, FreeParameter, ModelSpec
+    mean orifice area.  With ``speed_input`` (the recorded speed drives the pump) the
+    drive's PI gains do not act on the hydraulics and are not fitted here; the speed
+    monitor's gain error is (the drive is identified on its own, ``identify.drive``)."""
+    from hafo_id.identify.transient import BASELINE_FREE, SENSOR, FreeParameter, ModelSpec
 
     free = list(BASELINE_FREE)
     areas = [v["value"] for k, v in (leakage_doc or {}).get("parameters", {}).items()
@@ -219,6 +226,10 @@ def baseline_spec(params, leakage_doc: dict | None):
         free[0] = FreeParameter(free[0].name, a0, free[0].lower, free[0].upper, free[0].unit)
     bulk = params.fluid_bulk_modulus_Pa
     free[1] = FreeParameter(free[1].name, min(bulk, free[1].upper), free[1].lower, free[1].upper, free[1].unit)
+    if speed_input:
+        free = [fp for fp in free if not fp.name.startswith("controller_")]
+        name, start, lo, hi = SPEED_GAIN
+        free.append(FreeParameter(name, start, lo, hi, "1", effect=SENSOR, log=False))
     return ModelSpec(params, {}, tuple(free))
 
 
@@ -264,6 +275,8 @@ def channels_report(ds, runs) -> dict:
     used = list(CHANNELS_USED)
     if any(r.temperature_degC is not None and r.experiment.fluid_viscosity_m2_s is not None for r in runs):
         used.append("temperature")
+    if any(r.experiment.speed_input is not None for r in runs):
+        used.append("motor_speed")  # the recorded speed drives the pump; the drive is fitted to it
     for ch in ("pressure_cap", "current"):
         if any(ch in r.outputs for r in runs):
             used.append(ch)
@@ -276,8 +289,8 @@ def channels_report(ds, runs) -> dict:
             why = _WITHOUT.get(ch)
             missing.append(f"{ch} not recorded" + (f": {why}" if why else ""))
         elif ch == "motor_speed":
-            notes.append("motor_speed recorded but not used: the model is driven by the commanded speed and "
-                         "the speed monitor is not yet one of the fit's outputs")
+            notes.append("motor_speed recorded but not used: the diagnosis is configured to drive the model by "
+                         "the commanded speed (diagnosis.speed_input: false), or not every run has it")
         elif ch == "current":
             notes.append("current recorded but not used: no characterised motor or pump (their drag and the "
                          "drive's quiescent current make the current's output equation)")
@@ -296,6 +309,41 @@ def channels_report(ds, runs) -> dict:
     return out
 
 
+def drive_identification(final, runs, doc: dict) -> dict:
+    """The drive identified on its own against the recorded speed (``identify.drive``),
+    loaded by the final hydraulic model's pump pressure difference; a current limit it
+    selects joins ``selected_effects`` with its parameter, marked as found from the speed.
+
+    Returns
+    -------
+    dict
+        ``diagnosis.json`` ``drive``: the selection, ΔBIC, both fits and a summary.
+    """
+    from hafo_id.identify.drive import DriveIdentificationError, drive_runs_from_fit, identify_drive
+
+    params, _ = final.spec.realise(final.u)
+    try:
+        found = identify_drive(params, drive_runs_from_fit(final.spec, final.u, runs))
+    except (DriveIdentificationError, ValueError) as err:
+        return {"selected": [], "error": str(err), "summary": f"not identified ({err})"}
+    found["channel"] = "motor_speed"
+    found["method"] = ("the thesis's drive (PI speed loop, supply saturation, eqs 2.11-2.12) loaded by the "
+                       "fitted pump pressure difference, fitted to the recorded speed; the current limit "
+                       "kept when it lowers the BIC by 10 or more (effective samples)")
+    if "motor_torque_limit" in found["selected"]:
+        fit_with = found["fits"]["with"]
+        doc.setdefault("selected_effects", []).append("motor_torque_limit")
+        params_doc = doc.setdefault("final", {}).setdefault("parameters", {})
+        params_doc["motor_torque_limit.current_limit_A"] = {
+            "value": fit_with["values"]["current_limit_A"], "stderr": fit_with["stderr"]["current_limit_A"],
+            "unit": "A", "interval95": None, "source": "drive fit against the recorded speed"}
+        found["summary"] = (f"current limit {fit_with['values']['current_limit_A']:.2f} A "
+                            f"(ΔBIC {found['delta_bic']:.0f})")
+    else:
+        found["summary"] = f"no current limit (ΔBIC {found['delta_bic']:.0f})"
+    return found
+
+
 def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_json, out_transient,
                         out_diagnosis, out_metrics, config: dict | None = None,
                         out_traces=None) -> dict:
@@ -309,9 +357,16 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
     leak_doc = json.loads(Path(leakage_json).read_text()) if leakage_json else None
     params = lift_parameters(ds.metadata_si, pump_doc, motor_doc)
     parts = characterised_parts(pump_doc, motor_doc, ds.metadata.get("characterization"))
-    runs = prepare_runs([ds], cfg.get("velocity_window_s", 0.25),
-                        current_output=CurrentOutput.from_stages(pump_doc, motor_doc))
+    current_output = CurrentOutput.from_stages(pump_doc, motor_doc)
+    runs = prepare_runs([ds], cfg.get("velocity_window_s", 0.25), current_output=current_output,
+                        speed_input=bool(cfg.get("speed_input", True)))
+    driven = [r for r in runs if r.experiment.speed_input is not None]
+    if driven and len(driven) < len(runs):  # one model for all runs: drive them alike
+        runs = prepare_runs([ds], cfg.get("velocity_window_s", 0.25), current_output=current_output)
+        driven = []
     settings = Settings.from_config(cfg)
+    if driven:  # the drive's limit acts on the speed only, which is now given: judged on its own
+        settings.force_out = tuple(dict.fromkeys((*settings.force_out, "motor_torque_limit")))
     t0 = time.perf_counter()
 
     def progress(msg):
@@ -319,8 +374,12 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
 
     from hafo_id.diagnose.candidates import nuisance_priors
 
-    doc = diagnose(baseline_spec(params, leak_doc), runs, settings, progress,
+    doc = diagnose(baseline_spec(params, leak_doc, speed_input=bool(driven)), runs, settings, progress,
                    priors=nuisance_priors(ds.metadata_si, params))
+    final_fit = doc.get("_final_fit")
+    if driven and final_fit is not None:
+        doc["drive"] = drive_identification(final_fit[0], runs, doc)
+        progress(f"drive identified against the recorded speed: {doc['drive']['summary']}")
     doc.update(channels_report(ds, runs))
     per_run = pd.DataFrame(doc.pop("per_run"))
     traces = doc.pop("traces")

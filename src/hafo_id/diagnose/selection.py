@@ -84,7 +84,8 @@ EXPLAINED_FACTOR = 2.0
 #: the baseline's nuisance parameters (what the thesis's model fits besides its
 #: physics): one ending on its bound means the data pushed it past what it can be
 NUISANCES = ("cylinder_leak_area_m2", "fluid_bulk_modulus_Pa", "controller_kp_V_s_rad",
-             "controller_ki_V_rad", "sensor.pressure_gain_error", "sensor.position_gain_error")
+             "controller_ki_V_rad", "sensor.pressure_gain_error", "sensor.position_gain_error",
+             "sensor.speed_gain_error")
 
 log = logging.getLogger(__name__)
 

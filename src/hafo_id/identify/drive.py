@@ -373,5 +373,40 @@ def identify_drive(params, runs: list[DriveRun], min_delta_bic: float = 10.0) ->
             "delta_bic": float(delta), "fits": {"without": doc(without), "with": doc(with_limit)}}
 
 
-__all__ = ["DriveFit", "DriveIdentificationError", "DriveRun", "drive_integrator", "drive_vector",
-           "fit_drive", "identify_drive", "simulate_drive"]
+
+
+def drive_runs_from_fit(spec, u: np.ndarray, runs) -> list[DriveRun]:
+    """The drive problem's runs from a hydraulic fit driven by the recorded speed: each
+    run's speed record, and as the load the pump's pressure difference (pipe drop
+    included) that the fitted hydraulic model gives at the record's instants.
+
+    Parameters
+    ----------
+    spec : hafo_id.identify.transient.ModelSpec
+        The fitted model.
+    u : ndarray
+        Its fitted point (``FitResult.u``).
+    runs : list of RunData
+        Runs with a speed input (``prepare_runs(..., speed_input=True)``) and their
+        ``measured["motor_speed_rad_s"]``.
+    """
+    from hafo_id.circuit.simulation import simulate_batch
+    from hafo_id.identify.speed_input import smoothed_speed_input
+
+    params, effects = spec.realise(u)
+    gain = 1.0 + spec.sensor(u).get("speed_gain_error", 0.0)
+    sims = simulate_batch([params] * len(runs), [r.experiment for r in runs], [effects or None] * len(runs))
+    out = []
+    for r, res in zip(runs, sims, strict=True):
+        t = r.t_full_s if r.t_full_s is not None else r.t_s
+        w = np.asarray(r.measured["motor_speed_rad_s"], dtype=float) / gain
+        dp = np.interp(t, res.time_s, res["pump_pressure_difference_Pa"])
+        noise = smoothed_speed_input(t, w, r.experiment.command_start_s,
+                                     where=f"{r.dataset}/{r.name}").residual_rms_rad_s
+        out.append(DriveRun.from_series(f"{r.dataset}/{r.name}", t, w, r.experiment.speed_command_rad_s,
+                                        r.experiment.command_start_s, dp, max(noise, 1e-3)))
+    return out
+
+
+__all__ = ["DriveFit", "DriveIdentificationError", "DriveRun", "drive_integrator", "drive_runs_from_fit",
+           "drive_vector", "fit_drive", "identify_drive", "simulate_drive"]

@@ -188,7 +188,7 @@ class RunData:
 
 
 def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25,
-                 current_output: CurrentOutput | None = None) -> list[RunData]:
+                 current_output: CurrentOutput | None = None, speed_input: bool = False) -> list[RunData]:
     """Lift runs of the datasets as ``RunData`` (the fitted window starts just before
     the command).
 
@@ -196,7 +196,10 @@ def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25,
     mean ``temperature_degC`` sets its oil's viscosity (``components.fluid``); a
     ``pressure_cap_Pa`` is an output; a ``current_A`` is an output when
     ``current_output`` (the characterised parts' :class:`CurrentOutput`) is given.
-    A run without them is prepared as before.
+    A run without them is prepared as before.  With ``speed_input``, a run's recorded
+    ``motor_speed_rad_s`` (the drive's speed monitor) is smoothed into the model's
+    input (:mod:`hafo_id.identify.speed_input`): the pump turns at the recorded speed
+    and the drive's model leaves the hydraulic fit.
     """
     from hafo_id.circuit import LiftExperiment
 
@@ -217,6 +220,15 @@ def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25,
                                  load_N=float(m["load_N"]), command_start_s=start,
                                  duration_s=float(t[-1]) + dt, sample_rate_Hz=1.0 / dt,
                                  fluid_viscosity_m2_s=run_viscosity_m2_s(ds, run))
+            if speed_input and "motor_speed_rad_s" in f:
+                from hafo_id.identify.speed_input import smoothed_speed_input
+
+                try:
+                    si = smoothed_speed_input(t, f["motor_speed_rad_s"].to_numpy(float), start,
+                                              where=f"{ds.id}/{run.name}")
+                except ValueError as err:
+                    raise IdentificationError(str(err)) from None
+                exp = exp.replace(speed_input=si.table())
             x = f["position_m"].to_numpy(float)[keep]
             sigma_x = _robust_sigma(np.diff(x, 2)) / math.sqrt(6.0) if x.size > 3 else 0.0
             out.append(RunData(ds.id, run.name, exp, t[keep], f["velocity_m_s"].to_numpy(float)[keep],
@@ -257,7 +269,7 @@ class ModelSpec:
 
     def sensor(self, u: np.ndarray) -> dict[str, float]:
         """Calibration gain errors at a point of the fit (0 when not fitted)."""
-        out = {"pressure_gain_error": 0.0, "position_gain_error": 0.0}
+        out = {"pressure_gain_error": 0.0, "position_gain_error": 0.0, "speed_gain_error": 0.0}
         for fp, x in zip(self.free, u, strict=True):
             if fp.effect == SENSOR:
                 out[fp.name] = fp.from_u(float(x))
@@ -287,10 +299,11 @@ def simulate_runs(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData]
     plist, elist, xlist = [], [], []
     for u in u_list:
         params, effects = spec.realise(u)
+        speed_gain = 1.0 + spec.sensor(u)["speed_gain_error"]
         for r in runs:
             plist.append(params)
             elist.append(effects or None)
-            xlist.append(r.experiment)
+            xlist.append(_speed_read_with_gain(r.experiment, speed_gain))
     results = simulate_batch(plist, xlist, elist, n_jobs=n_jobs, raise_on_error=False)
     if counter is not None:
         counter.add(len(results))
@@ -314,6 +327,17 @@ def simulate_runs(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData]
             row.append(SimulatedRun(v, p, _extra_outputs(res, r)))
         out.append(row)
     return out
+
+
+def _speed_read_with_gain(experiment, gain: float):
+    """The experiment with its recorded speed input corrected for the monitor's gain
+    (reading = gain x true speed); unchanged without an input or at gain 1."""
+    tab = experiment.speed_input
+    if tab is None or gain == 1.0:
+        return experiment
+    tab = tab.copy()
+    tab[3:] /= gain  # values and slopes (after the 3-entry header)
+    return experiment.replace(speed_input=tab)
 
 
 def residual_vector(sim_row, runs: list[RunData]) -> np.ndarray:
@@ -778,7 +802,9 @@ class CurrentOutput:
         experiment : hafo_id.circuit.LiftExperiment
             Its experiment (the run's oil viscosity).
         """
-        i, w = res["motor_current_A"], res["motor_speed_rad_s"]
+        # the drive's motor current: its state, or with the recorded speed as the input
+        # the current the shaft's torque balance requires (circuit aux drive_current_A)
+        i, w = res["drive_current_A"], res["motor_speed_rad_s"]
         dT = self.motor_viscous_drag_Nm_s_rad * w
         if self.pump_torque is not None:
             tc, b, f_inf, f_s, w_s = self.pump_torque
