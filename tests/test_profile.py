@@ -181,7 +181,7 @@ def test_autocorrelated_noise_naive_interval_undercovers_tau_corrected_covers():
 # ------------------------------------------------------------------ the transient fit
 
 
-def _lift_runs(seed: int):
+def _lift_runs(seed: int, points=((800, 55), (2000, 105)), effects=None):
     from hafo_id.circuit import LiftExperiment
     from hafo_id.circuit.simulation import simulate
     from hafo_id.identify.transient import RunData
@@ -198,9 +198,9 @@ def _lift_runs(seed: int):
     )
     rng = np.random.default_rng(seed)
     out = []
-    for rpm, lbf in ((800, 55), (2000, 105)):
+    for rpm, lbf in points:
         exp = LiftExperiment.from_test_point(rpm, lbf, duration_s=1.6, sample_rate_Hz=100.0)
-        res = simulate(p, exp)
+        res = simulate(p, exp, effects)
         t = res.time_s
         x = res["position_m"] + rng.normal(0, 2e-6, t.size)
         pr = res["pressure_rod_Pa"] + rng.normal(0, 3e3, t.size)
@@ -263,6 +263,37 @@ def test_transient_fit_profile_reuses_the_fit_objective_and_covers_the_truth():
         assert low <= truth[key] <= high, (key, low, high)
         # near-linear here: the profile is close to the Gauss-Newton interval
         assert (high - low) == pytest.approx(2 * Z * sd, rel=0.35), (key, high - low, 2 * Z * sd)
+
+
+@pytest.mark.slow
+def test_the_diagnosis_gives_intervals_to_the_selected_effect_and_the_nuisances_with_priors():
+    """Records with 0.3 % of gas the baseline lacks, the gas forced in: the final
+    parameters of the effect and of the prior-carrying pressure gain get interval95
+    around their values and covering the truth; a nuisance without a prior gets none."""
+    from hafo_id.diagnose.selection import Settings, diagnose
+    from hafo_id.identify.transient import SENSOR, FreeParameter, ModelSpec
+    from hafo_id.parameters import load_parameters
+
+    grid = ((800, 55), (800, 105), (2000, 55), (2000, 105))
+    runs = _lift_runs(11, grid, {"entrained_air": {"alpha": 0.003}})
+    free = (
+        FreeParameter("cylinder_leak_area_m2", 1.5e-7, 1e-10, 2e-6, "m2"),
+        FreeParameter("fluid_bulk_modulus_Pa", 0.7e9, 5e7, 2.5e9, "Pa"),
+        FreeParameter("pressure_gain_error", 0.0, -0.03, 0.03, "1", effect=SENSOR, log=False),
+    )
+    base = ModelSpec(load_parameters("prototype", {"cylinder_stroke_m": 0.0508}), {}, free)
+    doc = diagnose(
+        base,
+        runs,
+        Settings(force_in=("entrained_air",), max_effects=1, max_nfev=20),
+        priors={"sensor.pressure_gain_error": (0.0, 0.005)},
+    )
+    params = doc["final"]["parameters"]
+    for key, truth in (("entrained_air.alpha", 0.003), ("sensor.pressure_gain_error", 0.0)):
+        low, high = params[key]["interval95"]
+        assert low < params[key]["value"] < high, (key, params[key])
+        assert low <= truth <= high, (key, params[key])
+    assert "interval95" not in params["cylinder_leak_area_m2"]
 
 
 def test_benchmark_scores_a_one_sided_interval_as_open_on_its_bound_side():
