@@ -404,6 +404,7 @@ def test_parameters_flags_and_metrics(built):
     assert fmt_text(fmt(0.6214)) + "±" + fmt_text(fmt(0.0123)) in flat
     assert fmt_text(fmt(2.31e-6)) + "±" + fmt_text(fmt(4.2e-7)) in flat
     assert "notestimated" in flat and "fixed(datasheet)" in flat
+    assert "notestimated;onitsupperbound" in flat  # current_limit: the fit block's on_bound
     assert "FLAG" in text
     assert "fitdidnotconverge" in flat and "Converged:NO" in flat
     assert "pass" in text and "FAIL" in text  # baseline fails 0.2 NRMSE, final passes

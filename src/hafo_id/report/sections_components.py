@@ -24,7 +24,10 @@ from hafo_id.report.results import STAGES, Results
 
 
 def _param_rows(doc: dict) -> list[list]:
+    """Rows of the parameter table; FLAG marks a parameter on a bound (the fit block's
+    ``on_bound``, or the entry's own), clipped to its range, or named in a flag."""
     flags = [str(f) for f in doc.get("flags") or []]
+    on_bound = (doc.get("fit") or {}).get("on_bound") or {}
     rows = []
     for name, p in (doc.get("parameters") or {}).items():
         if not isinstance(p, dict):
@@ -37,7 +40,10 @@ def _param_rows(doc: dict) -> list[list]:
         else:
             note = ""
         mine = [f for f in flags if re.search(rf"\b{re.escape(name)}\b", f)]
-        flag = {"flag": "FLAG"} if mine or p.get("clipped") else ""
+        side = p.get("on_bound") or on_bound.get(name)
+        if side:
+            note = f"{note}; on its {side} bound" if note else f"on its {side} bound"
+        flag = {"flag": "FLAG"} if mine or side or p.get("clipped") else ""
         if p.get("clipped"):
             note = f"{_clipped_note(p)}; {note}" if note else _clipped_note(p)
         if p.get("description"):
