@@ -147,12 +147,14 @@ def motor_torque_speed(doc: dict, points: pd.DataFrame, out: str | Path) -> list
     fig, axes = style.figure(1, 2, figsize=(9.0, 3.8), sharey=True)
     tmax = float(points.torque_Nm.max()) * 1.1
     for ax, _d, color, c, g, _V, T, w in _motor_series(axes, points, pv, tmax):
-        ax.plot(g.torque_Nm, g.speed_rpm, style.MARKER_DATA, color=color, ls="none", label=f"{c:.0f} rpm command")
+        ax.plot(g.torque_Nm, g.speed_rpm, style.MARKER_DATA, color=color, ls="none",
+                label=f"{c:.0f} rpm command")
         ax.plot(T, w / RPM_RAD_S, style.LINESTYLE_MODEL_AFTER, color=color, lw=1.0)
     knee = pv.get("max_continuous_torque")
     if knee is not None:
         for ax in axes:
-            ax.axvline(knee, color=style.HIGHLIGHT, ls=":", lw=1.0, label=f"max continuous torque {knee:.3f} N m")
+            ax.axvline(knee, color=style.HIGHLIGHT, ls=":", lw=1.0,
+                       label=f"max continuous torque {knee:.3f} N m")
     return _finish_motor_figure(fig, axes, "shaft speed n [rpm]", out)
 
 
@@ -162,7 +164,8 @@ def motor_efficiency(doc: dict, points: pd.DataFrame, out: str | Path) -> list[P
     fig, axes = style.figure(1, 2, figsize=(9.0, 3.8), sharey=True)
     tmax = float(points.torque_Nm.max()) * 1.05
     for ax, _d, color, c, g, V, T, w in _motor_series(axes, points, pv, tmax):
-        ax.plot(g.torque_Nm, g.efficiency, style.MARKER_DATA, color=color, ls="none", label=f"{c:.0f} rpm command")
+        ax.plot(g.torque_Nm, g.efficiency, style.MARKER_DATA, color=color, ls="none",
+                label=f"{c:.0f} rpm command")
         T, w = T[1:], w[1:]
         eta = w * T / (V * model_current(pv, w, T, V))
         ax.plot(T, eta, style.LINESTYLE_MODEL_AFTER, color=color, lw=1.0)
