@@ -38,16 +38,20 @@ Algorithm (per side of each profiled parameter): step ``t`` away from ``û_k``,
 first by the Gauss–Newton standard error in ``u``, then by steps predicted from
 the curvature seen so far so that the next point lands just past the threshold
 (growth 1.5–4x a step); at each ``t`` re-optimise the others with scipy's
-``least_squares`` (trust-region reflective within their bounds, forward-difference
-Jacobian with the fit's step in ``u``, a few evaluations), warm-started from the
-previous point shifted by the linear prediction ``-(H_oo)⁻¹ H_ok Δt`` of the
-conditional optimum (``H = JᵀJ`` at the optimum).  Once a point is past the
-threshold, the crossing is found with ``brentq`` on a monotone (PCHIP)
-interpolation of the signed root ``sqrt(D)`` (linear in ``t`` for a linear
+``least_squares`` (trust-region reflective within their bounds, a few evaluations,
+one forward-difference Jacobian per point with the fit's step in ``u``).  Two warm
+starts are evaluated together and the better one taken: the previous point's
+others, and those shifted by the linear prediction ``-(H_oo)⁻¹ H_ok Δt`` of the
+conditional optimum (``H = JᵀJ`` at the optimum; coordinates on a bound at the
+optimum are held there in the prediction and in the local curvature, the
+constrained problem's active set).  Every point tried has ``u_k = t``, so an
+unconverged inner fit can only make an interval narrower, never wider.  Once a
+point is past the threshold, the crossing is found with ``brentq`` on a monotone
+(PCHIP) interpolation of the signed root ``sqrt(D)`` (linear in ``t`` for a linear
 model), refined by profiling at that crossing until ``D`` there is within
-``tol_dev`` of the threshold (a few points; more where the optimum is on a bound and
-``sqrt(D)`` starts as a square root).  A side whose profile stays
-below the threshold up to the parameter's bound is ``None``: the data do not
+``tol_dev`` of the threshold (a few points; more where the optimum is on a bound
+and ``sqrt(D)`` starts as a square root).  A side whose profile stays below the
+threshold up to the parameter's bound is ``None``: the data do not
 exclude the bound (one-sided interval; a parameter whose optimum sits on its bound
 gets that side ``None`` without any evaluation).  A point of the profile that
 beats the fit's own optimum (a fit stopped by its evaluation budget) becomes the
@@ -60,8 +64,13 @@ profiles a negative log-likelihood with general-purpose optimisers of its own;
 the τ-correction would have to be folded into the objective's scale, the
 least-squares structure (a Jacobian, warm-started trust-region steps of a few
 simulations each) set up again through its objective classes, and the bound case
-read back out of its result object.  About 150 lines here reuse the fit's own
+read back out of its result object.  The ~250 lines here reuse the fit's own
 residual function and optimiser, and cost one dependency less.
+
+What it does not see: like ``τ``, the profile measures the noise.  Where the model
+is mis-specified the fitted values move from run to run by more than that;
+``block_bootstrap`` (runs resampled, refits) sees this and is the cross-check on
+the reference data (docs/closing-the-loop.md, "Intervals").
 """
 
 from __future__ import annotations
