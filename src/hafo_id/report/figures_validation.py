@@ -143,6 +143,20 @@ def _split_words(diagnosis: dict) -> str:
     return f"split by {split.get('by', 'load')}"
 
 
+def _test_words(diagnosis: dict) -> str:
+    """The error before and after on the test runs (in no choice), in words; '' without."""
+    test = (diagnosis.get("split") or {}).get("test") or []
+    if not test:
+        return ""
+    b = (diagnosis.get("baseline") or {}).get("metrics") or {}
+    f = (diagnosis.get("final") or {}).get("metrics") or {}
+    n = (diagnosis.get("noise_floor") or {}).get("metrics") or {}
+    return (f"On the test run{'s' if len(test) > 1 else ''} {', '.join(test)}, which took part in no choice: "
+            f"velocity {_pct_or_dash(b.get('velocity_nrmse'))} → {_pct_or_dash(f.get('velocity_nrmse'))}, "
+            f"pressure {_pct_or_dash(b.get('pressure_nrmse'))} → {_pct_or_dash(f.get('pressure_nrmse'))} "
+            f"(noise floor {_pct_or_dash(n.get('velocity_nrmse'))} and {_pct_or_dash(n.get('pressure_nrmse'))}). ")
+
+
 def _metric(metrics: pd.DataFrame, run: str, model: str, column: str):
     rows = metrics[(metrics["run"] == run) & (metrics["model"] == model)]
     if rows.empty or column not in rows:
@@ -431,7 +445,10 @@ def selection_bars(diagnosis: dict) -> list[dict]:
     """The bars of the before/after figure: baseline, then the model after each
     accepted forward-selection step, then the best rejected candidate of the last
     step (if any), each with its held-out metrics."""
-    bars = [{"label": "baseline", "metrics": (diagnosis.get("baseline") or {}).get("metrics") or {},
+    base = diagnosis.get("baseline") or {}
+    # the steps' metrics are cross-validated: the baseline's bar is too (a diagnosis
+    # with a test split keeps the test runs' in ``metrics``)
+    bars = [{"label": "baseline", "metrics": base.get("validation_metrics") or base.get("metrics") or {},
              "kind": "baseline"}]
     added = []
     steps = diagnosis.get("steps") or []
@@ -458,7 +475,8 @@ def plot_before_after(diagnosis: dict, dataset: str | None = None):
     step, with the noise floor; returns ``(figure, caption)``."""
     ds = dataset or str(diagnosis.get("dataset", ""))
     bars = selection_bars(diagnosis)
-    floor = (diagnosis.get("noise_floor") or {}).get("metrics") or {}
+    nf = diagnosis.get("noise_floor") or {}
+    floor = nf.get("validation_metrics") or nf.get("metrics") or {}
     fig, axes = style.figure(1, 2, figsize=(7.0, 3.6), squeeze=False)
     colors = {"baseline": style.MODEL_BEFORE, "accepted": style.MODEL_AFTER, "rejected": "#bbbbbb"}
     x = np.arange(len(bars))
@@ -506,6 +524,7 @@ def plot_before_after(diagnosis: dict, dataset: str | None = None):
         f"(diagnosis/{ds}.json, steps): {steps_txt}. Dotted: the measurement noise floor "
         f"(velocity {_pct_or_dash(floor.get('velocity_nrmse'))}, pressure "
         f"{_pct_or_dash(floor.get('pressure_nrmse'))}). "
+        + _test_words(diagnosis)
         + ("Error remains above the explained level: " if un.get("remaining") else "")
         + f"{un.get('description', '')}."
     )
