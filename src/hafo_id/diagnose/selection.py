@@ -337,10 +337,17 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
 
 
 def _mean_rows(rows: list[dict]) -> dict:
-    """Per-metric mean of metrics rows (``None`` skipped; ``None`` when all are)."""
-    keys = [k for k in rows[0] if k != "solver_failed"]
-    out = {k: mean_metric(rows, k) for k in keys}
-    out["solver_failed"] = any(r.get("solver_failed") for r in rows)
+    """Per-metric mean of metrics rows (``None`` skipped; ``None`` when all are); a
+    flag is true if it is in any row, any other entry is the first row's."""
+    out = {}
+    for k in rows[0]:
+        vals = [r.get(k) for r in rows]
+        if any(isinstance(v, bool) for v in vals) and all(isinstance(v, bool) or v is None for v in vals):
+            out[k] = any(bool(v) for v in vals)
+        elif all(isinstance(v, int | float) or v is None for v in vals):
+            out[k] = mean_metric(rows, k)
+        else:
+            out[k] = vals[0]
     return out
 
 
