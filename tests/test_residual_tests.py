@@ -199,3 +199,19 @@ def test_model_bench_exact_model_passes_and_missing_friction_is_rejected(tmp_pat
     assert missing["structure_remains"]
     assert missing["whiteness_p"] < 1e-6
     assert any(r.split("/")[1] == "position" for r in missing["rejected"])
+
+
+def test_structure_remains_is_said_only_when_a_holm_controlled_test_rejects():
+    from hafo_id.diagnose.residuals import describe
+
+    sig = {"detail": {}}
+    quiet = {"structure_remains": False, "rejected": [], "whiteness_p": 0.03, "cross_correlation_p": 1.0}
+    assert "structure remains" not in describe(sig, quiet)
+    assert "consistent with the instruments' noise" in describe(sig, quiet)
+    loud = {"structure_remains": True, "rejected": ["s0800_l055/position/plateau/ljung_box"],
+            "whiteness_p": 1e-9, "cross_correlation_p": 0.4}
+    words = describe(sig, loud)
+    assert "structure remains" in words and "position plateau" in words and "1e-09" in words
+    # synthetic runs without measured channels: nothing is claimed either way
+    none = {"structure_remains": None, "rejected": [], "whiteness_p": None}
+    assert "structure" not in describe(sig, none) and "noise" not in describe(sig, none)
