@@ -215,3 +215,29 @@ def test_structure_remains_is_said_only_when_a_holm_controlled_test_rejects():
     # synthetic runs without measured channels: nothing is claimed either way
     none = {"structure_remains": None, "rejected": [], "whiteness_p": None}
     assert "structure" not in describe(sig, none) and "noise" not in describe(sig, none)
+
+
+def test_phases_end_where_the_piston_moves_and_where_both_signals_reach_ninety_percent():
+    """A synthetic run: the piston leaves rest at 0.55 s (velocity 0.02 m/s, time
+    constant 0.05 s), the rod pressure rises from the command at 0.5 s with 0.15 s.
+    The start ends when the position has moved six noise sd (closed form), the rise
+    when the slower signal, the pressure, reaches 90 %: 0.5 + 0.15 ln 10 s."""
+    from types import SimpleNamespace
+
+    t = np.arange(0, 2.3, 0.01)
+    tau_v, v_ss, t_go = 0.05, 0.02, 0.55
+    s = np.clip(t - t_go, 0, None)
+    v = v_ss * (1 - np.exp(-s / tau_v))
+    x = v_ss * (s - tau_v * (1 - np.exp(-s / tau_v)))
+    p = 1.5e6 * (1 - np.exp(-np.clip(t - 0.5, 0, None) / 0.15))
+    keep = t >= 0.4
+    run = SimpleNamespace(t_s=t[keep], t_full_s=t, velocity_m_s=v[keep], pressure_Pa=p[keep],
+                          experiment=SimpleNamespace(command_start_s=0.5), position_noise_m=1e-5,
+                          measured={"position_m": x})
+    ph = rt.run_phases(run)
+    assert ph["start"][0] == pytest.approx(0.4)
+    # first sample with x > 6e-5 m
+    assert ph["start"][1] == pytest.approx(t[np.flatnonzero(x > 6e-5)[0]])
+    assert ph["rise"] == (ph["start"][1], ph["plateau"][0])
+    t90 = 0.5 + 0.15 * math.log(10)
+    assert t90 <= ph["plateau"][0] < t90 + 0.0101
