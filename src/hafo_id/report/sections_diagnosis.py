@@ -208,9 +208,14 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
         s2: list = []
         if rt.get("whiteness_p") is not None:
             p = _float(rt["whiteness_p"])
-            s2 += ["The whiteness test of the baseline residual gave p = ", _n(p),
-                   " (the residual still has structure)." if p is not None and p < 0.05
-                   else " (no structure detected at the 5 % level)."]
+            # residual_tests.whiteness_p: the family-wise (Holm) p of the prewhitened
+            # tests; structure_remains: whether any of them rejects at 1 %
+            remains = rt.get("structure_remains")
+            remains = (p is not None and p < 0.01) if remains is None else bool(remains)
+            s2 += ["The prewhitened residual tests of the baseline (Holm-controlled) gave a "
+                   "family-wise whiteness p = ", _n(p),
+                   " (the residual still has structure)." if remains
+                   else " (no structure detected at the 1 % family-wise level)."]
         sig = rt.get("signatures") or {}
         if sig:
             ranked = sorted(sig.items(), key=lambda kv: -abs(_float(kv[1]) or 0))
