@@ -1,0 +1,83 @@
+"""Closing the loop under model-plant mismatch, through the stages (issue #14).
+
+Each test records a benchmark scenario on the plant: drawn hardware, every channel
+of the raw-data contract, the plant's own mechanisms (a current-mode drive with a
+clamp, distributed line, poppet valves, dissolving gas ...), none of them the
+model's.  It then runs the chain of stages a user's workflow runs (ingestion,
+motor, pump, leakage, diagnosis: ``diagnose.benchmark_chain.run_chain``, the
+functions the Snakemake rules call) and checks the diagnosis against the plant's
+truth in the registry's terms (``bench/plant_mapping.yaml``).
+
+The scenarios were chosen by what they hold (one mechanism well above its floor,
+or none), not by the outcome. The Monte-Carlo benchmark measures the rates.
+"""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+import yaml
+
+from hafo_id.bench.scenarios import draw_scenario, write_scenario
+
+pytestmark = [pytest.mark.slow, pytest.mark.workflow]
+
+
+def _diagnose(tmp_path, scenario_id: str):
+    from pathlib import Path
+
+    from hafo_id.diagnose.benchmark_chain import run_chain
+
+    sc = draw_scenario(scenario_id)
+    truth = write_scenario(sc, tmp_path / "raw")
+    cfg = yaml.safe_load((Path(__file__).parents[1] / "config" / "config.yaml").read_text())
+    rec = run_chain(tmp_path / "raw", tmp_path / "work", tmp_path / "chain.json", cfg, n_jobs=2)
+    assert rec["completed"], rec["error"]
+    doc = json.loads(Path(rec["diagnosis_json"]).read_text())
+    return sc, truth, doc
+
+
+def _neutral_effects(truth) -> set[str]:
+    return {e for m in truth["mechanisms"].values() if m["status"] == "neutral" for e in m["registry"]}
+
+
+def test_a_flow_loss_is_found_when_the_motor_speed_is_recorded(tmp_path):
+    """Manifold carry-over of 7.7 % of the displaced volume (floor 2 %): with the
+    recorded speed driving the pump, the loss cannot hide in the drive's gains."""
+    sc, truth, doc = _diagnose(tmp_path, "mc-113")
+    assert sc.channel_set == "all" and sc.mechanisms == ("manifold_carryover",)
+    assert "motor_speed" in doc["channels_used"]
+    assert "speed_proportional_flow_loss" in doc["selected_effects"]
+    fitted = doc["final"]["parameters"]["speed_proportional_flow_loss.loss_fraction"]["value"]
+    true = truth["mechanisms"]["manifold_carryover"]["parameters"]["speed_proportional_flow_loss.loss_fraction"]
+    # the speed monitor's gain (prior 0.2 %) takes part of a loss that scales like it
+    assert fitted == pytest.approx(true, rel=0.25)
+    extra = set(doc["selected_effects"]) - {"speed_proportional_flow_loss"} - _neutral_effects(truth)
+    assert not extra, extra
+    assert doc["final"]["metrics"]["velocity_nrmse"] < 0.5 * doc["baseline"]["metrics"]["velocity_nrmse"]
+
+
+def test_a_control_selects_nothing_beyond_neutral_effects(tmp_path):
+    """A scenario with no mechanism above its floor: whatever is selected must be
+    neutral (at the plant's nominal level), e.g. the drive's nominal clamp, which
+    the drive fit names from the speed record."""
+    sc, truth, doc = _diagnose(tmp_path, "mc-068")
+    assert sc.mechanisms == () and sc.channel_set == "all"
+    assert set(doc["selected_effects"]) <= _neutral_effects(truth), doc["selected_effects"]
+
+
+def test_friction_is_found_when_speed_and_current_are_recorded(tmp_path):
+    """Seal friction of 21 % of the load force (floor 4 %), every channel recorded: the
+    seal family is selected and its preload is on the plant's steady friction's
+    scale (the plant's friction has pressure-proportional and Stribeck parts the
+    preload partly stands in for)."""
+    sc, truth, doc = _diagnose(tmp_path, "mc-062")
+    assert sc.channel_set == "all" and sc.mechanisms == ("seal_friction",)
+    assert {"motor_speed", "current"} <= set(doc["channels_used"])
+    assert "seal_friction" in doc["selected_effects"]
+    true = truth["mechanisms"]["seal_friction"]["parameters"]["seal_friction.F_coulomb_N"]
+    fitted = doc["final"]["parameters"]["seal_friction.F_coulomb_N"]["value"]
+    assert fitted == pytest.approx(true, rel=0.35)
+    extra = set(doc["selected_effects"]) - {"seal_friction"} - _neutral_effects(truth)
+    assert not extra, extra
