@@ -378,7 +378,9 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
                    priors=nuisance_priors(ds.metadata_si, params))
     final_fit = doc.get("_final_fit")
     if driven and final_fit is not None:
-        doc["drive"] = drive_identification(final_fit[0], runs, doc)
+        # on the selection runs the final model was fitted on: the test runs take part in
+        # no choice, and adding the drive's limit is one
+        doc["drive"] = drive_identification(final_fit[0], final_fit[1], doc)
         progress(f"drive identified against the recorded speed: {doc['drive']['summary']}")
     doc.update(channels_report(ds, runs))
     per_run = pd.DataFrame(doc.pop("per_run"))
