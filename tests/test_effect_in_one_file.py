@@ -244,3 +244,23 @@ def test_an_edited_effect_is_recompiled_in_the_next_process_not_run_stale(tmp_pa
                               text=True, timeout=600)
         assert proc.returncode == 0, proc.stderr
         assert float(proc.stdout.split()[-1]) == pytest.approx(force_N, rel=1e-12)
+
+
+def _offset_closure(k):
+    def add(x):
+        return x + k
+
+    from hafo_id._jit import closure_kernel
+
+    return closure_kernel(add)
+
+
+def test_closures_of_one_factory_never_share_cache_files():
+    """Different closures of one factory (one per set of effects) get their own cache
+    index and symbol names (a shared index let two processes write the same numbered
+    data file, and one then ran the other's machine code); equal ones share them."""
+    a, b, again = _offset_closure(1.0), _offset_closure(2.0), _offset_closure(1.0)
+    assert a.py_func.__qualname__ != b.py_func.__qualname__
+    assert a.py_func.__qualname__ == again.py_func.__qualname__
+    assert a._cache._cache_file._index_name != b._cache._cache_file._index_name
+    assert (a(1.0), b(1.0), again(1.0)) == (2.0, 3.0, 2.0)

@@ -15,7 +15,9 @@ the same options and an on-disk cache that works across processes.  numba keys a
 cached closure on the pickle of its closure cells, and a pickled dispatcher carries
 a per-process uuid, so numba's own ``cache=True`` never hits for such a closure; the
 key here names each cell instead: compiled functions by module, qualified name and
-source text, plain values by ``repr``.
+source text, plain values by ``repr``; and it gives each closure a qualified name unique
+to its content, so that different closures of one factory never share cache files or
+machine-code symbols.
 """
 
 from __future__ import annotations
@@ -126,6 +128,16 @@ def closure_kernel(py_func, parallel: bool = False, cache: bool = True, inline: 
     """
     if config.DISABLE_JIT:  # NUMBA_DISABLE_JIT=1: the plain-Python baseline
         return py_func
+    # A factory makes many closures of one qualified name (one per problem, per set of
+    # effects).  numba names a function's cache files after it (one index per name,
+    # data files numbered in it: two processes saving different closures at once can
+    # write the same numbered file, and one then loads the other's machine code) and
+    # its symbols after it and a per-process counter (two loaded into one process could
+    # share a symbol).  The name is made unique to the closure's content (its code and
+    # the keys of its cells), so different closures never share a file or a symbol.
+    cells = "|".join(stable_key(c.cell_contents) for c in py_func.__closure__ or ())
+    content = hashlib.sha256(py_func.__code__.co_code + cells.encode()).hexdigest()[:16]
+    py_func.__qualname__ = f"{py_func.__qualname__}_{content}"
     disp = njit(error_model="numpy", parallel=parallel, inline="always" if inline else "never")(py_func)
     if cache:
         disp._cache = _KeyedFunctionCache(py_func)
