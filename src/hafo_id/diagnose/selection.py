@@ -269,8 +269,8 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
     Each fold's model is the fit refitted without the fold's held-out runs, warm-started
     at ``res``.  By default (``fold_max_nfev = 0``) that refit is one damped Gauss-Newton
     step of the fold's MAP objective from ``res``: with ``r`` and ``J`` the full fit's
-    penalised residuals and Jacobian (forward differences, as in ``fit``) restricted to
-    the fold's training rows and the priors' rows,
+    penalised residuals and Jacobian (``FitResult.residuals`` / ``jacobian``, else forward
+    differences as in ``fit``) restricted to the fold's training rows and the priors' rows,
 
         (J^T J + lam diag(J^T J)) du = -J^T r,   lam = 1e-3,
 
@@ -292,23 +292,37 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
     else:
         lo, hi = np.array([fp.bounds_u() for fp in spec.free]).T
         w = float(getattr(res, "prior_weight", 0.0) or 0.0)
-        steps = np.where(u + JAC_STEP_U <= hi, JAC_STEP_U, -JAC_STEP_U)
-        points = [u] + [u + np.eye(u.size)[j] * steps[j] for j in range(u.size)]
-        sims = simulate_runs(spec, points, selection, n_jobs, counter)
-        rp = [prior_residuals(spec, x, w) if w else np.zeros(0) for x in points]
-        r0 = residual_vector(sims[0], selection)
-        J = np.column_stack([(residual_vector(row, selection) - r0) / steps[j]
-                             for j, row in enumerate(sims[1:])])
-        Jp = np.column_stack([(rp[j + 1] - rp[0]) / steps[j] for j in range(u.size)]) if rp[0].size else None
         offsets = np.concatenate([[0], np.cumsum(_blocks(selection))])
+        n_prior = sum(1 for fp in spec.free if fp.prior is not None) if w else 0
+        r_fit, J_fit = getattr(res, "residuals", None), getattr(res, "jacobian", None)
+        if (r_fit is not None and J_fit is not None and r_fit.shape == (offsets[-1] + n_prior,)
+                and J_fit.shape == (offsets[-1] + n_prior, u.size)):
+            # the fit's own residuals and Jacobian at its optimum (fit on these runs)
+            n = int(offsets[-1])
+            r0, J = r_fit[:n], J_fit[:n]
+            rp0, Jp = r_fit[n:], (J_fit[n:] if n_prior else None)
+        else:
+            steps = np.where(u + JAC_STEP_U <= hi, JAC_STEP_U, -JAC_STEP_U)
+            points = [u] + [u + np.eye(u.size)[j] * steps[j] for j in range(u.size)]
+            sims = simulate_runs(spec, points, selection, n_jobs, counter)
+            rp = [prior_residuals(spec, x, w) if w else np.zeros(0) for x in points]
+            r0 = residual_vector(sims[0], selection)
+            J = np.column_stack([(residual_vector(row, selection) - r0) / steps[j]
+                                 for j, row in enumerate(sims[1:])])
+            rp0 = rp[0]
+            Jp = np.column_stack([(rp[j + 1] - rp[0]) / steps[j] for j in range(u.size)]) if rp0.size else None
         index = {r.name: k for k, r in enumerate(selection)}
-        at_full = {r.name: run_metrics(sim, r) for sim, r in zip(sims[0], selection, strict=True)}
+
+        def at_full(held: list[RunData]) -> list[dict]:
+            row = simulate_runs(spec, [u], held, n_jobs, counter)[0]
+            return [run_metrics(sim, r) for sim, r in zip(row, held, strict=True)]
+
         for f in folds:
             rows = np.concatenate([np.arange(offsets[index[r.name]], offsets[index[r.name] + 1])
                                    for r in f.train])
             Jf, rf = J[rows], r0[rows]
             if Jp is not None:
-                Jf, rf = np.vstack([Jf, Jp]), np.concatenate([rf, rp[0]])
+                Jf, rf = np.vstack([Jf, Jp]), np.concatenate([rf, rp0])
             A = Jf.T @ Jf
             A = A + 1e-3 * np.diag(np.maximum(np.diag(A), 1e-12 * max(float(np.max(np.diag(A))), 1e-300)))
             du = np.linalg.solve(A, -Jf.T @ rf)
@@ -323,7 +337,7 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
                 if all(sim is not None for sim in row) and float(rt @ rt) < cost0:
                     chosen = [run_metrics(sim, r) for sim, r in zip(row[len(f.train):], f.held, strict=True)]
                     break
-            fold_rows.append(chosen if chosen is not None else [at_full[r.name] for r in f.held])
+            fold_rows.append(chosen if chosen is not None else at_full(f.held))
     per_fold = {f.name: _summary(rows) for f, rows in zip(folds, fold_rows, strict=True)}
     per_run: dict[str, list[dict]] = {}
     for f, rows in zip(folds, fold_rows, strict=True):

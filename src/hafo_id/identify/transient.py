@@ -389,6 +389,10 @@ class FitResult:
 
     #: ``{key: "lower" | "upper"}``: the free parameters that ended on a bound
     on_bound: dict[str, str] = field(default_factory=dict)
+    #: the MAP objective's residuals (data rows, then the priors' rows) and their
+    #: Jacobian in the fitted coordinates at ``u`` (the diagnosis's fold refits start there)
+    residuals: np.ndarray | None = field(default=None, repr=False)
+    jacobian: np.ndarray | None = field(default=None, repr=False)
 
     @property
     def bound_flags(self) -> dict[str, str]:
@@ -670,7 +674,8 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         simulations.add(n_sims.n)
     return FitResult(spec.with_values(values), res.x, values, stderr, corr, flags, bool(res.success),
                      counter["n"], chisqr, n, n_eff, tau, aic, bic, time.perf_counter() - t0,
-                     str(res.message), n_sims.n, prior_weight=weight, on_bound=on_bound)
+                     str(res.message), n_sims.n, prior_weight=weight, on_bound=on_bound,
+                     residuals=np.asarray(res.fun, dtype=float), jacobian=np.asarray(res.jac, dtype=float))
 
 
 # ----------------------------------------------------------------------------- optional outputs
