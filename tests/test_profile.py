@@ -99,6 +99,32 @@ def test_an_optimum_on_its_bound_gives_a_one_sided_interval_with_the_closed_form
         assert p.high_u is None and p.low_u == pytest.approx(end, rel=1e-4)
 
 
+def test_a_jump_in_the_objective_gives_no_interval_rather_than_a_narrow_one():
+    """A switching effect can make the objective jump: here the residuals gain a step
+    just above the optimum of the slope.  The first profile step (one local standard
+    error) then raises D far past what a smooth objective allows, and the parameter
+    gets no interval (rough, with a note) instead of a spuriously narrow one."""
+    rng = np.random.default_rng(6)
+    n = 40
+    x = np.linspace(-1, 1, n)
+    A = np.column_stack([np.ones(n), x])
+    y = A @ np.array([0.2, 1.0]) + rng.normal(0, 0.2, n)
+    u_hat = np.linalg.lstsq(A, y, rcond=None)[0]
+    r = A @ u_hat - y
+    sd = math.sqrt(float(r @ r) / (n - 2) * np.linalg.inv(A.T @ A)[1, 1])
+
+    step = np.where(np.arange(n) % 2 == 0, 1.0, -1.0)  # no other parameter absorbs it
+
+    def jumpy(us):
+        return [A @ u - y + (step if u[1] > u_hat[1] + 0.1 * sd else 0.0) for u in us]
+
+    lo, hi = np.full(2, -INF), np.full(2, INF)
+    (p,) = profile_intervals(jumpy, u_hat, lo, hi, [1], scaled_deviance_unit(r, 2, 1.0))
+    assert p.rough and any("not smooth" in note for note in p.notes)
+    (q,) = profile_intervals(_linear(A, y), u_hat, lo, hi, [1], scaled_deviance_unit(r, 2, 1.0))
+    assert not q.rough
+
+
 def _decay_fit(rng, t, amp, tau_s, sigma):
     y = amp * np.exp(-t / tau_s) + rng.normal(0, sigma, t.size)
 

@@ -53,9 +53,12 @@ model), refined by profiling at that crossing until ``D`` there is within
 and ``sqrt(D)`` starts as a square root).  A side whose profile stays below the
 threshold up to the parameter's bound is ``None``: the data do not
 exclude the bound (one-sided interval; a parameter whose optimum sits on its bound
-gets that side ``None`` without any evaluation).  A point of the profile that
-beats the fit's own optimum (a fit stopped by its evaluation budget) becomes the
-reference ``S_min`` for every interval, with a note.
+gets that side ``None`` without any evaluation).  A fit stopped by its evaluation
+budget is not at its optimum: every coordinate is re-optimised first (a few
+trust-region steps), and where that lowers ``D`` by more than 0.01 the profiles are
+taken about the re-optimised point, with a note (otherwise every profile would start
+above its own minimum and every interval would shrink).  A profile point that still
+beats it becomes the reference ``S_min`` of every interval, with a note.
 
 Why not pyPESTO: it installs on Python 3.11 here (0.7.0, with h5py, pandas,
 seaborn and matplotlib), and its ``profile.parameter_profile`` with
@@ -92,6 +95,10 @@ log = logging.getLogger(__name__)
 #: χ²₁ 0.95 quantile: the rise of the scaled profile that bounds a 95 % interval
 CHI2_1_95 = 3.841458820694124
 
+#: a first step of one local standard error that raises D by more than this many
+#: thresholds means a non-smooth objective (a switching effect): no interval is given
+ROUGH = 10.0
+
 #: a batched residual function: points ``u`` -> residual vectors (one simulation batch)
 Residuals = Callable[[list[np.ndarray]], list[np.ndarray]]
 
@@ -112,6 +119,8 @@ class Profile:
     points: list[tuple[float, float]]
     n_evaluations: int
     notes: list[str] = field(default_factory=list)
+    #: the objective jumped where it should have risen by about 1: no interval
+    rough: bool = False
 
 
 class _Objective:
@@ -212,12 +221,26 @@ def profile_intervals(
     obj = _Objective(residuals, lower, upper, fd_step)
     r_hat = obj.one(u_hat)
     s_hat = float(r_hat @ r_hat)
-    walker = _Walker(obj, u_hat, float(unit(r_hat)) if callable(unit) else float(unit), s_hat,
-                     threshold, max_nfev, max_points, max_refine, tol_dev)
-    H = (lambda J: J.T @ J)(obj.jac(u_hat, range(u_hat.size)))
+    unit = float(unit(r_hat)) if callable(unit) else float(unit)
+    # a fit stopped by its budget is not at the optimum: re-optimise every coordinate
+    # first (Jacobian at the fit's point), and profile about that point
+    J = obj.jac(u_hat, range(u_hat.size))
+    centre, s_c, polished = u_hat, s_hat, []
+    pol = least_squares(lambda x: obj.one(x), u_hat, jac=lambda x: J, bounds=(lower, upper),
+                        method="trf", x_scale="jac", max_nfev=max_nfev, xtol=1e-10, ftol=1e-10,
+                        gtol=1e-10)
+    r_pol = obj.one(pol.x)
+    if (s_hat - float(r_pol @ r_pol)) / unit > 0.01:
+        centre, s_c = pol.x, float(r_pol @ r_pol)
+        J = obj.jac(centre, range(u_hat.size))
+        polished = [f"the fit had not converged: profiled about a re-optimised point "
+                    f"(ΔS / s²τ = {(s_c - s_hat) / unit:.2f})"]
+    walker = _Walker(obj, centre, unit, s_c, s_c, threshold, max_nfev, max_points, max_refine,
+                     tol_dev)
+    H = J.T @ J
     # coordinates on a bound at the optimum stay there to first order: the predictor
     # and the local curvature hold them (the constrained problem's active set)
-    active = {j for j in range(u_hat.size) if _on_bound(u_hat[j], lower[j], upper[j])}
+    active = {j for j in range(u_hat.size) if _on_bound(centre[j], lower[j], upper[j])}
     walks = []
     for k in indices:
         n0 = obj.n
@@ -230,20 +253,23 @@ def profile_intervals(
             s_free = -np.linalg.lstsq(H[np.ix_(free, free)], H[free, k], rcond=1e-10)[0]
             slope[[others.index(j) for j in free]] = s_free
             hkk += float(H[k, free] @ s_free)
-        sd = math.sqrt(walker.unit / hkk) if hkk > 1e-300 else math.inf
-        notes: list[str] = []
+        sd = math.sqrt(unit / hkk) if hkk > 1e-300 else math.inf
+        notes: list[str] = list(polished)
         sides = {d: walker.walk(k, d, others, slope, sd, notes) for d in (-1.0, 1.0)}
         walks.append((k, sides, notes, obj.n - n0))
     profiles = []
     for k, sides, notes, n_eval in walks:
-        if walker.s_ref < s_hat * (1 - 1e-9):
-            notes.append(f"the profile found a lower objective than the fit's optimum (ΔS / s²τ = "
-                         f"{(walker.s_ref - s_hat) / walker.unit:.2f}): the fit had not converged")
-        ends = {d: _crossing(u_hat[k], pts, walker.s_ref, walker.unit, threshold) if hit else None
+        if (s_c - walker.s_ref) / unit > 0.01:
+            notes.append(f"a profile found a lower objective than the point profiled about "
+                         f"(ΔS / s²τ = {(walker.s_ref - s_c) / unit:.2f}): intervals from the "
+                         "lowest")
+        ends = {d: _crossing(centre[k], pts, walker.s_ref, unit, threshold) if hit else None
                 for d, (pts, hit) in sides.items()}
+        rough = any(hit is None for _, hit in sides.values())
         pts_all = {(t, s) for pts, _ in sides.values() for t, s in pts}
-        pts_all = sorted(pts_all | {(u_hat[k], s_hat)})
-        profiles.append(Profile(k, float(u_hat[k]), ends[-1.0], ends[1.0], pts_all, n_eval, notes))
+        pts_all = sorted(pts_all | {(centre[k], s_c)})
+        profiles.append(Profile(k, float(centre[k]), ends[-1.0], ends[1.0], pts_all, n_eval, notes,
+                                rough))
     return profiles
 
 
@@ -260,12 +286,14 @@ def _on_bound(x: float, lo: float, hi: float) -> bool:
 
 @dataclass
 class _Walker:
-    """The state one profile walk shares with the others: the objective, the optimum,
-    the unit ``s² τ`` and the reference ``S_min`` (lowered if a profile beats it)."""
+    """The state one profile walk shares with the others: the objective, the point
+    profiled about (``u_hat``, objective ``s_centre``), the unit ``s² τ`` and the
+    reference ``S_min`` (``s_ref``, lowered if a profile beats it)."""
 
     obj: _Objective
     u_hat: np.ndarray
     unit: float
+    s_centre: float
     s_ref: float
     threshold: float
     max_nfev: int
@@ -273,15 +301,16 @@ class _Walker:
     max_refine: int
     tol_dev: float
 
-    def walk(self, k, d, others, slope, sd, notes) -> tuple[list[tuple[float, float]], bool]:
-        """Profile points along one side of ``u_k``; ``(points, crossed)``."""
+    def walk(self, k, d, others, slope, sd, notes) -> tuple[list[tuple[float, float]], bool | None]:
+        """Profile points along one side of ``u_k``; ``(points, crossed)``, crossed
+        ``None`` where the objective is not smooth enough for a profile."""
         lo, hi = self.obj.lower[k], self.obj.upper[k]
         bound = hi if d > 0 else lo
         span = abs(bound - self.u_hat[k])
         if span <= _bound_tol(self.u_hat[k], lo, hi):
             return [], False  # the optimum sits on this bound: one-sided, without a look
         dist = min(sd if math.isfinite(sd) and sd > 0 else 0.1 * min(span, 10.0), span)
-        pts: list[tuple[float, float]] = [(float(self.u_hat[k]), self.s_ref)]
+        pts: list[tuple[float, float]] = [(float(self.u_hat[k]), self.s_centre)]
         u_prev = self.u_hat.copy()
         for _ in range(self.max_points):
             at_bound = dist >= span * (1 - 1e-12)
@@ -289,6 +318,13 @@ class _Walker:
             u_prev, s = self.inner(u_prev, k, t, others, slope)
             pts.append((t, s))
             dev = (s - self.s_ref) / self.unit
+            first = len(pts) == 2 and math.isfinite(sd) and dist <= 1.01 * sd
+            if first and dev > ROUGH * self.threshold:
+                # a step of one local standard error should raise D by about 1
+                notes.append(f"u[{k}] side {d:+.0f}: D rose to {dev:.3g} over one local standard "
+                             f"error ({dist:.3g} in u): the objective is not smooth here; "
+                             "no interval")
+                return pts, None
             if dev >= self.threshold:
                 # refine: profile at the interpolated crossing until D there is the threshold
                 for _ in range(self.max_refine):
@@ -406,7 +442,9 @@ def fit_intervals(
     -------
     dict
         ``key -> {"interval95": [low, high], "n_evaluations", "notes"}`` in the
-        parameter's unit; a side is ``None`` where the profile reaches the bound.
+        parameter's unit; a side is ``None`` where the profile reaches the bound;
+        ``interval95`` is ``None`` where the objective is not smooth enough for a
+        profile (``ROUGH``; the notes say so).
     """
     from hafo_id.identify.transient import penalised_residuals
 
@@ -441,6 +479,8 @@ def fit_intervals(
     for key, prof in zip(keys, profiles, strict=True):
         fp = spec.free[prof.index]
         ends = [None if x is None else float(fp.from_u(x)) for x in (prof.low_u, prof.high_u)]
+        if prof.rough:
+            ends = None  # not estimated (the notes say why), never a made-up number
         out[key] = {
             "interval95": ends,
             "n_evaluations": prof.n_evaluations,
