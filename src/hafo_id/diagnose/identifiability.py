@@ -65,7 +65,6 @@ from hafo_id.identify.transient import (
     pooled_tau,
     residual_vector,
 )
-from hafo_id.io.ingest import differentiate
 from hafo_id.io.units import LBF_N
 
 log = logging.getLogger(__name__)
@@ -342,41 +341,24 @@ def shrink_factor(info: np.ndarray, v: np.ndarray, added: np.ndarray, n_extra: i
 
 def simulate_signals(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData], signals: tuple[str, ...],
                      n_jobs: int = 2, counter: SimulationCounter | None = None) -> list[list[dict | None]]:
-    """Simulated velocity and rod pressure (exactly as ``transient.simulate_runs``: the
-    fit's differentiator and sensor gains) and the named extra ``signals`` (no gain), at
+    """Simulated velocity and rod pressure (``transient.simulated_grid``: the fit's
+    differentiator and sensor gains) and the named extra ``signals`` (no gain), at
     the measured instants, per point of ``u_list`` and run; None where the solver failed."""
-    from hafo_id.circuit.simulation import simulate_batch
+    from hafo_id.identify.transient import simulated_grid
 
-    plist, elist, xlist = [], [], []
-    for u in u_list:
-        params, effects = spec.realise(u)
-        for r in runs:
-            plist.append(params)
-            elist.append(effects or None)
-            xlist.append(r.experiment)
-    results = simulate_batch(plist, xlist, elist, n_jobs=n_jobs, raise_on_error=False)
-    if counter is not None:
-        counter.add(len(results))
-    out, k = [], 0
-    for u in u_list:
-        gains = spec.sensor(u)
-        gp, gx = 1.0 + gains["pressure_gain_error"], 1.0 + gains["position_gain_error"]
-        row = []
-        for r in runs:
-            res = results[k]
-            k += 1
-            if isinstance(res, Exception):
-                row.append(None)
+    out = []
+    for row in simulated_grid(spec, u_list, runs, n_jobs, counter):
+        out_row = []
+        for cell, r in zip(row, runs, strict=True):
+            if cell is None:
+                out_row.append(None)
                 continue
-            ts = res.time_s
-            tf = r.t_full_s if r.t_full_s is not None else r.t_s
-            x = np.interp(tf, ts, res.states[:, 5])
-            d = {"velocity": gx * differentiate(tf, x, r.velocity_window_s)[tf.size - r.t_s.size:],
-                 "pressure": gp * np.interp(r.t_s, ts, res.states[:, 3])}
+            res, v, p = cell
+            d = {"velocity": v, "pressure": p}
             for name in signals:
-                d[name] = np.interp(r.t_s, ts, res[name])
-            row.append(d)
-        out.append(row)
+                d[name] = np.interp(r.t_s, res.time_s, res[name])
+            out_row.append(d)
+        out.append(out_row)
     return out
 
 

@@ -288,12 +288,14 @@ class ModelSpec:
         return ModelSpec(self.base, self.effects, free)
 
 
-def simulate_runs(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData], n_jobs: int = 2,
-                  counter: SimulationCounter | None = None):
-    """Simulated (velocity, pressure) at the measured instants, for each point in
-    ``u_list`` and each run; ``None`` where the solver failed.  ``counter`` (if
-    given) counts the simulations.  Each pair is a :class:`SimulatedRun`, whose
-    ``extra`` holds the run's optional outputs (``current_A``, ``pressure_cap_Pa``)."""
+def simulated_grid(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData], n_jobs: int = 2,
+                   counter: SimulationCounter | None = None):
+    """The runs simulated at each point of ``u_list``, as the fit compares them: per
+    point a row, per run ``(result, velocity, pressure)`` -- the simulation result, its
+    velocity through the fit's differentiator and its rod pressure at the measured
+    instants, with the point's sensor gains (the speed monitor's acting on the
+    recorded-speed input) -- or ``None`` where the solver failed.  ``counter`` (if
+    given) counts the simulations."""
     from hafo_id.circuit.simulation import simulate_batch
 
     plist, elist, xlist = [], [], []
@@ -324,9 +326,20 @@ def simulate_runs(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData]
             x = np.interp(tf, ts, res.states[:, 5])
             v = gx * differentiate(tf, x, r.velocity_window_s)[tf.size - r.t_s.size:]
             p = gp * np.interp(r.t_s, ts, res.states[:, 3])
-            row.append(SimulatedRun(v, p, _extra_outputs(res, r)))
+            row.append((res, v, p))
         out.append(row)
     return out
+
+
+def simulate_runs(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData], n_jobs: int = 2,
+                  counter: SimulationCounter | None = None):
+    """Simulated (velocity, pressure) at the measured instants, for each point in
+    ``u_list`` and each run; ``None`` where the solver failed.  ``counter`` (if
+    given) counts the simulations.  Each pair is a :class:`SimulatedRun`, whose
+    ``extra`` holds the run's optional outputs (``current_A``, ``pressure_cap_Pa``)."""
+    grid = simulated_grid(spec, u_list, runs, n_jobs, counter)
+    return [[None if c is None else SimulatedRun(c[1], c[2], _extra_outputs(c[0], r))
+             for c, r in zip(row, runs, strict=True)] for row in grid]
 
 
 def _speed_read_with_gain(experiment, gain: float):
