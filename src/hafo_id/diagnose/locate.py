@@ -1,0 +1,617 @@
+"""Locate the missing term (issue #16 part 2): what the disturbance of a balance looks like.
+
+:mod:`hafo_id.diagnose.disturbance` estimates, per balance of the circuit (eqs 2.9,
+2.12, 2.20 and the cap-side continuity) and per measurement equation, an unknown
+input d_b(t) with its standard deviation, and names the balance whose disturbance
+explains the residual best for its degrees of freedom.  This module regresses that
+disturbance on a library of candidate terms built from the model's states, the
+inputs and the measured signals, keeps a sparse set of them, and says what the lab
+is missing and where.
+
+The regression (a documented equivalent of PySINDy's STLSQ, see ``docs/locating.md``)
+-------------------------------------------------------------------------------
+1. The library Θ (:func:`build_library`): every column on the disturbance's grid, in
+   SI units; each column scaled to unit weighted RMS (weights w = 1/sd², the
+   disturbance's own uncertainty) so that one threshold serves every term.
+2. Sequential thresholded least squares (Brunton et al. 2016) with a small ridge
+   (``RIDGE``, relative to the weighted Gram matrix's trace, as PySINDy's STLSQ
+   ``alpha``) on a grid of thresholds λ: each λ gives a support.
+3. The support is chosen by an information criterion: BIC with the effective sample
+   size n_eff = Σ_runs N_r/τ_r (τ_r the integrated autocorrelation time, AR(1)
+   equivalent, of the full library's residual in run r: the smoothed disturbance is strongly correlated, and
+   a BIC on N samples would keep any term).  No term at all is one of the supports.
+4. On the chosen support, weighted least squares with heteroscedasticity- and
+   autocorrelation-consistent (Newey-West, per run: statsmodels ``hac-panel``)
+   covariance, maxlags = min(ceil(5 τ_max), N_r - 1); a term whose 95 % interval contains zero is
+   dropped (the weakest first) and the rest refitted.  The intervals are those of
+   the final refit.
+
+Nothing here is tuned to the tests: the thresholds, the criterion and the
+significance level are stated constants.
+"""
+
+from __future__ import annotations
+
+import logging
+import math
+import time
+from dataclasses import dataclass, field
+
+import numpy as np
+
+log = logging.getLogger(__name__)
+
+#: the smoothing speed of sign(v): tanh(v / SIGN_V_SCALE_M_S) [m/s]. 2 mm/s is
+#: about 2-5 % of the lifting speeds of the rig (40-120 mm/s), so the term is +-1
+#: over a lift and differs from a constant only at lift-off and at the stop
+SIGN_V_SCALE_M_S = 2e-3
+#: delays [s] of the delayed copies of the measured rod pressure, as differences
+#: p_meas(t - L) - p_meas(t) (a copy p_meas(t - L) itself is collinear with p_rod)
+DELAYS_S = (0.01, 0.03, 0.1)
+#: ridge of the thresholding path, relative to the mean diagonal of the scaled Gram matrix
+RIDGE = 1e-4
+#: thresholds of the path, relative to the largest scaled coefficient of the full fit
+N_THRESHOLDS = 40
+#: largest AR(1) coefficient of the residual's transform (0.999: near-differencing)
+PHI_MAX = 0.999
+#: a term stays when its HAC 95 % interval excludes zero
+ALPHA_TERM = 0.05
+
+#: the balances' equations in words, for the lab
+BALANCE_WORDS = {
+    "piston_force": "the piston force balance (eq. 2.9)",
+    "rod_flow": "the rod-side flow balance (continuity, eq. 2.20)",
+    "cap_flow": "the cap-side flow balance (continuity)",
+    "motor_torque": "the motor torque balance (eq. 2.12)",
+    "pressure_measurement": "the rod-pressure measurement",
+    "position_measurement": "the position measurement",
+    "speed_measurement": "the motor-speed measurement",
+    "current_measurement": "the supply-current measurement",
+}
+#: (balance, term key) -> the registry effect of that form (src/hafo_id/effects/)
+REGISTRY_FORMS = {
+    ("piston_force", "const"): "seal_friction",
+    ("piston_force", "sign_v"): "seal_friction",
+    ("piston_force", "v"): "seal_friction",
+    ("piston_force", "p_rod"): "seal_friction",
+    ("piston_force", "p_cap"): "seal_friction",
+    ("piston_force", "dp"): "seal_friction",
+    ("rod_flow", "dp"): "laminar_leakage",
+    ("cap_flow", "dp"): "laminar_leakage",
+    ("rod_flow", "omega"): "speed_proportional_flow_loss",
+    ("cap_flow", "omega"): "speed_proportional_flow_loss",
+    ("rod_flow", "dp_dt"): "entrained_air",
+    ("cap_flow", "dp_dt"): "entrained_air",
+    ("rod_flow", "dp_visc"): "laminar_leakage",
+    ("cap_flow", "dp_visc"): "laminar_leakage",
+    ("rod_flow", "dp_run"): "laminar_leakage",
+    ("cap_flow", "dp_run"): "laminar_leakage",
+}
+
+
+@dataclass
+class Term:
+    """One candidate term of the library: its key, expression, unit and description."""
+
+    key: str
+    expression: str
+    unit: str  # the term's own SI unit ("1": dimensionless)
+    words: str  # what it stands for, physically
+
+
+@dataclass
+class Library:
+    """The candidate terms (columns) on the stacked grid of the runs."""
+
+    terms: list[Term]
+    theta: np.ndarray  # (N, K)
+    run_index: np.ndarray  # (N,) run number of each sample
+    notes: list[str] = field(default_factory=list)
+
+    def keys(self) -> list[str]:
+        return [t.key for t in self.terms]
+
+
+def coefficient_unit(balance_unit: str, term_unit: str) -> str:
+    """Unit of a coefficient: the balance's unit over the term's (``N/(m/s)``)."""
+    if term_unit in ("1", ""):
+        return balance_unit
+    return f"{balance_unit}/({term_unit})" if any(c in term_unit for c in " /*") else \
+        f"{balance_unit}/{term_unit}"
+
+
+def _delayed_difference(t_s: np.ndarray, y: np.ndarray, delay_s: float) -> np.ndarray:
+    """y(t - L) - y(t), with y held at its first value before the record starts."""
+    return np.interp(t_s - delay_s, t_s, y, left=y[0]) - y
+
+
+def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[int] | None = None,
+                  delays_s=DELAYS_S) -> Library:
+    """The candidate terms of every run, stacked.
+
+    Parameters
+    ----------
+    runs_signals : list of dict
+        Per run, ``RunDisturbance.signals`` plus ``t_s``: SI arrays on the disturbance's
+        grid (``x_m``, ``v_m_s``, ``p_rod_Pa``, ``p_cap_Pa``, ``dp_Pa``, ``omega_rad_s``,
+        ``dp_rod_dt_Pa_s``, optionally ``temperature_degC`` and ``measured_p_rod_Pa``).
+    viscosity : callable, optional
+        ν(T) [m²/s] of the oil (``components.fluid.viscosity_at_temperature_m2_s`` with
+        the dataset's reference): with a recorded temperature, the laminar flow term
+        Δp/ν(T) (a leak through a gap of fixed geometry, Hagen-Poiseuille).
+    run_order : list of int, optional
+        The runs' places in the recording order (0 = first): without a recorded
+        temperature the oil's warming over the session is stood in for by Δp × k_run.
+    delays_s : tuple of float
+        Delays of the delayed copies of the measured rod pressure.
+
+    Returns
+    -------
+    Library
+        Terms with units and the stacked (N, K) matrix; constant columns of a term
+        (a signal the runs do not have, or that does not vary) are left out, said in
+        ``notes``.
+    """
+    if not runs_signals:
+        raise ValueError("build_library: no runs")
+    has_T = all(np.isfinite(np.asarray(s.get("temperature_degC", np.nan), float)).all()
+                and "temperature_degC" in s for s in runs_signals)
+    has_pm = all("measured_p_rod_Pa" in s for s in runs_signals)
+    order = run_order if run_order is not None else list(range(len(runs_signals)))
+    terms = [Term("const", "1", "1", "a constant"),
+             Term("sign_v", f"sign(v) [tanh(v/{SIGN_V_SCALE_M_S * 1e3:g} mm/s)]", "1",
+                  "a constant that changes sign with the motion (Coulomb friction)"),
+             Term("v", "v", "m/s", "proportional to the piston velocity (viscous)"),
+             Term("v_abs_v", "|v|·v", "m2/s2", "quadratic in the velocity (turbulent/orifice)"),
+             Term("p_rod", "p_rod", "Pa", "proportional to the rod-side pressure"),
+             Term("p_cap", "p_cap", "Pa", "proportional to the cap-side pressure"),
+             Term("dp", "Δp = p_cap - p_rod", "Pa", "proportional to the pressure difference across the piston"),
+             Term("omega", "ω", "rad/s", "proportional to the motor/pump speed"),
+             Term("dp_dt", "dp_rod/dt", "Pa/s", "proportional to the rate of the rod pressure (compliance, lag)")]
+    if has_T:
+        terms.append(Term("T", "T", "degC", "proportional to the oil temperature"))
+        if viscosity is not None:
+            terms.append(Term("dp_visc", "Δp/ν(T)", "Pa s/m2",
+                              "a laminar flow through a gap: Δp over the oil's viscosity at its temperature"))
+    else:
+        terms.append(Term("dp_run", "Δp × k_run", "Pa",
+                          "a conductance that grows run by run (k_run = 0, 1, ... in recording order): "
+                          "the oil thinning as it warms, temperature not an input"))
+    if has_pm:
+        for L in delays_s:
+            terms.append(Term(f"p_delay_{L * 1e3:g}ms", f"p_rod,meas(t-{L * 1e3:g} ms) - p_rod,meas(t)", "Pa",
+                              f"the measured rod pressure delayed by {L * 1e3:g} ms (a measurement lag)"))
+    cols, idx = [], []
+    for r, s in enumerate(runs_signals):
+        t = np.asarray(s["t_s"], float)
+        v = np.asarray(s["v_m_s"], float)
+        dp = np.asarray(s.get("dp_Pa", np.asarray(s["p_cap_Pa"]) - np.asarray(s["p_rod_Pa"])), float)
+        c = {"const": np.ones_like(t), "sign_v": np.tanh(v / SIGN_V_SCALE_M_S), "v": v,
+             "v_abs_v": np.abs(v) * v, "p_rod": np.asarray(s["p_rod_Pa"], float),
+             "p_cap": np.asarray(s["p_cap_Pa"], float), "dp": dp,
+             "omega": np.asarray(s["omega_rad_s"], float),
+             "dp_dt": np.asarray(s["dp_rod_dt_Pa_s"], float)}
+        if has_T:
+            T = np.asarray(s["temperature_degC"], float) * np.ones_like(t)
+            c["T"] = T
+            if viscosity is not None:
+                c["dp_visc"] = dp / np.asarray(viscosity(T), float)
+        else:
+            c["dp_run"] = dp * float(order[r])
+        if has_pm:
+            pm = np.asarray(s["measured_p_rod_Pa"], float)
+            for L in delays_s:
+                c[f"p_delay_{L * 1e3:g}ms"] = _delayed_difference(t, pm, L)
+        cols.append(np.column_stack([c[term.key] for term in terms]))
+        idx.append(np.full(t.size, r))
+    theta = np.vstack(cols)
+    if not np.isfinite(theta).all():
+        bad = [terms[k].key for k in range(theta.shape[1]) if not np.isfinite(theta[:, k]).all()]
+        raise ValueError(f"build_library: non-finite values in the terms {bad}")
+    keep, notes = [], []
+    for k, term in enumerate(terms):
+        col = theta[:, k]
+        if term.key != "const" and np.ptp(col) <= 1e-12 * max(np.abs(col).max(), 1e-300):
+            notes.append(f"{term.expression}: constant over the runs, left out (the constant stands for it)")
+            continue
+        keep.append(k)
+    return Library([terms[k] for k in keep], theta[:, keep], np.concatenate(idx), notes)
+
+
+def _wls(theta: np.ndarray, d: np.ndarray, w: np.ndarray, ridge: float = 0.0) -> np.ndarray:
+    sw = np.sqrt(w)
+    A, b = theta * sw[:, None], d * sw
+    if ridge > 0:
+        k = A.shape[1]
+        lam = ridge * np.trace(A.T @ A) / max(k, 1)
+        A = np.vstack([A, math.sqrt(lam) * np.eye(k)])
+        b = np.concatenate([b, np.zeros(k)])
+    return np.linalg.lstsq(A, b, rcond=None)[0]
+
+
+def stlsq_path(theta_s: np.ndarray, d: np.ndarray, w: np.ndarray,
+               n_thresholds: int = N_THRESHOLDS, ridge: float = RIDGE) -> list[tuple[int, ...]]:
+    """The supports of sequential thresholded least squares over a grid of thresholds.
+
+    ``theta_s`` has columns of unit weighted RMS.  For each threshold λ (log-spaced
+    between 1e-3 and 1 times the largest |coefficient| of the full ridge fit), STLSQ
+    iterates: zero the coefficients below λ, refit the rest (ridge ``ridge``), until
+    the support no longer changes.  Returns the distinct supports (sorted column
+    tuples), the empty one included.
+    """
+    k = theta_s.shape[1]
+    full = _wls(theta_s, d, w, ridge)
+    top = float(np.max(np.abs(full))) if k else 0.0
+    supports = {()}
+    if top <= 0:
+        return [()]
+    for lam in np.geomspace(1e-3 * top, top, n_thresholds):
+        active = np.arange(k)
+        xi = full.copy()
+        for _ in range(k + 1):
+            big = np.abs(xi) >= lam
+            new = active[big]
+            if new.size == 0:
+                active = new
+                break
+            if new.size == active.size:
+                break
+            active = new
+            xi = _wls(theta_s[:, active], d, w, ridge)
+        supports.add(tuple(sorted(int(a) for a in active)))
+    return sorted(supports, key=lambda s: (len(s), s))
+
+
+def integrated_time(x: np.ndarray) -> float:
+    """Integrated autocorrelation time of a series as that of its AR(1) equivalent,
+    τ = (1 + φ)/(1 - φ) with φ its lag-1 autocorrelation (at least 1, at most its length).
+
+    A windowed sum of the autocorrelation (Sokal) underestimates τ badly when τ is a
+    tenth of the record, as it is for a smoothed disturbance; the AR(1) form does not
+    truncate."""
+    x = np.asarray(x, float) - np.mean(x)
+    n = x.size
+    den = float(np.dot(x, x))
+    if n < 4 or den <= 0:
+        return 1.0
+    phi = float(np.dot(x[1:], x[:-1]) / den)
+    if phi <= 0:
+        return 1.0
+    return float(min((1 + phi) / max(1 - phi, 1e-12), n))
+
+
+@dataclass
+class Regression:
+    """The sparse regression's outcome on one balance."""
+
+    support: list[int]
+    coefficients: np.ndarray  # SI (balance unit / term unit), on the support
+    interval95: np.ndarray  # (len(support), 2)
+    p_values: np.ndarray
+    fitted: np.ndarray  # Θ ξ on the stacked grid
+    explained_fraction: float  # 1 - WRSS/Σ w d² (weighted, about zero, the constant is a term)
+    n_eff: float
+    tau: float
+    bic: dict  # support (as term keys joined by "+") -> BIC_eff, the path's candidates
+    dropped_insignificant: list[int]
+    phi: dict = field(default_factory=dict)  # run -> AR(1) coefficient of the transform
+
+
+def _lag1(x: np.ndarray) -> float:
+    x = np.asarray(x, float) - np.mean(x)
+    den = float(np.dot(x, x))
+    return float(np.dot(x[1:], x[:-1]) / den) if x.size > 3 and den > 0 else 0.0
+
+
+def prais_winsten(a: np.ndarray, run_index: np.ndarray, phi: dict) -> np.ndarray:
+    """The AR(1) (Prais-Winsten) transform per run: a*_0 = sqrt(1 - φ²) a_0,
+    a*_t = a_t - φ a_{t-1}; ``a`` is (N,) or (N, K), stacked by ``run_index``."""
+    out = np.empty_like(a, dtype=float)
+    for r, f in phi.items():
+        m = np.flatnonzero(run_index == r)
+        x = a[m]
+        y = np.empty_like(x, dtype=float)
+        y[0] = math.sqrt(1.0 - f * f) * x[0]
+        y[1:] = x[1:] - f * x[:-1]
+        out[m] = y
+    return out
+
+
+def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray) -> Regression:
+    """Sparse weighted regression of a disturbance on the library (module docstring, steps 1-4).
+
+    Parameters
+    ----------
+    lib : Library
+        The candidate terms.
+    d, sd : ndarray
+        The stacked disturbance and its standard deviation (same grid as ``lib.theta``).
+
+    Returns
+    -------
+    Regression
+    """
+    import statsmodels.api as sm
+
+    d = np.asarray(d, float)
+    sd = np.asarray(sd, float)
+    if d.shape != (lib.theta.shape[0],) or sd.shape != d.shape:
+        raise ValueError(f"sparse_regression: disturbance of shape {d.shape}, sd {sd.shape}, "
+                         f"library of {lib.theta.shape[0]} samples")
+    if not (np.isfinite(d).all() and np.isfinite(sd).all() and (sd > 0).all()):
+        raise ValueError("sparse_regression: the disturbance or its sd is not finite and positive")
+    w = 1.0 / sd**2
+    w = w / w.mean()
+    sw = np.sqrt(w)
+    scale = np.sqrt((w[:, None] * lib.theta**2).sum(0) / w.sum())
+    scale[scale <= 0] = 1.0
+    runs = [int(r) for r in np.unique(lib.run_index)]
+    # 1. the residual's AR(1) coefficient per run, from the full library's weighted residual
+    #    (what no term explains), and the Prais-Winsten transform of the weighted problem
+    ts_w = lib.theta / scale * sw[:, None]
+    d_w = d * sw
+    res_full = d_w - ts_w @ _wls(ts_w, d_w, np.ones_like(d), RIDGE)
+    phi = {r: float(np.clip(_lag1(res_full[lib.run_index == r]), 0.0, PHI_MAX)) for r in runs}
+    A = prais_winsten(ts_w, lib.run_index, phi)
+    y = prais_winsten(d_w, lib.run_index, phi)
+    one = np.ones_like(y)
+    # 2. what correlation the transform leaves: the effective sample size of the BIC
+    res_pw = y - A @ _wls(A, y, one, RIDGE)
+    taus = {r: integrated_time(res_pw[lib.run_index == r]) for r in runs}
+    n_eff = max(float(sum((lib.run_index == r).sum() / taus[r] for r in runs)), 2.0)
+    tau_max = max(taus.values())
+    ss0 = float(np.sum(y**2))
+
+    def wrss(S):
+        if not S:
+            return ss0
+        xi = _wls(A[:, list(S)], y, one)
+        return float(np.sum((y - A[:, list(S)] @ xi) ** 2))
+
+    bic = {}
+    best, best_bic = (), math.inf
+    for S in stlsq_path(A, y, one):
+        if S and np.linalg.matrix_rank(A[:, list(S)]) < len(S):
+            continue  # collinear terms (e.g. p_rod, p_cap and Δp together): not a model
+        b = n_eff * math.log(max(wrss(S), 1e-300) / y.size) + len(S) * math.log(n_eff)
+        bic["+".join(lib.terms[k].key for k in S) or "(none)"] = b
+        if b < best_bic - 1e-9:
+            best, best_bic = S, b
+    support = list(best)
+    dropped = []
+    n_max = int(max((lib.run_index == r).sum() for r in runs))
+    maxlags = int(min(math.ceil(5 * tau_max), n_max - 1))
+    ss_d = float(np.sum(w * d**2))
+    while support:
+        X = prais_winsten(lib.theta[:, support] * sw[:, None], lib.run_index, phi)
+        fit = sm.OLS(y, X).fit(cov_type="hac-panel",
+                               cov_kwds={"groups": lib.run_index, "maxlags": maxlags})
+        ci = np.asarray(fit.conf_int(0.05))
+        p = np.asarray(fit.pvalues)
+        if not (np.isfinite(ci).all() and np.isfinite(p).all()):
+            raise ValueError(f"sparse_regression: non-finite HAC intervals on {support}")
+        bad = [i for i in range(len(support)) if p[i] > ALPHA_TERM]
+        if not bad:
+            coef = np.asarray(fit.params)
+            fitted = lib.theta[:, support] @ coef
+            return Regression(support, coef, ci, p, fitted,
+                              float(1.0 - np.sum(w * (d - fitted) ** 2) / ss_d), n_eff, tau_max, bic,
+                              dropped, phi)
+        worst = max(bad, key=lambda i: p[i])
+        dropped.append(support.pop(worst))
+    return Regression([], np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros_like(d), 0.0,
+                      n_eff, tau_max, bic, dropped, phi)
+
+
+# --------------------------------------------------------------------------- words
+
+
+def _fmt(x: float) -> str:
+    return f"{x:.3g}"
+
+
+def registry_status(effect: str, doc: dict | None) -> str:
+    """What the diagnosis did with a registry effect: ``forced_out``, ``selected``,
+    ``rejected`` (tried, not accepted) or ``not_tried``."""
+    doc = doc or {}
+    if effect in ((doc.get("settings") or {}).get("force_out") or []):
+        return "forced_out"
+    if effect in (doc.get("selected_effects") or []):
+        return "selected"
+    if any(c.get("effect") == effect for c in (doc.get("candidates") or [])):
+        return "rejected"
+    return "not_tried"
+
+
+def _term_sentence(balance: str, term: Term, coef: float, ci, unit: str) -> str:
+    rng = f"{_fmt(coef)} {unit} (95 % {_fmt(ci[0])} to {_fmt(ci[1])})"
+    if balance == "pressure_measurement" and term.key == "dp_dt" and coef < 0:
+        return (f"the reading lags the pressure by about {_fmt(-coef * 1e3)} ms (coefficient {rng}): "
+                "a transducer or amplifier time constant")
+    if balance == "pressure_measurement" and term.key.startswith("p_delay_"):
+        return f"the reading follows a delayed copy of itself ({term.expression}, coefficient {rng}): a lag"
+    return f"a term {term.words} ({term.expression}, coefficient {rng})"
+
+
+def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
+    """The ``unexplained.located`` entry of one balance (outputs.md) plus the words,
+    the registry match and the test figures."""
+    terms = []
+    matches = []
+    for j, k in enumerate(reg.support):
+        term = lib.terms[k]
+        unit = coefficient_unit(bd.unit, term.unit)
+        entry = {"expression": term.expression, "key": term.key,
+                 "coefficient": float(reg.coefficients[j]), "unit": unit,
+                 "interval95": [float(reg.interval95[j, 0]), float(reg.interval95[j, 1])],
+                 "p_value": float(reg.p_values[j])}
+        eff = REGISTRY_FORMS.get((bd.balance, term.key))
+        if eff:
+            st = registry_status(eff, doc)
+            entry["matches_registry_effect"] = {"effect": eff, "search": st}
+            matches.append((eff, st, term.expression))
+        terms.append(entry)
+    frac_res = (float(bd.explained_fraction) * reg.explained_fraction
+                if bd.explained_fraction is not None else None)
+    where = BALANCE_WORDS.get(bd.balance, bd.balance)
+    if terms:
+        parts = [_term_sentence(bd.balance, lib.terms[k], reg.coefficients[j], reg.interval95[j],
+                                coefficient_unit(bd.unit, lib.terms[k].unit))
+                 for j, k in enumerate(reg.support)]
+        words = (f"Something is missing in {where}: " + "; ".join(parts)
+                 + f". These terms explain {100 * reg.explained_fraction:.0f} % of its disturbance")
+        if frac_res is not None:
+            words += f" (about {100 * frac_res:.0f} % of the residual)"
+        words += "."
+    else:
+        words = (f"Something is missing in {where} (its disturbance explains "
+                 f"{100 * (bd.explained_fraction or 0):.0f} % of the residual), but no term of the library "
+                 "describes it significantly: its shape is in the report's figure.")
+    seen = set()
+    for eff, st, expr in matches:
+        if eff in seen:
+            continue
+        seen.add(eff)
+        how = {"forced_out": "which this diagnosis was told to leave out",
+               "rejected": "which the search tried and rejected",
+               "selected": "which the search selected: its fitted law does not cover all of it",
+               "not_tried": "which the search did not try"}[st]
+        words += f" The {expr} term has the form of the registry effect {eff}, {how}."
+    return {"balance": bd.balance, "terms": terms,
+            "explained_fraction": frac_res,
+            "disturbance_explained_fraction": reg.explained_fraction,
+            "residual_explained_fraction": bd.explained_fraction,
+            "unit": bd.unit,
+            "words": words,
+            "matches_registry_effect": sorted(seen),
+            "p_value": bd.p_value, "delta_bic": bd.delta_bic, "loglik_gain": bd.loglik_gain,
+            "q": bd.q,
+            "regression": {"n_eff": reg.n_eff, "tau_samples": reg.tau,
+                           "dropped_insignificant": [lib.terms[k].key for k in reg.dropped_insignificant],
+                           "library": [t.expression for t in lib.terms], "library_notes": lib.notes,
+                           "rule": "STLSQ path, BIC with n_eff = sum N/tau, HAC 95 % intervals excluding 0"}}
+
+
+def locate(bd, *, viscosity=None, doc: dict | None = None,
+           run_order: list[int] | None = None) -> tuple[dict, Regression, Library]:
+    """Regress one balance's disturbance on the library and word the outcome.
+
+    Parameters
+    ----------
+    bd : BalanceDisturbance
+        From :func:`hafo_id.diagnose.disturbance.estimate_disturbances`.
+    viscosity : callable, optional
+        ν(T) of the oil, for the Δp/ν(T) term (see :func:`build_library`).
+    doc : dict, optional
+        The diagnosis document (its settings, candidates, selected effects) for the
+        registry matches.
+    run_order : list of int, optional
+        The runs' places in the recording order (see :func:`build_library`).
+
+    Returns
+    -------
+    (dict, Regression, Library)
+        The ``located`` entry, the regression, the library.
+    """
+    sigs = [{"t_s": r.t_s, **r.signals} for r in bd.runs]
+    lib = build_library(sigs, viscosity=viscosity, run_order=run_order)
+    d = np.concatenate([np.asarray(r.value, float) for r in bd.runs])
+    sd = np.concatenate([np.asarray(r.sd, float) for r in bd.runs])
+    reg = sparse_regression(lib, d, sd)
+    return located_entry(bd, reg, lib, doc), reg, lib
+
+
+def disturbance_traces(bd, reg: Regression | None, lib: Library | None) -> list[dict]:
+    """Per run: time, the disturbance, its sd and the fitted terms (for the traces file)."""
+    rows = []
+    off = 0
+    for r in bd.runs:
+        n = r.t_s.size
+        fitted = reg.fitted[off:off + n] if reg is not None else np.full(n, np.nan)
+        off += n
+        rows.append({"run": r.run, "time_s": np.asarray(r.t_s, float),
+                     "disturbance_balance": bd.balance, "disturbance_unit": bd.unit,
+                     "disturbance": np.asarray(r.value, float), "disturbance_sd": np.asarray(r.sd, float),
+                     "disturbance_fitted": np.asarray(fitted, float)})
+    return rows
+
+
+def _viscosity_law(ds):
+    """ν(T) of the dataset's oil by the raw-data contract's law (as
+    ``identify.transient.run_viscosity_m2_s``), or None without a dataset."""
+    if ds is None:
+        return None
+    from hafo_id.components.fluid import viscosity_at_temperature_m2_s
+    from hafo_id.io.contract import lift_option
+
+    nu_ref = ((getattr(ds, "metadata_si", None) or {}).get("fluid") or {}).get("viscosity_m2_s")
+    if nu_ref is None:
+        from hafo_id.parameters import load_parameters
+
+        nu_ref = load_parameters("prototype").fluid_viscosity_m2_s
+    meta = getattr(ds, "metadata", None) or {}
+    t_ref = lift_option(meta, "fluid.reference_temperature_degC")
+    coeff = lift_option(meta, "fluid.viscosity_temperature_coeff_per_K")
+    return lambda T: viscosity_at_temperature_m2_s(T, float(nu_ref), t_ref, coeff)
+
+
+def _run_order(ds, bd) -> list[int] | None:
+    """The runs' places in the dataset's recording order (its ``runs`` list)."""
+    names = [getattr(r, "name", None) for r in (getattr(ds, "runs", None) or [])]
+    if not names:
+        return None
+    try:
+        return [names.index(r.run) for r in bd.runs]
+    except ValueError:
+        return None
+
+
+def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: float = 0.01) -> dict:
+    """``diagnosis.json``'s ``unexplained.located`` for the diagnosis's final fit (issue #16).
+
+    Parameters
+    ----------
+    final_fit : (FitResult, list of RunData) or None
+        The final model's fit and the runs it was fitted on (``doc["_final_fit"]``).
+    doc : dict
+        The diagnosis document (for the registry matches: settings, candidates).
+    ds : Dataset
+        The lift dataset (its oil's viscosity law).
+    n_jobs : int
+        Simulation threads of the disturbance estimation.
+    alpha : float
+        Family-wise level of :func:`hafo_id.diagnose.disturbance.best_balance`.
+
+    Returns
+    -------
+    dict
+        ``located`` (a list, empty when no balance's disturbance is significant),
+        ``balances`` (every balance tried: q, log-likelihood gain, ΔBIC, p-value,
+        explained fraction), ``locate_cost`` (seconds) and ``_traces`` (per-run
+        disturbance rows for the traces file; the stage pops it).  When the estimation
+        fails, ``located`` is None and ``locate_error`` says why (the diagnosis stands).
+    """
+    if final_fit is None:
+        return {}
+    from hafo_id.diagnose.disturbance import best_balance, estimate_disturbances
+
+    t0 = time.perf_counter()
+    result, runs = final_fit
+    try:
+        found = estimate_disturbances(result, runs, n_jobs=n_jobs)
+        best = best_balance(found, alpha=alpha)
+        tried = [{"balance": b.balance, "unit": b.unit, "q": b.q, "loglik_gain": b.loglik_gain,
+                  "delta_bic": b.delta_bic, "explained_fraction": b.explained_fraction,
+                  "p_value": b.p_value} for b in found]
+        located, traces = [], []
+        if best is not None:
+            entry, reg, lib = locate(best, viscosity=_viscosity_law(ds), doc=doc,
+                                     run_order=_run_order(ds, best))
+            located.append(entry)
+            traces = disturbance_traces(best, reg, lib)
+    except (ValueError, np.linalg.LinAlgError, RuntimeError, ArithmeticError) as exc:
+        msg = f"dataset {getattr(ds, 'id', '?')}: locating the missing term failed: {exc}"
+        log.warning(msg)
+        return {"located": None, "locate_error": msg, "_traces": []}
+    return {"located": located, "balances": tried,
+            "locate_cost": {"seconds": time.perf_counter() - t0}, "_traces": traces}
