@@ -409,9 +409,16 @@ def _whitened_input(name: str, run, tf: np.ndarray, lo: int, hi: int) -> np.ndar
 
 
 def _censored(run, column: str) -> np.ndarray:
+    """Samples of a voltage channel that carry no noise to model: on a DAQ rail
+    (:func:`hafo_id.io.censoring.rail_mask`) or at the 0 V floor, which clips the noise."""
+    from hafo_id.io.censoring import rail_mask
+
     x = run.measured.get(column)
     n = np.asarray(run.t_full_s if run.t_full_s is not None else run.t_s).size
-    return np.zeros(n, bool) if x is None else np.asarray(x, float) <= 0.0
+    if x is None:
+        return np.zeros(n, bool)
+    x = np.asarray(x, float)
+    return (x <= 0.0) | rail_mask(x)
 
 
 def noise_models(runs) -> dict[tuple[str, str], NoiseModel | str]:

@@ -163,9 +163,11 @@ class _Objective:
         )
 
 
-def scaled_deviance_unit(r_data: np.ndarray, n_params: int, tau: float) -> float:
-    """``s² τ``: the unit in which a rise of the objective is a χ² (module docstring)."""
-    n = r_data.size
+def scaled_deviance_unit(r_data: np.ndarray, n_params: int, tau: float, n_data: int | None = None) -> float:
+    """``s² τ``: the unit in which a rise of the objective is a χ² (module docstring).
+    ``n_data``: the informative rows among ``r_data`` (fewer when samples censored by a
+    DAQ rail are 0 rows); default all."""
+    n = r_data.size if n_data is None else int(n_data)
     s2 = float(r_data @ r_data) / max(n - n_params, 1)
     if not (s2 > 0 and math.isfinite(s2) and tau >= 1.0):
         raise IdentificationError(f"profile: noise variance {s2!r} or tau {tau!r} unusable")
@@ -458,6 +460,7 @@ def fit_intervals(
     lo, hi = np.array([fp.bounds_u() for fp in spec.free]).T
     u_hat = np.clip(np.asarray(result.u, dtype=float), lo, hi)
     n_data, n_par = result.n_data, u_hat.size
+    n_rows = sum(r.n_residuals for r in runs)
 
     def residuals(us):
         return penalised_residuals(spec, runs, us, result.prior_weight, n_jobs, counter)
@@ -469,7 +472,7 @@ def fit_intervals(
         lo,
         hi,
         [index[k] for k in keys],
-        lambda r: scaled_deviance_unit(r[:n_data], n_par, result.tau_int),
+        lambda r: scaled_deviance_unit(r[:n_rows], n_par, result.tau_int, n_data),
         max_nfev=max_nfev,
         max_points=max_points,
         max_refine=3,

@@ -62,6 +62,21 @@ def differentiate(t_s: np.ndarray, x: np.ndarray, window_s: float = VELOCITY_WIN
     return _savgol_derivative_operator(n, win, polyorder, dt) @ np.asarray(x, dtype=float)
 
 
+def derivative_operator(t_s: np.ndarray, window_s: float = VELOCITY_WINDOW_S,
+                        polyorder: int = VELOCITY_POLYORDER) -> np.ndarray:
+    """The matrix ``D`` with ``differentiate(t_s, x, window_s, polyorder) == D @ x``
+    (which derived samples a given sample reaches: :mod:`hafo_id.io.censoring`)."""
+    n = t_s.size
+    if n < polyorder + 2:
+        return np.eye(n)
+    dt = _median(np.diff(t_s))
+    win = max(polyorder + 2, int(round(window_s / dt)))
+    win += 1 - win % 2
+    if win > n:
+        win = n - (1 - n % 2)
+    return _savgol_derivative_operator(n, win, polyorder, dt)
+
+
 def _median(d: np.ndarray) -> float:
     """``np.median`` of a 1-D array without its overhead (it is called per simulation)."""
     m = d.size
