@@ -57,6 +57,7 @@ from hafo_id.diagnose.candidates import (
     excluded_by,
     fixed_parameters,
 )
+from hafo_id.diagnose.prediction import prediction_bands, trace_columns
 from hafo_id.diagnose.residual_tests import residual_block
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
 from hafo_id.effects import get_effect
@@ -636,6 +637,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         st["per_run_after"] = _per_run(spec, everything, plan, s.n_jobs, counter)
     base_sims, base_rows = _metrics(baseline_fit.spec, everything, s.n_jobs, counter)
     final_sims, final_rows = _metrics(current.spec, everything, s.n_jobs, counter)
+    bands = prediction_bands(current, train, everything, plan.role, folds, s.n_jobs, counter)
     final_cv = cv_done[id(current)][1] if id(current) in cv_done else cv(current)
     base_cv = cv_done[id(baseline_fit)][1]
     n_t = len(train)
@@ -713,7 +715,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                   "effect_notes": _effect_notes(current, selected, everything),
                   "parameters": parameters_with_intervals(current, train, selected, s.n_jobs, counter),
                   "fit": current.fit_doc(),
-                  "flags": current.flags},
+                  "flags": current.flags, "prediction_band": bands["doc"]},
         "noise_floor": {"metrics": floor, "validation_metrics": floor_cv, "final_to_noise": ratio,
                         "stopped_at_noise": stopped_at_noise, "explained_factor": EXPLAINED_FACTOR},
         "unexplained": {"remaining": remaining,
@@ -731,7 +733,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                                         f"{ratio['pressure_nrmse']:.2f}x the noise NRMSE); "
                                         + describe(sig_final, white_final))},
         "per_run": per_run,
-        "traces": _traces(everything, base_sims, final_sims, plan),
+        "traces": _traces(everything, base_sims, final_sims, plan, bands["traces"]),
         "n_fits": n_fits,
         "n_simulations": counter.n,
         "cost": {"fits_selection": n_fits_selection, "simulations_selection": n_sims_selection,
@@ -864,9 +866,10 @@ def _closest_words(closest: dict | None) -> str:
             f"(ΔBIC {closest['delta_bic']:.1f}): it explains part of the pattern, not all of it")
 
 
-def _traces(runs, base_sims, final_sims, plan: SplitPlan) -> list[dict]:
+def _traces(runs, base_sims, final_sims, plan: SplitPlan, bands: dict | None = None) -> list[dict]:
     """Measured and simulated signals of every run (for the overlay figures); ``split``
-    is the run's role (``train``: fitted on, ``test``: in no choice)."""
+    is the run's role (``train``: fitted on, ``test``: in no choice); the final model's
+    95 % prediction band (``prediction.trace_columns``) where ``bands`` has the run."""
     rows = []
     for run, b, f in zip(runs, base_sims, final_sims, strict=True):
         nan = np.full(run.t_s.size, np.nan)
@@ -878,6 +881,7 @@ def _traces(runs, base_sims, final_sims, plan: SplitPlan) -> list[dict]:
             "pressure_baseline_Pa": b[1] if b is not None else nan,
             "velocity_final_m_s": f[0] if f is not None else nan,
             "pressure_final_Pa": f[1] if f is not None else nan,
+            **trace_columns((bands or {}).get(run.name)),
         })
     return rows
 

@@ -56,6 +56,9 @@ QUANTITIES = {
                  "rod pressure", "MPa", "pressure_nrmse"),
 }
 DIAGNOSIS_FIGURES = ("acf", "features", "before-after")
+#: the final model's 95 % prediction band in the traces (``diagnose.prediction``), per quantity
+BAND_COLUMNS = {"velocity": ("velocity_band_lo_m_s", "velocity_band_hi_m_s"),
+                "pressure": ("pressure_band_lo_Pa", "pressure_band_hi_Pa")}
 
 
 # ---------------------------------------------------------------- helpers
@@ -187,6 +190,10 @@ def plot_validation_speed(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis
     fig, axes = style.figure(2, n, figsize=(3.0 * n + 0.6, 4.9), sharex="col", sharey="row",
                              squeeze=False, gridspec_kw={"height_ratios": [2.2, 1.0]})
     per_run = []
+    band_cols = BAND_COLUMNS[quantity]
+    has_band = all(c in traces for c in band_cols)
+    inside = [0, 0]  # held-out samples of this figure inside the band, of all its held-out samples
+    half_widths: list[np.ndarray] = []
     for j, (_, row) in enumerate(runs.iterrows()):
         tr = traces[traces["run"] == row["run"]].sort_values("time_s")
         t = tr["time_s"].to_numpy(float)
@@ -196,6 +203,17 @@ def plot_validation_speed(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis
         held = row["split"] in HELD_OUT
         ax, axr = axes[0, j], axes[1, j]
         sl = _thin(t.size)
+        if has_band:
+            lo, hi = (tr[c].to_numpy(float) * k for c in band_cols)
+            if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
+                ax.fill_between(t, lo, hi, color=style.MODEL_AFTER, alpha=0.18, linewidth=0, zorder=1)
+                # the same band about the final model, where the residual shows it at scale
+                axr.fill_between(t, lo - yf, hi - yf, color=style.MODEL_AFTER, alpha=0.18, linewidth=0,
+                                 zorder=1)
+                half_widths.append(0.5 * (hi - lo))
+                if held:
+                    inside[0] += int(np.sum((y >= lo) & (y <= hi)))
+                    inside[1] += int(y.size)
         ax.plot(t[sl], y[sl], linestyle="none", marker=style.MARKER_DATA, markersize=3.2,
                 markerfacecolor="none" if held else style.DATA, markeredgecolor=style.DATA,
                 markeredgewidth=0.7, zorder=3)
@@ -215,6 +233,18 @@ def plot_validation_speed(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis
         axes[0, 0].text(0.5, 0.5, f"no run at {speed_label(speed_rpm)} rpm in the traces",
                         ha="center", va="center", transform=axes[0, 0].transAxes)
     handles = _overlay_handles(per_run, final_effects)
+    band_words = _band_words(diagnosis, quantity, inside) if has_band else ""
+    if half_widths:
+        band_words += (f"The band's median half-width in this figure: "
+                       f"{fmt(float(np.median(np.concatenate(half_widths))))} {unit}. ")
+    if has_band:
+        from matplotlib.patches import Patch
+
+        frac = inside[0] / inside[1] if inside[1] else _held_out_band_fraction(diagnosis, quantity)
+        handles.append(Patch(color=style.MODEL_AFTER, alpha=0.18, linewidth=0,
+                             label="final model, 95 % prediction band"
+                             + (f" ({_pct_or_dash(frac)} of held-out samples inside)" if frac is not None
+                                else "")))
     # two columns when the labels are long (several effects in the final model): the
     # legend must not be wider than the figure
     ncol = 4 if sum(len(h.get_label()) for h in handles) <= 110 else 2
@@ -241,9 +271,35 @@ def plot_validation_speed(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis
         f"Mean {'test' if (diagnosis.get('split') or {}).get('test') else 'held-out'} {label} NRMSE "
         f"(diagnosis/{ds}.json): "
         f"{_pct_or_dash(bm.get(nrmse_col))} baseline, {_pct_or_dash(fm.get(nrmse_col))} final. "
-        "Drawn from the stored traces; nothing is re-simulated."
+        + band_words
+        + "Drawn from the stored traces; nothing is re-simulated."
     )
     return fig, caption
+
+
+def _held_out_band_fraction(diagnosis: dict, quantity: str) -> float | None:
+    """Fraction of the diagnosis's held-out samples (test and validation) inside the
+    95 % prediction band (``final.prediction_band.held_out_fraction``)."""
+    pb = (diagnosis.get("final") or {}).get("prediction_band") or {}
+    return (pb.get("held_out_fraction") or {}).get(quantity)
+
+
+def _band_words(diagnosis: dict, quantity: str, inside: list[int]) -> str:
+    """The caption's sentence on the shaded prediction band."""
+    pb = (diagnosis.get("final") or {}).get("prediction_band") or {}
+    cov = pb.get("coverage") or {}
+    here = (f"{_pct_or_dash(inside[0] / inside[1])} of the held-out samples in this figure "
+            f"({inside[1]}) inside the 95 % band" if inside[1] else "no held-out run in this figure")
+    pooled = [f"{_pct_or_dash((cov[s].get(quantity) or {}).get('fraction'))} of the {words} "
+              f"({(cov[s].get(quantity) or {}).get('n_samples')} samples)"
+              for s, words in (("held_out", "held-out samples of the dataset (test and the folds' "
+                                             "validation runs)"), ("train", "training samples"))
+              if s in cov and quantity in cov[s]]
+    draws = f"{pb['n_draws']} parameter draws" if pb.get("n_draws") else "parameter draws"
+    return (f"Shaded: the final model's 95 % prediction band of the record ({draws} from the fit's "
+            "Laplace approximation, priors as fitted, plus the run's measurement noise; pointwise; in the "
+            "lower panels about the final model, to compare with its residual); "
+            f"{here}" + (f"; {'; '.join(pooled)} inside" if pooled else "") + ". ")
 
 
 def _overlay_handles(per_run, final_effects):
