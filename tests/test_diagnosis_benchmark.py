@@ -17,6 +17,7 @@ from hafo_id.diagnose.benchmark import (
     proportion,
     score_scenario,
     summarise,
+    whiteness_size_from,
     wilson95,
 )
 
@@ -139,6 +140,65 @@ def test_summary_rates_by_channel_and_not_completed():
     assert doc["summary"]["recall_with_rivals"] == doc["summary"]["recall"]
     assert any("recall_with_rivals equals recall" in n for n in doc["notes"])
     json.dumps(doc, allow_nan=False)
+
+
+def _tested(doc, baseline_rejects, final_rejects):
+    doc["residual_tests"] = {"structure_remains": baseline_rejects}
+    doc["unexplained"] = {"structure_remains": final_rejects}
+    return doc
+
+
+def test_whiteness_size_and_power(tmp_path):
+    """The whiteness block on entries of known answers: power of the baseline where a
+    mechanism is above its floor, of the final model where the selection left one out,
+    the final model's rejections on controls; the size from the calibration file."""
+    leak = {"bypass_leak": _mech("truth", ["laminar_leakage"])}
+    both = {**leak, "seal_friction": _mech("truth", ["seal_friction"])}
+    done = {"completed": True}
+    entries = [
+        # leak present and found: baseline rejected, final not
+        score_scenario(_truth("mc-a", leak), _tested(_diagnosis(["laminar_leakage"]), True, False), done),
+        # leak present, not found: both rejected
+        score_scenario(_truth("mc-b", leak), _tested(_diagnosis([]), True, True), done),
+        # two present, friction left out: baseline not rejected (a miss of power), final rejected
+        score_scenario(_truth("mc-c", both), _tested(_diagnosis(["laminar_leakage"]), False, True), done),
+        # controls: one final model rejected, one not
+        score_scenario(_truth("mc-d", {}), _tested(_diagnosis([]), True, True), done),
+        score_scenario(_truth("mc-e", {}), _tested(_diagnosis([]), False, False), done),
+        # an older diagnosis without residual tests: counted as without tests, not as a rejection
+        score_scenario(_truth("mc-f", leak), _diagnosis([]), done),
+        score_scenario(_truth("mc-g", leak), None, {"completed": False, "failed_stage": "diagnosis"}),
+    ]
+    assert entries[2]["omitted_mechanisms"] == ["seal_friction"] and entries[0]["omitted_mechanisms"] == []
+    assert entries[1]["baseline_structure_remains"] is True and entries[5]["final_structure_remains"] is None
+    calib = tmp_path / "residual_tests.json"
+    calib.write_text(json.dumps({"alpha_family": 0.01, "commit": "abc1234",
+                                 "whiteness_rejection_rate_true_structure": 1 / 40,
+                                 "size_true_parameters": {"rate": 1 / 40, "rejected": 1, "n": 40},
+                                 "size_fitted": {"rate": 0.2, "rejected": 4, "n": 20}}))
+    size = whiteness_size_from(calib)
+    assert (size["k"], size["n"]) == (1, 40) and size["wilson95"] == pytest.approx(wilson95(1, 40))
+    assert "abc1234" in size["source"] and size["exact_structure_fitted"]["k"] == 4
+    assert whiteness_size_from(tmp_path / "absent.json") is None
+    s = summarise(entries, size)
+    w = s["whiteness"]
+    pb = w["power_baseline_mechanism_present"]  # mc-a, mc-b, mc-c tested; mc-f without tests
+    assert (pb["k"], pb["n"], pb["n_without_tests"]) == (2, 3, 1)
+    assert pb["wilson95"] == pytest.approx(wilson95(2, 3))
+    pf = w["power_final_mechanism_omitted"]  # mc-b (leak), mc-c (friction); mc-f without tests
+    assert (pf["k"], pf["n"], pf["n_without_tests"]) == (2, 2, 1)
+    assert pf["by_mechanism"]["seal_friction"]["k"] == 1 and pf["by_mechanism"]["bypass_leak"]["n"] == 1
+    ctl = w["final_rejected_on_controls"]
+    assert (ctl["k"], ctl["n"]) == (1, 2)
+    assert s["whiteness_rejection_rate_true_structure"] == pytest.approx(1 / 40)
+    assert s["whiteness_power_omitted_mechanism"] == pytest.approx(2 / 3)
+    doc = benchmark_document(entries, "test", "ab" * 32, "2026-01-01T00:00:00+00:00", whiteness_size=size)
+    assert "size_true_structure" not in doc["summary"]["by_channels"]["all"]["whiteness"]
+    assert doc["summary"]["whiteness"]["size_true_structure"]["n"] == 40
+    json.dumps(doc, allow_nan=False)
+    with pytest.raises(ValueError, match="not a bench_residual_tests.py results file"):
+        calib.write_text(json.dumps({"n": 3}))
+        whiteness_size_from(calib)
 
 
 @pytest.mark.slow

@@ -24,7 +24,14 @@ from hafo_id.diagnose.prediction import (
 )
 from hafo_id.diagnose.selection import plan_split
 from hafo_id.identify import IdentificationError
-from hafo_id.identify.transient import BASELINE_FREE, ModelSpec, SimulatedRun, fit, prepare_runs, simulate_runs
+from hafo_id.identify.transient import (
+    BASELINE_FREE,
+    ModelSpec,
+    SimulatedRun,
+    fit,
+    prepare_runs,
+    simulate_runs,
+)
 
 Z975 = 1.959963984540054
 TRUTH = LiftTruth(duration_s=2.3)
@@ -128,7 +135,7 @@ def test_band_covers_95_percent_of_held_out_samples_of_the_exact_structure(runs)
     0.045, about 0.023 for the mean of four; 0.85-0.995 is 4 standard deviations below
     0.95 and excludes a band that contains everything."""
     hits = {"velocity": [0, 0], "pressure": [0, 0]}
-    for seed, rr in ((1, runs), *((s, _bench(s)) for s in (2, 3, 4))):
+    for rr in (runs, *(_bench(s) for s in (2, 3, 4))):
         cov = _held_out_coverage(rr, ModelSpec(TRUTH.parameter_set(), {}, BASELINE_FREE))
         for k in hits:
             hits[k][0] += cov[k]["inside"]

@@ -26,17 +26,30 @@ the registry effects that name it), and summarises:
   ``baseline.metrics`` and ``final.metrics``: on its test runs, which took part in no
   choice (``split.metrics_from`` = ``test``), or, for a dataset too small for a test
   run, the cross-validated error (``validation``); ``error_from`` says which;
+- ``whiteness``: the residual tests' size and power (issue #15).  The size cannot
+  come from plant records (the plant is never the model): it is the residual-test
+  calibration benchmark's (``benchmarks/bench_residual_tests.py``, records the
+  model makes itself, the exact model at its true parameters;
+  :func:`whiteness_size_from`), quoted with its source.  The power is the plant's:
+  the rejection rate ("structure remains", Holm at 1 % family-wise) of the
+  baseline (the thesis's model, no effect: ``residual_tests.structure_remains``) in
+  the scenarios with a mechanism above its floor, and of the final model
+  (``unexplained.structure_remains``) in the scenarios whose selection left a truth
+  mechanism out; and the final model's rejection rate on the controls (no
+  mechanism above its floor, none outside the registry);
 - every proportion with its Wilson score 95 % interval.
 
-No number is made up: what is not computed here (the whiteness rates of the
-statistics issue) is ``None``.
+No number is made up: what is not computed (no calibration results for the size,
+no residual tests in the diagnoses) is ``None``.
 """
 
 from __future__ import annotations
 
+import json
 import math
 import statistics
 from collections.abc import Iterable
+from pathlib import Path
 from typing import Any
 
 #: two-sided 95 % normal quantile
@@ -155,7 +168,12 @@ def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None)
         # older diagnoses (one held-out load, also used for the choice) say "validation"
         "error_from": (diagnosis.get("split") or {}).get("metrics_from", "validation"),
         "n_simulations": diagnosis.get("n_simulations"),
+        # residual tests (Holm at 1 % family-wise): "structure remains" of the thesis's
+        # model (no effect) and of the final model; the truth mechanisms the selection left out
+        "baseline_structure_remains": (diagnosis.get("residual_tests") or {}).get("structure_remains"),
+        "final_structure_remains": (diagnosis.get("unexplained") or {}).get("structure_remains"),
     })
+    entry["omitted_mechanisms"] = sorted(m for m, hit in entry["recalled"].items() if not hit)
     fitted = (diagnosis.get("final") or {}).get("parameters") or {}
     for m in entry["truth_mechanisms"]:
         for key, true_value in (mechs[m].get("parameters") or {}).items():
@@ -173,6 +191,64 @@ def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None)
                 if iv is not None and None not in iv and t != 0 else None,
             }
     return entry
+
+
+def whiteness_size_from(path: str | Path) -> dict[str, Any] | None:
+    """The residual tests' size from the calibration benchmark's results file
+    (``benchmarks/results/residual_tests.json`` of ``bench_residual_tests.py``): the
+    rejection rate of the exact model at its true parameters on records it made
+    itself, with k/n and the Wilson interval, and the fitted exact structure's rate.
+    ``None`` when the file does not exist."""
+    path = Path(path)
+    if not path.is_file():
+        return None
+    doc = json.loads(path.read_text())
+    true = doc.get("size_true_parameters") or {}
+    if "whiteness_rejection_rate_true_structure" not in doc or "n" not in true:
+        raise ValueError(f"{path}: no whiteness_rejection_rate_true_structure / size_true_parameters "
+                         "(not a bench_residual_tests.py results file)")
+    k, n = int(true["rejected"]), int(true["n"])
+    out = {"source": f"{path.name} (benchmarks/bench_residual_tests.py at {doc.get('commit')}): records the "
+                     "model makes itself (tests/model_bench.py), the exact model at its true parameters "
+                     "and calibration gains; not from plant records (the plant is never the model)",
+           "alpha_family": doc.get("alpha_family"), **proportion(k, n)}
+    fitted = doc.get("size_fitted") or {}
+    if "n" in fitted:
+        out["exact_structure_fitted"] = proportion(int(fitted["rejected"]), int(fitted["n"]))
+    return out
+
+
+def _whiteness(done: list[dict], size: dict | None) -> dict[str, Any]:
+    """The ``whiteness`` block: size (from the calibration benchmark) and power and
+    control rejections on the plant's records (k/n with Wilson intervals)."""
+    def rejections(entries: list[dict], key: str) -> dict[str, Any]:
+        tested = [e for e in entries if e.get(key) is not None]
+        out = proportion(sum(1 for e in tested if e[key]), len(tested))
+        out["n_without_tests"] = len(entries) - len(tested)
+        return out
+
+    present = [e for e in done if e["truth_mechanisms"]]
+    omitted = [e for e in done if e.get("omitted_mechanisms")]
+    controls = [e for e in done if not e["truth_mechanisms"] and not e["outside_registry"]]
+    by_mechanism = {m: rejections([e for e in omitted if m in e["omitted_mechanisms"]], "final_structure_remains")
+                    for m in sorted({m for e in omitted for m in e["omitted_mechanisms"]})}
+    return {
+        "test": "structure remains: a Holm-adjusted p of the residual tests below 0.01 (family-wise)",
+        "size_true_structure": size,
+        "power_baseline_mechanism_present": {
+            "definition": "thesis model (no effect; residual_tests.structure_remains) rejected, over the "
+                          "completed scenarios with a mechanism above its floor",
+            **rejections(present, "baseline_structure_remains")},
+        "power_final_mechanism_omitted": {
+            "definition": "final model (unexplained.structure_remains) rejected, over the completed scenarios "
+                          "whose selection left a truth mechanism out (strict: not selected)",
+            **rejections(omitted, "final_structure_remains"), "by_mechanism": by_mechanism},
+        "final_rejected_on_controls": {
+            "definition": "final model rejected on the controls (no mechanism above its floor, none outside "
+                          "the registry): not a size (the plant is never the model)",
+            **rejections(controls, "final_structure_remains")},
+        "baseline_rejected_on_controls": rejections(controls, "baseline_structure_remains"),
+    }
 
 
 def _rates(entries: list[dict], key: str, mechanisms: Iterable[str]) -> dict[str, dict]:
@@ -194,8 +270,10 @@ def _quantiles(values: list[float]) -> dict[str, float | None]:
             "mean": statistics.fmean(values), "max": max(values)}
 
 
-def summarise(entries: list[dict]) -> dict[str, Any]:
-    """The summary block of ``diagnosis_mc.json`` over ``entries`` (scored scenarios)."""
+def summarise(entries: list[dict], whiteness_size: dict | None = None) -> dict[str, Any]:
+    """The summary block of ``diagnosis_mc.json`` over ``entries`` (scored scenarios);
+    ``whiteness_size``: the residual tests' size (:func:`whiteness_size_from`), else
+    ``whiteness_rejection_rate_true_structure`` is ``None``."""
     done = [e for e in entries if e["completed"]]
     mechanisms = {m for e in entries for m in e["truth_mechanisms"]}
     outside = {m for e in entries for m in e["outside_registry"]}
@@ -223,6 +301,7 @@ def summarise(entries: list[dict]) -> dict[str, Any]:
     per_stage = {s: _quantiles([e["stages"][s]["cpu_s"] for e in entries
                                 if s in (e.get("stages") or {}) and e["stages"][s].get("cpu_s") is not None])
                  for s in stages}
+    whiteness = _whiteness(done, whiteness_size)
     failures: dict[str, int] = {}
     for e in entries:
         if not e["completed"]:
@@ -251,8 +330,9 @@ def summarise(entries: list[dict]) -> dict[str, Any]:
             "ratio_after_to_before": _quantiles(ratios),
             "reduced": proportion(sum(1 for e in paired if e["error_after"] < e["error_before"]), len(paired)),
         },
-        "whiteness_rejection_rate_true_structure": None,
-        "whiteness_power_omitted_mechanism": None,
+        "whiteness": whiteness,
+        "whiteness_rejection_rate_true_structure": whiteness_size["value"] if whiteness_size else None,
+        "whiteness_power_omitted_mechanism": whiteness["power_baseline_mechanism_present"]["value"],
         "core_seconds_per_scenario": statistics.fmean(core) if core else None,
         "core_seconds": {"per_scenario": _quantiles(core), "per_stage": per_stage,
                          "total": sum(core) if core else None},
@@ -267,15 +347,17 @@ def _count(items: Iterable[str]) -> dict[str, int]:
 
 
 def benchmark_document(entries: list[dict], size: str, plant_hash: str | None, date: str,
-                       extra: dict | None = None) -> dict[str, Any]:
+                       extra: dict | None = None, whiteness_size: dict | None = None) -> dict[str, Any]:
     """The whole ``diagnosis_mc.json``: plant hash, size, scenarios, summary (overall and
-    ``by_channels``), notes on what the numbers mean."""
-    summary = summarise(entries)
+    ``by_channels``), notes on what the numbers mean.  ``whiteness_size``: the residual
+    tests' size from their calibration benchmark (:func:`whiteness_size_from`)."""
+    summary = summarise(entries, whiteness_size)
     summary["by_channels"] = {cs: summarise([e for e in entries if e.get("channel_set") == cs])
                               for cs in CHANNEL_SETS}
     for block in summary["by_channels"].values():
         block.pop("whiteness_rejection_rate_true_structure", None)
         block.pop("whiteness_power_omitted_mechanism", None)
+        block["whiteness"].pop("size_true_structure", None)  # one size, in the overall summary
     hashes = sorted({h for h in [plant_hash] if h})
     notes = [
         "Scored by the plant's committed mapping table only (hafo_id/bench/plant_mapping.yaml): "
@@ -283,8 +365,12 @@ def benchmark_document(entries: list[dict], size: str, plant_hash: str | None, d
         "Rates are over the completed scenarios; a mechanism's n_not_completed counts the scenarios "
         "with it whose chain raised.",
         "coverage95 is over the mapped parameters of truth mechanisms whose effect was selected.",
-        "whiteness_rejection_rate_true_structure and whiteness_power_omitted_mechanism are not "
-        "computed by this benchmark (null).",
+        "whiteness_rejection_rate_true_structure is the size of the residual tests from their calibration "
+        "benchmark (summary.whiteness.size_true_structure.source; null without it): plant records cannot "
+        "give a size. whiteness_power_omitted_mechanism is the rejection rate of the thesis's model "
+        "(no effect) on the scenarios with a mechanism above its floor "
+        "(summary.whiteness.power_baseline_mechanism_present); the final model's rate where the selection "
+        "left a truth mechanism out and on the controls are in summary.whiteness.",
     ]
     if not summary["rivals_reported"]:
         notes.append("The diagnosis writes no 'rivals' list: recall_with_rivals equals recall.")

@@ -216,8 +216,12 @@ def aggregate(truths: list, timings: list, chains: list, size: str, plant_hash: 
         raise ValueError(f"records of another plant ({sorted(h for h in hashes if h)}) than {plant_hash}")
     date = dt.datetime.now(tz=dt.UTC).replace(microsecond=0).isoformat()
     from hafo_id import __version__
+    from hafo_id.diagnose.benchmark import whiteness_size_from
 
-    doc = benchmark_document(entries, size, plant_hash, date, {"package_version": __version__})
+    # the residual tests' size: their calibration benchmark's results beside this file
+    size_doc = whiteness_size_from(Path(out_json).parent / "residual_tests.json")
+    doc = benchmark_document(entries, size, plant_hash, date, {"package_version": __version__},
+                             whiteness_size=size_doc)
     from hafo_id.io.results import finite_json
 
     write_json(out_json, finite_json(doc))

@@ -227,14 +227,22 @@ def run_bands(spec, points: np.ndarray, runs: list[RunData], n_jobs: int = 2,
     return out
 
 
+#: output -> its name in ``RunData.valid`` (the samples a DAQ rail did not censor)
+VALID_KEY = {"velocity": "velocity", "pressure": "pressure_rod", "pressure_cap": "pressure_cap"}
+
+
 def _inside(run: RunData, band: dict) -> dict[str, tuple[int, int]]:
-    """Per output ``(samples inside, samples)``."""
+    """Per output ``(samples inside, samples)``, over the samples that count (a reading
+    censored by a DAQ rail, ``RunData.valid``, is not a measurement and is left out)."""
     out = {}
+    valid = getattr(run, "valid", None) or {}
     for name, _, attr, _ in OUTPUTS:
         if name in band:
             y = np.asarray(_measured(run, attr), dtype=float)
             lo, hi = band[name]
-            out[name] = (int(np.sum((y >= lo) & (y <= hi))), int(y.size))
+            keep = valid.get(VALID_KEY.get(name, name))
+            keep = np.ones(y.size, dtype=bool) if keep is None else np.asarray(keep, dtype=bool)
+            out[name] = (int(np.sum((y >= lo) & (y <= hi) & keep)), int(np.sum(keep)))
     return out
 
 
