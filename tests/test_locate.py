@@ -59,7 +59,10 @@ def _disturbance(rng, truth: dict, noise_sd: float):
         sd = np.full(s["t_s"].size, noise_sd)
         runs.append(SimpleNamespace(run=f"r{k}", t_s=s["t_s"], value=value, sd=sd,
                                     signals={k2: v for k2, v in s.items() if k2 != "t_s"}))
-    return SimpleNamespace(balance="piston_force", unit="N", runs=runs, q=1.0, loglik_gain=50.0,
+    # the walk's intensity that makes the estimate's error as correlated as the AR(1):
+    # P/q = tau dt with tau = (1 + phi)/(1 - phi) (``locate.error_time``)
+    q = noise_sd**2 / ((1 + 0.97) / (1 - 0.97) * 0.005)
+    return SimpleNamespace(balance="piston_force", unit="N", runs=runs, q=q, loglik_gain=50.0,
                            delta_bic=90.0, explained_fraction=0.6, p_value=1e-9)
 
 

@@ -205,17 +205,13 @@ def flagged_inputs(params) -> dict[str, dict]:
     return out
 
 
-#: with the recorded speed as the input, the speed monitor's gain replaces the drive's
-#: gains among the baseline's free parameters (its prior: the monitor's accuracy)
-SPEED_GAIN = ("speed_gain_error", 0.0, -0.03, 0.03)
-
-
 def baseline_spec(params, leakage_doc: dict | None, speed_input: bool = False):
     """Baseline free parameters (a ``ModelSpec``), starting from the leakage stage's
     mean orifice area.  With ``speed_input`` (the recorded speed drives the pump) the
     drive's PI gains do not act on the hydraulics and are not fitted here; the speed
-    monitor's gain error is (the drive is identified on its own, ``identify.drive``)."""
-    from hafo_id.identify.transient import BASELINE_FREE, SENSOR, FreeParameter, ModelSpec
+    monitor's gain error is (the drive is identified on its own, ``identify.drive``;
+    its prior: the monitor's accuracy)."""
+    from hafo_id.identify.transient import BASELINE_FREE, SENSOR_PARAMETERS, ModelSpec
 
     free = list(BASELINE_FREE)
     areas = [v["value"] for k, v in (leakage_doc or {}).get("parameters", {}).items()
@@ -223,13 +219,12 @@ def baseline_spec(params, leakage_doc: dict | None, speed_input: bool = False):
     if areas:
         # a starting value: inside the fit's bounds (an area the leakage stage clipped to 0 is no start)
         a0 = min(max(sum(areas) / len(areas), free[0].lower), free[0].upper)
-        free[0] = FreeParameter(free[0].name, a0, free[0].lower, free[0].upper, free[0].unit)
+        free[0] = free[0].varied(start=a0)
     bulk = params.fluid_bulk_modulus_Pa
-    free[1] = FreeParameter(free[1].name, min(bulk, free[1].upper), free[1].lower, free[1].upper, free[1].unit)
+    free[1] = free[1].varied(start=min(bulk, free[1].upper))
     if speed_input:
         free = [fp for fp in free if not fp.name.startswith("controller_")]
-        name, start, lo, hi = SPEED_GAIN
-        free.append(FreeParameter(name, start, lo, hi, "1", effect=SENSOR, log=False))
+        free.append(SENSOR_PARAMETERS["speed_gain_error"].varied())
     return ModelSpec(params, {}, tuple(free))
 
 
@@ -387,7 +382,14 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
     traces = doc.pop("traces")
     from hafo_id.diagnose.identifiability import analysis_block
 
-    doc.update(analysis_block(doc.pop("_final_fit", None), ds, settings.n_jobs))
+    final_fit = doc.pop("_final_fit", None)
+    doc.update(analysis_block(final_fit, ds, settings.n_jobs))
+    from hafo_id.diagnose.locate import locate_block, merge_traces
+
+    located = locate_block(final_fit, doc, ds, settings.n_jobs)  # issue #16: the missing term
+    merge_traces(traces, located.pop("_traces", []))
+    doc["unexplained"].update(located)
+    progress(f"missing term located: {[e['balance'] for e in located.get('located') or []] or 'none'}")
     metrics = per_run.reindex(columns=METRIC_COLUMNS + [c for c in per_run.columns if c not in METRIC_COLUMNS])
     prov = provenance([ds], cfg)
     diagnosis = {"dataset": ds.id, **doc, "input_flags": list(params.flags), "provenance": prov}

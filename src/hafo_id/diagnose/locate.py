@@ -24,7 +24,10 @@ The regression (a documented equivalent of PySINDy's STLSQ, see ``docs/locating.
    autocorrelation-consistent (Newey-West, per run: statsmodels ``hac-panel``)
    covariance, maxlags = min(ceil(5 τ_max), N_r - 1); a term whose 95 % interval contains zero is
    dropped (the weakest first) and the rest refitted.  The intervals are those of
-   the final refit.
+   the final refit; each coefficient's variance is at least that of the disturbance
+   estimate's own error (its sd, correlated over ``P/q``: :func:`error_time`).  A term that alone explains less than ``MIN_SHARE`` (5 %) of the
+   whitened disturbance is dropped too (the smallest first): with thousands of
+   samples many small terms are significant, and none of them is what is missing.
 
 Nothing here is tuned to the tests: the thresholds, the criterion and the
 significance level are stated constants.
@@ -54,6 +57,11 @@ RIDGE = 1e-4
 N_THRESHOLDS = 40
 #: largest AR(1) coefficient of the residual's transform (0.999: near-differencing)
 PHI_MAX = 0.999
+#: a term stays when it alone explains at least this share of the (whitened) disturbance:
+#: a term below it is not what is missing, whatever its p-value
+MIN_SHARE = 0.05
+#: two-sided 95 % normal quantile
+Z95 = 1.959963984540054
 #: a term stays when its HAC 95 % interval excludes zero
 ALPHA_TERM = 0.05
 
@@ -289,12 +297,14 @@ class Regression:
     interval95: np.ndarray  # (len(support), 2)
     p_values: np.ndarray
     fitted: np.ndarray  # Θ ξ on the stacked grid
-    explained_fraction: float  # 1 - WRSS/Σ w d² (weighted, about zero, the constant is a term)
+    explained_fraction: float  # 1 - RSS/SS of the whitened (Prais-Winsten) weighted problem
     n_eff: float
     tau: float
     bic: dict  # support (as term keys joined by "+") -> BIC_eff, the path's candidates
     dropped_insignificant: list[int]
     phi: dict = field(default_factory=dict)  # run -> AR(1) coefficient of the transform
+    explained_fraction_plain: float = 0.0  # 1 - Σw(d - Θξ)²/Σw d², untransformed
+    shares: dict = field(default_factory=dict)  # term key -> share of the whitened SS it alone explains
 
 
 def _lag1(x: np.ndarray) -> float:
@@ -317,7 +327,8 @@ def prais_winsten(a: np.ndarray, run_index: np.ndarray, phi: dict) -> np.ndarray
     return out
 
 
-def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray) -> Regression:
+def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray,
+                      tau_e: np.ndarray | float = 1.0) -> Regression:
     """Sparse weighted regression of a disturbance on the library (module docstring, steps 1-4).
 
     Parameters
@@ -326,6 +337,12 @@ def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray) -> Regression
         The candidate terms.
     d, sd : ndarray
         The stacked disturbance and its standard deviation (same grid as ``lib.theta``).
+    tau_e : float or ndarray
+        Correlation time [samples] of the estimate's own error (per sample or one for
+        all): the coefficients' variance from that error is the diagonal of
+        ``tau_e (Θᵀ W Θ)⁻¹`` (W = 1/sd²); each coefficient's variance is the larger of
+        it and the residual's HAC variance (the residual shows the estimate's error
+        where the smoother did not shrink it away; their sum would count it twice).
 
     Returns
     -------
@@ -340,8 +357,13 @@ def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray) -> Regression
                          f"library of {lib.theta.shape[0]} samples")
     if not (np.isfinite(d).all() and np.isfinite(sd).all() and (sd > 0).all()):
         raise ValueError("sparse_regression: the disturbance or its sd is not finite and positive")
-    w = 1.0 / sd**2
-    w = w / w.mean()
+    from scipy.stats import norm
+
+    w_abs = 1.0 / sd**2
+    # Cov of the coefficients from the estimate's error: (Θᵀ diag(w_abs/tau_e) Θ)⁻¹ (each
+    # correlated stretch of tau_e samples counts once); te = 1/tau_e
+    te = 1.0 / np.maximum(np.broadcast_to(np.asarray(tau_e, float), d.shape), 1.0)
+    w = w_abs / w_abs.mean()
     sw = np.sqrt(w)
     scale = np.sqrt((w[:, None] * lib.theta**2).sum(0) / w.sum())
     scale[scale <= 0] = 1.0
@@ -386,21 +408,31 @@ def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray) -> Regression
         X = prais_winsten(lib.theta[:, support] * sw[:, None], lib.run_index, phi)
         fit = sm.OLS(y, X).fit(cov_type="hac-panel",
                                cov_kwds={"groups": lib.run_index, "maxlags": maxlags})
-        ci = np.asarray(fit.conf_int(0.05))
-        p = np.asarray(fit.pvalues)
+        coef = np.asarray(fit.params)
+        # the estimate's own error (d^ = d - e, Cov e ~ sd² with correlation time tau_e)
+        Xe = lib.theta[:, support] * np.sqrt(w_abs * te)[:, None]
+        # the residual shows that error where the smoother did not shrink it away: the
+        # larger of the two variances, not their sum (which would count it twice)
+        var = np.maximum(np.diag(np.asarray(fit.cov_params())), np.diag(np.linalg.pinv(Xe.T @ Xe)))
+        se = np.sqrt(np.maximum(var, 0.0))
+        ci = np.column_stack([coef - Z95 * se, coef + Z95 * se])
+        p = 2.0 * norm.sf(np.abs(coef) / np.maximum(se, 1e-300))
         if not (np.isfinite(ci).all() and np.isfinite(p).all()):
             raise ValueError(f"sparse_regression: non-finite HAC intervals on {support}")
         bad = [i for i in range(len(support)) if p[i] > ALPHA_TERM]
-        if not bad:
-            coef = np.asarray(fit.params)
+        rss = float(np.sum((y - X @ coef) ** 2))
+        share = np.array([(wrss(tuple(support[:i] + support[i + 1:])) - rss) / ss0
+                          for i in range(len(support))])
+        small = [i for i in range(len(support)) if share[i] < MIN_SHARE]
+        if not bad and not small:
             fitted = lib.theta[:, support] @ coef
-            return Regression(support, coef, ci, p, fitted,
-                              float(1.0 - np.sum(w * (d - fitted) ** 2) / ss_d), n_eff, tau_max, bic,
-                              dropped, phi)
-        worst = max(bad, key=lambda i: p[i])
+            return Regression(support, coef, ci, p, fitted, float(1.0 - rss / ss0), n_eff, tau_max, bic,
+                              dropped, phi, float(1.0 - np.sum(w * (d - fitted) ** 2) / ss_d),
+                              {lib.terms[k].key: float(share[i]) for i, k in enumerate(support)})
+        worst = max(bad, key=lambda i: p[i]) if bad else min(small, key=lambda i: share[i])
         dropped.append(support.pop(worst))
     return Regression([], np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros_like(d), 0.0,
-                      n_eff, tau_max, bic, dropped, phi)
+                      n_eff, tau_max, bic, dropped, phi, 0.0, {})
 
 
 # --------------------------------------------------------------------------- words
@@ -444,7 +476,7 @@ def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
         entry = {"expression": term.expression, "key": term.key,
                  "coefficient": float(reg.coefficients[j]), "unit": unit,
                  "interval95": [float(reg.interval95[j, 0]), float(reg.interval95[j, 1])],
-                 "p_value": float(reg.p_values[j])}
+                 "p_value": float(reg.p_values[j]), "share": reg.shares.get(term.key)}
         eff = REGISTRY_FORMS.get((bd.balance, term.key))
         if eff:
             st = registry_status(eff, doc)
@@ -480,6 +512,7 @@ def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
     return {"balance": bd.balance, "terms": terms,
             "explained_fraction": frac_res,
             "disturbance_explained_fraction": reg.explained_fraction,
+            "disturbance_explained_fraction_plain": reg.explained_fraction_plain,
             "residual_explained_fraction": bd.explained_fraction,
             "unit": bd.unit,
             "words": words,
@@ -489,7 +522,8 @@ def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
             "regression": {"n_eff": reg.n_eff, "tau_samples": reg.tau,
                            "dropped_insignificant": [lib.terms[k].key for k in reg.dropped_insignificant],
                            "library": [t.expression for t in lib.terms], "library_notes": lib.notes,
-                           "rule": "STLSQ path, BIC with n_eff = sum N/tau, HAC 95 % intervals excluding 0"}}
+                           "rule": ("STLSQ path on the AR(1)-whitened weighted problem, BIC with n_eff = sum N/tau; "
+                                    "kept: HAC 95 % interval excluding 0 and share >= 5 %")}}
 
 
 def locate(bd, *, viscosity=None, doc: dict | None = None,
@@ -517,8 +551,20 @@ def locate(bd, *, viscosity=None, doc: dict | None = None,
     lib = build_library(sigs, viscosity=viscosity, run_order=run_order)
     d = np.concatenate([np.asarray(r.value, float) for r in bd.runs])
     sd = np.concatenate([np.asarray(r.sd, float) for r in bd.runs])
-    reg = sparse_regression(lib, d, sd)
+    reg = sparse_regression(lib, d, sd, np.concatenate([error_time(r, bd.q) for r in bd.runs]))
     return located_entry(bd, reg, lib, doc), reg, lib
+
+
+def error_time(run, q: float) -> np.ndarray:
+    """Correlation time [samples] of a smoothed random-walk disturbance's error: the
+    time ``P/q`` in which the walk (intensity q) diffuses by its posterior variance P
+    (sd²), over the sample interval; the whole run when q = 0."""
+    t = np.asarray(run.t_s, float)
+    n = t.size
+    if q <= 0 or n < 2:
+        return np.full(n, float(n))
+    dt = float(np.median(np.diff(t)))
+    return np.clip(np.asarray(run.sd, float) ** 2 / (q * dt), 1.0, float(n))
 
 
 def disturbance_traces(bd, reg: Regression | None, lib: Library | None) -> list[dict]:
@@ -615,3 +661,28 @@ def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: flo
         return {"located": None, "locate_error": msg, "_traces": []}
     return {"located": located, "balances": tried,
             "locate_cost": {"seconds": time.perf_counter() - t0}, "_traces": traces}
+
+
+def merge_traces(traces: list[dict], rows: list[dict]) -> None:
+    """Add the located disturbance of each run to its row of the traces file (in place).
+
+    The columns ``disturbance`` [its balance's unit], ``disturbance_sd`` and
+    ``disturbance_fitted`` (the located terms), plus ``disturbance_balance`` and
+    ``disturbance_unit``, on the row's ``time_s`` (interpolated where the
+    disturbance's grid is another; NaN outside it and for runs the final model was
+    not fitted on).
+    """
+    by_run = {r["run"]: r for r in rows}
+    for tr in traces:
+        got = by_run.get(tr.get("run"))
+        if got is None:
+            continue
+        t = np.asarray(tr["time_s"], float)
+        for key in ("disturbance", "disturbance_sd", "disturbance_fitted"):
+            src = np.asarray(got[key], float)
+            if got["time_s"].shape == t.shape and np.allclose(got["time_s"], t):
+                tr[key] = src
+            else:
+                tr[key] = np.interp(t, got["time_s"], src, left=np.nan, right=np.nan)
+        tr["disturbance_balance"] = got["disturbance_balance"]
+        tr["disturbance_unit"] = got["disturbance_unit"]
