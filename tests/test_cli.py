@@ -89,7 +89,7 @@ def test_effects_lists_parameters_with_defaults_and_bounds():
 
     for name in list_effects():
         for p in get_effect(name).parameters:
-            assert f"{name},{p.name},{p.unit},{p.default:.6g},\"[{p.lower:g}, {p.upper:g}]\"" in proc.stdout
+            assert f"{name},{p.name},{p.unit},{p.value:.6g},\"[{p.lower:g}, {p.upper:g}]\"" in proc.stdout
     bad = hafo_id("effects", "no_such_effect")
     assert bad.returncode == 2 and "unknown effect 'no_such_effect'" in bad.stderr
 

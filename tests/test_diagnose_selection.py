@@ -177,11 +177,11 @@ def _simulated_grid():
 
 
 def _baseline():
-    from hafo_id.identify.transient import FreeParameter, ModelSpec
-    from hafo_id.parameters import load_parameters
+    from hafo_id.identify.transient import ModelSpec
+    from hafo_id.parameters import SPEC_BY_NAME, load_parameters
 
-    free = (FreeParameter("cylinder_leak_area_m2", 1.5e-7, 1e-10, 2e-6, "m2"),
-            FreeParameter("fluid_bulk_modulus_Pa", 0.7e9, 5e7, 2.5e9, "Pa"))
+    free = (SPEC_BY_NAME["cylinder_leak_area_m2"].varied(start=1.5e-7),
+            SPEC_BY_NAME["fluid_bulk_modulus_Pa"].varied(start=0.7e9))
     return ModelSpec(load_parameters("prototype", {"cylinder_stroke_m": 0.0508}), {}, free)
 
 

@@ -27,7 +27,7 @@ from hafo_id.circuit.linalg import JACOBIAN_PATTERN
 from hafo_id.circuit.packing import current_layout, pack
 from hafo_id.circuit.rhs import circuit, evaluate
 from hafo_id.circuit.simulation import STATE_SCALE, lift_integrator, simulate
-from hafo_id.effects import EFFECTS, Effect, EffectParameter, Fit, register, registered, unregister
+from hafo_id.effects import EFFECTS, Effect, Hint, Parameter, register, registered, unregister
 from hafo_id.parameters import load_parameters
 
 NAME = "return_spring_test"
@@ -47,9 +47,9 @@ SPRING = Effect(
     summary="a return spring on the rod: preload plus stiffness opposing the lift (test)",
     physics=__doc__,
     parameters=(
-        EffectParameter("preload_N", "N", 10.0, 0.0, 500.0, "spring force at the extended end stop F_0",
-                        off=0.0, fit=Fit(1.0, 0.01, 400.0)),
-        EffectParameter("stiffness_N_m", "N/m", 0.0, 0.0, 1e5, "spring rate k", off=0.0),
+        Parameter("preload_N", "N", "spring force at the extended end stop F_0", value=10.0, lower=0.0,
+                  upper=500.0, off=0.0, hint=Hint(1.0, 0.01, 400.0)),
+        Parameter("stiffness_N_m", "N/m", "spring rate k", value=0.0, lower=0.0, upper=1e5, off=0.0),
     ),
     hook="piston_force",
     kernel=return_spring_force,
@@ -181,7 +181,7 @@ def test_the_transient_fit_recovers_the_preload_from_the_declared_candidate(spri
     from hafo_id.identify.transient import ModelSpec, RunData, fit
     from hafo_id.io.ingest import differentiate
 
-    free = candidate_parameters()[NAME]  # built from the declaration's Fit hints
+    free = candidate_parameters()[NAME]  # built from the declaration's fit hints
     assert [(fp.name, fp.value, fp.lower, fp.upper, fp.effect) for fp in free] == [
         ("preload_N", 1.0, 0.01, 400.0, NAME)]
     truth = 35.0
@@ -207,7 +207,7 @@ def test_the_transient_fit_recovers_the_preload_from_the_declared_candidate(spri
 EDITED = '''"""A throw-away effect whose constant force is a module constant (edited between runs)."""
 
 from hafo_id._jit import kernel
-from hafo_id.effects import Effect, EffectParameter, register
+from hafo_id.effects import Effect, Parameter, register
 
 FORCE_N = {force!r}
 
@@ -218,7 +218,8 @@ def force(pressure_rod_Pa, pressure_cap_Pa, position_m, velocity_m_s, p, b):
 
 
 EFFECT = register(Effect("edited_force", "constant force (test)", __doc__, (
-    EffectParameter("scale", "1", 1.0, 0.0, 2.0, "scale", off=0.0),), hook="piston_force", kernel=force))
+    Parameter("scale", "1", "scale", value=1.0, lower=0.0, upper=2.0, off=0.0),), hook="piston_force",
+    kernel=force))
 '''
 
 RUN = '''import sys

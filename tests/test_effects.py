@@ -31,7 +31,7 @@ def test_registry_documents_every_effect():
     for name, eff in EFFECTS.items():
         assert eff.name == name and len(eff.physics) > 100 and eff.summary
         for prm in eff.parameters:
-            assert prm.lower <= prm.default <= prm.upper and prm.unit and prm.description
+            assert prm.lower <= prm.value <= prm.upper and prm.unit and prm.description
     with pytest.raises(KeyError):
         get_effect("no_such_effect")
     with pytest.raises(ValueError):
@@ -151,9 +151,9 @@ def test_every_effect_at_its_declared_off_values_is_the_thesis_model():
 
 
 def test_a_declaration_that_cannot_work_is_refused():
-    from hafo_id.effects import Effect, EffectParameter, Fit, registered
+    from hafo_id.effects import Effect, Hint, Parameter, registered
 
-    prm = EffectParameter("k", "1", 0.5, 0.0, 1.0, "a coefficient", off=0.0)
+    prm = Parameter("k", "1", "a coefficient", value=0.5, lower=0.0, upper=1.0, off=0.0)
     kernel = get_effect("laminar_leakage").kernel
     with pytest.raises(ValueError, match="hook and a kernel"):
         Effect("x", "s", "p", (prm,), hook="piston_force")
@@ -161,10 +161,11 @@ def test_a_declaration_that_cannot_work_is_refused():
         Effect("x", "s", "p", (prm,), hook="no_such_hook", kernel=kernel)
     with pytest.raises(ValueError, match="neither"):
         Effect("x", "s", "p", (prm,))
-    bad_fit = EffectParameter("k", "1", 0.5, 0.0, 1.0, "a coefficient", fit=Fit(2.0, 0.1, 5.0))
+    bad_fit = Parameter("k", "1", "a coefficient", value=0.5, lower=0.0, upper=1.0, hint=Hint(2.0, 0.1, 5.0))
     with pytest.raises(ValueError, match="fit start"):
         Effect("x", "s", "p", (bad_fit,), hook="rod_cap_leak_flow", kernel=kernel)
-    log_at_zero = EffectParameter("k", "1", 0.5, 0.0, 1.0, "a coefficient", fit=Fit(0.1, 0.0, 1.0))
+    log_at_zero = Parameter("k", "1", "a coefficient", value=0.5, lower=0.0, upper=1.0,
+                            hint=Hint(0.1, 0.0, 1.0))
     with pytest.raises(ValueError, match="log scale"):
         Effect("x", "s", "p", (log_at_zero,), hook="rod_cap_leak_flow", kernel=kernel)
     eff = Effect("throwaway_leak", "s", "p", (prm,), hook="rod_cap_leak_flow", kernel=kernel)

@@ -9,6 +9,7 @@ import numpy as np
 import pytest
 
 from hafo_id.diagnose.selection import _trust
+from hafo_id.effects import get_effect
 from hafo_id.identify import (
     bound_flag,
     correlation_key,
@@ -18,7 +19,7 @@ from hafo_id.identify import (
     lmfit_name,
     split_correlation_key,
 )
-from hafo_id.identify.transient import BASELINE_FREE, FitResult, FreeParameter, ModelSpec
+from hafo_id.identify.transient import BASELINE_FREE, FitResult, ModelSpec
 
 CONTRACT_KEYS = {"method", "success", "nfev", "chisqr", "redchi", "aic", "bic"}
 
@@ -66,8 +67,8 @@ def test_lmfit_names_and_correlation_keys_round_trip():
 
 
 def _transient_result(on_bound: dict[str, str]) -> FitResult:
-    free = (*BASELINE_FREE, FreeParameter("F_coulomb_N", 20.0, 0.0, 200.0, "N",
-                                          effect="seal_friction", log=False))
+    coulomb = get_effect("seal_friction").parameters[0]
+    free = (*BASELINE_FREE, coulomb.varied(start=20.0, lower=0.0, upper=200.0, log=False))
     spec = ModelSpec(None, {}, free)
     values = {fp.key: fp.value for fp in free}
     for k, side in on_bound.items():

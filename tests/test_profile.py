@@ -252,19 +252,18 @@ def _lift_runs(seed: int, points=((800, 55), (2000, 105)), effects=None):
 @pytest.mark.slow
 def test_transient_fit_profile_reuses_the_fit_objective_and_covers_the_truth():
     from hafo_id.identify.transient import (
-        SENSOR,
-        FreeParameter,
+        SENSOR_PARAMETERS,
         ModelSpec,
         SimulationCounter,
         fit,
         penalised_residuals,
     )
-    from hafo_id.parameters import load_parameters
+    from hafo_id.parameters import SPEC_BY_NAME, load_parameters
 
     free = (
-        FreeParameter("cylinder_leak_area_m2", 1.5e-7, 1e-10, 2e-6, "m2"),
-        FreeParameter("fluid_bulk_modulus_Pa", 0.7e9, 5e7, 2.5e9, "Pa"),
-        FreeParameter("pressure_gain_error", 0.0, -0.03, 0.03, "1", effect=SENSOR, log=False),
+        SPEC_BY_NAME["cylinder_leak_area_m2"].varied(start=1.5e-7),
+        SPEC_BY_NAME["fluid_bulk_modulus_Pa"].varied(start=0.7e9),
+        SENSOR_PARAMETERS["pressure_gain_error"].varied(),
     )
     spec = ModelSpec(load_parameters("prototype", {"cylinder_stroke_m": 0.0508}), {}, free)
     spec = spec.with_priors({"sensor.pressure_gain_error": (0.0, 0.005)})
@@ -297,15 +296,15 @@ def test_the_diagnosis_gives_intervals_to_the_selected_effect_and_the_nuisances_
     parameters of the effect and of the prior-carrying pressure gain get interval95
     around their values and covering the truth; a nuisance without a prior gets none."""
     from hafo_id.diagnose.selection import Settings, diagnose
-    from hafo_id.identify.transient import SENSOR, FreeParameter, ModelSpec
-    from hafo_id.parameters import load_parameters
+    from hafo_id.identify.transient import SENSOR_PARAMETERS, ModelSpec
+    from hafo_id.parameters import SPEC_BY_NAME, load_parameters
 
     grid = ((800, 55), (800, 105), (2000, 55), (2000, 105))
     runs = _lift_runs(11, grid, {"entrained_air": {"alpha": 0.003}})
     free = (
-        FreeParameter("cylinder_leak_area_m2", 1.5e-7, 1e-10, 2e-6, "m2"),
-        FreeParameter("fluid_bulk_modulus_Pa", 0.7e9, 5e7, 2.5e9, "Pa"),
-        FreeParameter("pressure_gain_error", 0.0, -0.03, 0.03, "1", effect=SENSOR, log=False),
+        SPEC_BY_NAME["cylinder_leak_area_m2"].varied(start=1.5e-7),
+        SPEC_BY_NAME["fluid_bulk_modulus_Pa"].varied(start=0.7e9),
+        SENSOR_PARAMETERS["pressure_gain_error"].varied(),
     )
     base = ModelSpec(load_parameters("prototype", {"cylinder_stroke_m": 0.0508}), {}, free)
     doc = diagnose(

@@ -8,9 +8,9 @@ import pytest
 
 from hafo_id.circuit import LiftExperiment
 from hafo_id.circuit.simulation import simulate
-from hafo_id.identify.transient import FreeParameter, ModelSpec, RunData, fit
+from hafo_id.identify.transient import SENSOR_PARAMETERS, ModelSpec, RunData, fit
 from hafo_id.io.ingest import differentiate
-from hafo_id.parameters import load_parameters
+from hafo_id.parameters import SPEC_BY_NAME, load_parameters
 
 TRUTH = {"cylinder_leak_area_m2": 8e-8, "fluid_bulk_modulus_Pa": 1.2e9}
 NOISE_PA = 3e3        # pressure noise (std)
@@ -35,8 +35,8 @@ def _runs(seed: int) -> list[RunData]:
 
 
 def _spec(extra: tuple = ()) -> ModelSpec:
-    free = (FreeParameter("cylinder_leak_area_m2", 1.5e-7, 1e-10, 2e-6, "m2"),
-            FreeParameter("fluid_bulk_modulus_Pa", 0.7e9, 5e7, 2.5e9, "Pa"), *extra)
+    free = (SPEC_BY_NAME["cylinder_leak_area_m2"].varied(start=1.5e-7),
+            SPEC_BY_NAME["fluid_bulk_modulus_Pa"].varied(start=0.7e9), *extra)
     return ModelSpec(load_parameters("prototype", {"cylinder_stroke_m": 0.0508}), {}, free)
 
 
@@ -56,7 +56,7 @@ def test_fit_recovers_the_truth_within_its_stated_uncertainty(seed):
 def test_a_parameter_the_data_cannot_see_is_flagged():
     # the drive's set-value scale is informational: the simulated lift does not depend
     # on it, so its profile is flat, it gets no standard error, and the others still do
-    blind = FreeParameter("motor_setpoint_scale_rad_s_V", 60.0, 1.0, 1e3, "rad/s/V")
+    blind = SPEC_BY_NAME["motor_setpoint_scale_rad_s_V"].varied(start=60.0, lower=1.0, upper=1e3)
     res = fit(_spec((blind,)), _runs(3), max_nfev=20)
     assert any(f.startswith("motor_setpoint_scale_rad_s_V: flat profile") for f in res.flags), res.flags
     assert res.stderr["motor_setpoint_scale_rad_s_V"] is None
@@ -69,9 +69,7 @@ def test_a_prior_is_a_penalty_the_data_can_outweigh_only_with_evidence():
     on a 2 % pressure-gain error pulls the fit there when it is tight (the lab says it
     knows) and leaves the data's answer when it is loose; the posterior standard error
     never exceeds the prior's."""
-    from hafo_id.identify.transient import SENSOR
-
-    gain = FreeParameter("pressure_gain_error", 0.0, -0.05, 0.05, "1", effect=SENSOR, log=False)
+    gain = SENSOR_PARAMETERS["pressure_gain_error"].varied(lower=-0.05, upper=0.05)
     runs = _runs(4)
     key = "sensor.pressure_gain_error"
     tight = fit(_spec((gain,)).with_priors({key: (0.02, 1e-4)}), runs, max_nfev=30)

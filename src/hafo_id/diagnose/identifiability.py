@@ -410,7 +410,7 @@ def sensitivities(result: FitResult, runs: list[RunData], signals: tuple[str, ..
     sims = simulate_signals(spec, points, runs, signals, n_jobs, counter)
     if any(s is None for s in sims[0]):
         raise _failed("at the fitted point", spec, u)
-    n_prior = sum(1 for fp in spec.free if fp.prior is not None)
+    n_prior = sum(1 for fp in spec.free if fp.hint.prior is not None)
     r0 = obj[0]
     jac = np.empty((r0.size, u.size))
     d_sig = [{name: np.empty((r.t_s.size, u.size)) for name in signals} for r in runs]
@@ -560,7 +560,7 @@ def analyse(result: FitResult, runs: list[RunData], metadata: dict | None = None
     keys = [fp.key for fp in fps]
     values = [result.spec.free[j].from_u(float(sens.u[j])) for j in live]
     info = fisher_information(sens.jac[:, live], sens.s2, sens.tau)
-    loose = loose_combinations(info, keys, values, [fp.log for fp in fps], [fp.unit for fp in fps],
+    loose = loose_combinations(info, keys, values, [fp.hint.log for fp in fps], [fp.unit for fp in fps],
                                threshold, flat)
     advice = []
     extra = {}
@@ -672,7 +672,7 @@ class Refit:
         """Posterior sd of a loose combination of ``before`` (its relative units), at this
         fit: the same physical functional, carried through the change of scale."""
         keys = [fp.key for fp in self.spec.free]
-        d_old = {fp.key: _scale(before.values[fp.key], fp.log) for fp in before.spec.free}
+        d_old = {fp.key: _scale(before.values[fp.key], fp.hint.log) for fp in before.spec.free}
         c = np.zeros(len(keys))
         v = combination["_v"]
         live_keys = combination["_keys"]
@@ -680,7 +680,7 @@ class Refit:
             j = keys.index(key)
             fp = self.spec.free[j]
             # functional on physical x (v_j / s_old), then on this fit's u (times s_new)
-            c[j] = vj / d_old[key] * _scale(fp.from_u(float(self.u[j])), fp.log)
+            c[j] = vj / d_old[key] * _scale(fp.from_u(float(self.u[j])), fp.hint.log)
         return math.sqrt(float(c @ self.cov_u @ c))
 
 
@@ -715,7 +715,7 @@ def refit_with_channels(result: FitResult, runs: list[RunData], measured: dict[s
     lo, hi = np.array([fp.bounds_u() for fp in spec.free]).T
     lo = np.concatenate([lo, [-5 * a for a in acc]])
     hi = np.concatenate([hi, [5 * a for a in acc]])
-    n_prior = sum(1 for fp in spec.free if fp.prior is not None)
+    n_prior = sum(1 for fp in spec.free if fp.hint.prior is not None)
 
     def channel_rows(z, row):
         rc = []

@@ -13,8 +13,6 @@ from hafo_id.effects.registry import (
     EFFECTS,
     HOOKS,
     Effect,
-    EffectParameter,
-    Fit,
     get_effect,
     list_effects,
     register,
@@ -23,6 +21,7 @@ from hafo_id.effects.registry import (
     term_effects,
     unregister,
 )
+from hafo_id.parameters.vocabulary import Hint, LabPrior, Parameter
 
 #: the effect modules, registered in this order: the order of the term effects' slot
 #: blocks and of the diagnosis's candidates (it decides between equally good ones)
@@ -32,5 +31,5 @@ MODULES = ("seal_friction", "entrained_air", "entrained_air_by_load", "laminar_l
 for _module in MODULES:
     import_module(f"hafo_id.effects.{_module}")
 
-__all__ = ["EFFECTS", "HOOKS", "Effect", "EffectParameter", "Fit", "MODULES", "get_effect", "list_effects",
+__all__ = ["EFFECTS", "HOOKS", "Effect", "Hint", "LabPrior", "MODULES", "Parameter", "get_effect", "list_effects",
            "register", "registered", "resolve_effects", "term_effects", "unregister"]

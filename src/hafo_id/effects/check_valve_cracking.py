@@ -8,7 +8,8 @@ pressure plateau identifies ``p_crack`` once the load is known.
 
 from __future__ import annotations
 
-from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
+from hafo_id.effects.registry import Effect, register
+from hafo_id.parameters.vocabulary import Hint, LabPrior, Parameter
 
 
 def _apply(slots: dict, v: dict) -> None:
@@ -20,10 +21,10 @@ EFFECT = register(Effect(
     summary="cap-side check-valve cracking pressure other than the nominal 125 psi",
     physics=__doc__,
     parameters=(
-        EffectParameter("cracking_pressure_Pa", "Pa", 861844.66, 0.0, 3.5e6, "cracking pressure",
-                        # the datasheet tolerance around the rig's nominal setting is a prior
-                        fit=Fit(8.6e5, 5e4, 3.0e6, prior=("check_valve_cap_cracking_Pa",
-                                                          "check_valve.cracking_tolerance_rel"))),
+        Parameter("cracking_pressure_Pa", "Pa", "cracking pressure", value=861844.66, lower=0.0, upper=3.5e6,
+                  # the datasheet tolerance around the rig's nominal setting is a prior
+                  hint=Hint(8.6e5, 5e4, 3.0e6, prior=LabPrior("check_valve.cracking_tolerance_rel",
+                                                              mean_parameter="check_valve_cap_cracking_Pa"))),
     ),
     apply=_apply,
     sets=("check_valve_cap_cracking_Pa",),

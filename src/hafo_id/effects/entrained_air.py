@@ -11,7 +11,8 @@ compresses: the rise time of the lift test is its signature.
 
 from __future__ import annotations
 
-from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
+from hafo_id.effects.registry import Effect, register
+from hafo_id.parameters.vocabulary import Hint, Parameter
 
 
 def _apply(slots: dict, v: dict) -> None:
@@ -24,9 +25,9 @@ EFFECT = register(Effect(
     summary="entrained gas in the oil: pressure-dependent effective bulk modulus (eq. 2.22)",
     physics=__doc__,
     parameters=(
-        EffectParameter("alpha", "1", 0.01, 0.0, 0.3, "relative gas content at atmospheric pressure",
-                        off=0.0, fit=Fit(1e-3, 1e-6, 0.1)),
-        EffectParameter("polytropic_index", "1", 1.4, 1.0, 1.4, "gas polytropic index n"),
+        Parameter("alpha", "1", "relative gas content at atmospheric pressure", value=0.01, lower=0.0,
+                  upper=0.3, off=0.0, hint=Hint(1e-3, 1e-6, 0.1)),
+        Parameter("polytropic_index", "1", "gas polytropic index n", value=1.4, lower=1.0, upper=1.4),
     ),
     apply=_apply,
     sets=("gas_fraction", "polytropic_index"),

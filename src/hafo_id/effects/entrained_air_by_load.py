@@ -23,8 +23,9 @@ from __future__ import annotations
 
 import math
 
-from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
+from hafo_id.effects.registry import Effect, register
 from hafo_id.io.units import LBF_N
+from hafo_id.parameters.vocabulary import Hint, Parameter
 
 
 def gas_fraction(alpha_ref: float, load_slope: float, load_N: float, reference_load_N: float) -> float:
@@ -56,12 +57,13 @@ EFFECT = register(Effect(
     summary="entrained gas whose content trends with the run's load (rig history), eq. (2.22)",
     physics=__doc__,
     parameters=(
-        EffectParameter("alpha_ref", "1", 0.01, 0.0, 0.3, "relative gas content of a run at the reference load",
-                        off=0.0, fit=Fit(1e-3, 1e-6, 0.1)),
-        EffectParameter("load_slope", "1", 0.0, -5.0, 5.0, "d ln(alpha) / d(F/F_ref): trend of the gas content",
-                        fit=Fit(0.0, -5.0, 5.0, log=False)),
-        EffectParameter("reference_load_N", "N", 356.0, 1.0, 1e5, "reference load F_ref (80 lbf by default)"),
-        EffectParameter("polytropic_index", "1", 1.4, 1.0, 1.4, "gas polytropic index n"),
+        Parameter("alpha_ref", "1", "relative gas content of a run at the reference load", value=0.01,
+                  lower=0.0, upper=0.3, off=0.0, hint=Hint(1e-3, 1e-6, 0.1)),
+        Parameter("load_slope", "1", "d ln(alpha) / d(F/F_ref): trend of the gas content", value=0.0,
+                  lower=-5.0, upper=5.0, hint=Hint(0.0, -5.0, 5.0, log=False)),
+        Parameter("reference_load_N", "N", "reference load F_ref (80 lbf by default)", value=356.0, lower=1.0,
+                  upper=1e5),
+        Parameter("polytropic_index", "1", "gas polytropic index n", value=1.4, lower=1.0, upper=1.4),
     ),
     apply=_apply,
     sets=("gas_fraction", "polytropic_index"),

@@ -10,7 +10,8 @@ A narrow annular gap past a worn or under-energised piston seal leaks laminarly
 from __future__ import annotations
 
 from hafo_id._jit import kernel
-from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
+from hafo_id.effects.registry import Effect, register
+from hafo_id.parameters.vocabulary import Hint, Parameter
 
 
 @kernel
@@ -25,8 +26,9 @@ EFFECT = register(Effect(
     summary="cross-piston leakage linear in p_R - p_C (laminar gap)",
     physics=__doc__,
     parameters=(
-        EffectParameter("coefficient_m3_s_Pa", "m3/(s Pa)", 2e-12, 0.0, 1e-9, "laminar conductance k_lam",
-                        off=0.0, fit=Fit(1e-14, 1e-17, 1e-10), slot="laminar_leak_coefficient_m3_s_Pa"),
+        Parameter("coefficient_m3_s_Pa", "m3/(s Pa)", "laminar conductance k_lam", value=2e-12, lower=0.0,
+                  upper=1e-9, off=0.0, hint=Hint(1e-14, 1e-17, 1e-10),
+                  slot="laminar_leak_coefficient_m3_s_Pa"),
     ),
     hook="rod_cap_leak_flow",
     kernel=leak_flow,

@@ -10,7 +10,8 @@ hanger).  It lowers the hydro-mechanical natural frequency from ~2 kHz to ~70 Hz
 
 from __future__ import annotations
 
-from hafo_id.effects.registry import Effect, EffectParameter, register
+from hafo_id.effects.registry import Effect, register
+from hafo_id.parameters.vocabulary import Parameter
 
 
 def _apply(slots: dict, v: dict) -> None:
@@ -22,8 +23,8 @@ EFFECT = register(Effect(
     summary="the weight's mass added to the moving mass",
     physics=__doc__,
     parameters=(
-        EffectParameter("mass_fraction", "1", 1.0, 0.0, 1.0, "fraction of load mass moving with the rod",
-                        off=0.0),
+        Parameter("mass_fraction", "1", "fraction of load mass moving with the rod", value=1.0, lower=0.0,
+                  upper=1.0, off=0.0),
     ),
     apply=_apply,
     sets=("load_mass_fraction",),

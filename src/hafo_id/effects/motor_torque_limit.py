@@ -11,7 +11,8 @@ The EC 45 flat 370426 datasheet gives 3.8 A maximum current (154 mNm).
 
 from __future__ import annotations
 
-from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
+from hafo_id.effects.registry import Effect, register
+from hafo_id.parameters.vocabulary import Hint, Parameter
 
 
 def _apply(slots: dict, v: dict) -> None:
@@ -26,12 +27,12 @@ EFFECT = register(Effect(
     summary="the drive's current (torque) limit",
     physics=__doc__,
     parameters=(
-        EffectParameter("current_limit_A", "A", 3.8, 0.05, 50.0, "current limit i_max",
-                        # a threshold: from a start where it is never reached the data do not
-                        # depend on it (a start problem), so four starts across its active range
-                        fit=Fit(15.0, 0.5, 45.0, starts=(1.5, 2.5, 3.5, 5.0))),
-        EffectParameter("gain_V_A", "V/A", 50.0, 1.0, 1e4, "limiter gain K_lim"),
-        EffectParameter("smoothing_A", "A", 0.05, 1e-4, 1.0, "C1 corner width"),
+        Parameter("current_limit_A", "A", "current limit i_max", value=3.8, lower=0.05, upper=50.0,
+                  # a threshold: from a start where it is never reached the data do not
+                  # depend on it (a start problem), so four starts across its active range
+                  hint=Hint(15.0, 0.5, 45.0, starts=(1.5, 2.5, 3.5, 5.0))),
+        Parameter("gain_V_A", "V/A", "limiter gain K_lim", value=50.0, lower=1.0, upper=1e4),
+        Parameter("smoothing_A", "A", "C1 corner width", value=0.05, lower=1e-4, upper=1.0),
     ),
     apply=_apply,
     sets=("current_limit_on", "current_limit_A", "current_limit_gain_V_A", "current_limit_smoothing_A"),

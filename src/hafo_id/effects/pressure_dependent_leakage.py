@@ -13,7 +13,8 @@ from __future__ import annotations
 
 from hafo_id._jit import kernel
 from hafo_id.components.smoothing import soft_ramp
-from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
+from hafo_id.effects.registry import Effect, register
+from hafo_id.parameters.vocabulary import Hint, Parameter
 
 
 @kernel
@@ -30,8 +31,8 @@ EFFECT = register(Effect(
     summary="cross-piston orifice area shrinking with rod pressure, A0/(1 + p_R/p_ref)",
     physics=__doc__,
     parameters=(
-        EffectParameter("reference_pressure_Pa", "Pa", 2e6, 1e4, 1e9, "pressure that halves the area",
-                        fit=Fit(5e7, 1e4, 1e9), slot="leak_reference_pressure_Pa"),
+        Parameter("reference_pressure_Pa", "Pa", "pressure that halves the area", value=2e6, lower=1e4,
+                  upper=1e9, hint=Hint(5e7, 1e4, 1e9), slot="leak_reference_pressure_Pa"),
     ),
     hook="rod_cap_leak_area",
     kernel=leak_area,

@@ -3,11 +3,14 @@
 An effect is one module (one file) that declares everything about it:
 
 * its physics (the module docstring, :attr:`Effect.physics`);
-* its parameters (:class:`EffectParameter`: unit, default, bounds, the value at which
-  the effect vanishes, and :class:`Fit` hints for the diagnosis: start, log scale,
+* its parameters (:class:`~hafo_id.parameters.vocabulary.Parameter`, the one
+  vocabulary of the prototype set, the effects and the fits: unit, default, bounds,
+  the value ``off`` at which the effect vanishes, and a
+  :class:`~hafo_id.parameters.vocabulary.Hint` for the diagnosis: start, log scale,
   fit bounds, multi-starts, a prior from what the lab states) -- the diagnosis's
   candidates (:func:`hafo_id.diagnose.candidates.candidate_parameters`) are built
-  from these declarations;
+  from these declarations (a parameter's ``slot``: its slot name in the parameter
+  vector, default ``"<effect>.<name>"``);
 * how it changes the model, in one of two ways:
 
   - a **term effect** names a :data:`HOOKS` entry (a place in the circuit where terms
@@ -33,10 +36,11 @@ block; :func:`unregister` removes one.
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable, Iterable, Iterator, Mapping
 from contextlib import contextmanager
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
+
+from hafo_id.parameters.vocabulary import Parameter
 
 #: places in the circuit where term effects add (hook -> the kernel's signature and
 #: what it returns); see :mod:`hafo_id.circuit.rhs`.  ``p`` is the parameter vector
@@ -58,57 +62,6 @@ HOOKS = {
 
 
 @dataclass(frozen=True)
-class Fit:
-    """How the diagnosis fits a parameter when the effect is a candidate.
-
-    ``start`` is small -- the effect nearly off -- so that a candidate only moves away
-    from the baseline if the data ask for it.  ``lower``/``upper`` narrow the
-    parameter's physical bounds for the fit (they are intersected with them).
-    ``starts``: further starting values tried (a threshold parameter from a start where
-    the threshold is never reached gives a flat profile; the best start is kept).
-    ``prior``: ``(parameter of the rig's set giving the mean, metadata option giving the
-    relative standard deviation)`` -- what the lab states (a datasheet tolerance).
-    """
-
-    start: float
-    lower: float
-    upper: float
-    log: bool = True
-    starts: tuple[float, ...] = ()
-    prior: tuple[str, str] | None = None
-
-
-@dataclass(frozen=True)
-class EffectParameter:
-    """One parameter of an effect.
-
-    ``off``: the value at which the effect vanishes (the thesis's model), where the
-    parameter has one (a shape parameter or a threshold has none: ``None``).  ``slot``:
-    the name of its slot in the parameter vector (term effects; default
-    ``"<effect>.<name>"``).  ``fit``: the diagnosis's hints (:class:`Fit`), ``None`` when
-    the diagnosis does not fit it.
-    """
-
-    name: str
-    unit: str
-    default: float
-    lower: float
-    upper: float
-    description: str
-    off: float | None = None
-    fit: Fit | None = None
-    slot: str | None = None
-
-    def check(self, effect: str, value: float) -> float:
-        v = float(value)
-        if not (math.isfinite(v) and self.lower <= v <= self.upper):
-            raise ValueError(
-                f"effect {effect}: parameter {self.name} = {value!r} [{self.unit}] outside "
-                f"[{self.lower:g}, {self.upper:g}] ({self.description})")
-        return v
-
-
-@dataclass(frozen=True)
 class Effect:
     """A named model extension (see the module docstring).
 
@@ -124,7 +77,7 @@ class Effect:
     name: str
     summary: str
     physics: str
-    parameters: tuple[EffectParameter, ...]
+    parameters: tuple[Parameter, ...]
     apply: Callable[[dict, dict], None] | None = field(default=None, repr=False)
     #: effects that model the same physics and must not be on together
     excludes: tuple[str, ...] = ()
@@ -151,17 +104,18 @@ class Effect:
         names = [p.name for p in self.parameters]
         if len(set(names)) != len(names):
             raise ValueError(f"effect {self.name}: parameter names repeat: {names}")
+        owned = []
         for p in self.parameters:
-            if not p.lower <= p.default <= p.upper:
-                raise ValueError(f"effect {self.name}: default of {p.name} outside its bounds")
-            if p.fit is None:
-                continue
-            lo, hi = max(p.fit.lower, p.lower), min(p.fit.upper, p.upper)
-            if not lo <= p.fit.start <= hi or not all(lo <= s <= hi for s in p.fit.starts):
-                raise ValueError(f"effect {self.name}: fit start of {p.name} outside its fit bounds")
-            if p.fit.log and lo <= 0.0:
-                raise ValueError(f"effect {self.name}: {p.name} is fitted on a log scale, so its fit bounds "
-                                 f"must be positive (lower {lo:g})")
+            if p.value is None:
+                raise ValueError(f"effect {self.name}: parameter {p.name} needs a default value")
+            if p.effect not in (None, self.name):
+                raise ValueError(f"effect {self.name}: parameter {p.name} is declared for effect {p.effect}")
+            problem = p.hint_problem()
+            if problem is not None:
+                raise ValueError(f"effect {self.name}: {problem}")
+            owned.append(p if p.effect == self.name else replace(p, effect=self.name))
+        # the effect owns its parameters: their keys are ``<effect>.<name>``
+        object.__setattr__(self, "parameters", tuple(owned))
 
     @property
     def is_term(self) -> bool:
@@ -169,7 +123,7 @@ class Effect:
         return self.kernel is not None
 
     def defaults(self) -> dict[str, float]:
-        return {p.name: p.default for p in self.parameters}
+        return {p.name: p.value for p in self.parameters}
 
     def resolve(self, values: Mapping[str, float] | None) -> dict[str, float]:
         """Defaults updated with ``values``, checked against the bounds."""
@@ -178,7 +132,12 @@ class Effect:
         for k, v in (values or {}).items():
             if k not in by_name:
                 raise KeyError(f"effect {self.name} has no parameter {k!r}; it has {list(by_name)}")
-            out[k] = by_name[k].check(self.name, v)
+            p = by_name[k]
+            if not p.contains(v):
+                raise ValueError(
+                    f"effect {self.name}: parameter {k} = {v!r} [{p.unit}] outside "
+                    f"{p.range_text()} ({p.description})")
+            out[k] = float(v)
         return out
 
     def block(self) -> tuple[tuple[str, float], ...]:
@@ -186,7 +145,7 @@ class Effect:
         ``off`` value, else their default), its constants, then its "on" slot (0)."""
         if not self.is_term:
             return ()
-        params = tuple((p.slot or f"{self.name}.{p.name}", p.default if p.off is None else p.off)
+        params = tuple((p.slot or p.key, p.value if p.off is None else p.off)
                        for p in self.parameters)
         return (*params, *self.constants, (self.on_slot or f"{self.name}.on", 0.0))
 
@@ -194,7 +153,7 @@ class Effect:
         """Write the switched-on effect with ``values`` (resolved) into ``slots``."""
         if self.is_term:
             for p in self.parameters:
-                slots[p.slot or f"{self.name}.{p.name}"] = values[p.name]
+                slots[p.slot or p.key] = values[p.name]
             slots[self.on_slot or f"{self.name}.on"] = 1.0
         if self.apply is not None:
             self.apply(slots, dict(values))

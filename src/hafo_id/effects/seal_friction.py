@@ -16,7 +16,8 @@ import math
 
 from hafo_id._jit import kernel
 from hafo_id.components.smoothing import smooth_abs
-from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
+from hafo_id.effects.registry import Effect, register
+from hafo_id.parameters.vocabulary import Hint, Parameter
 
 
 @kernel
@@ -53,19 +54,19 @@ EFFECT = register(Effect(
     parameters=(
         # the seal family the diagnosis frees: preload, pressure-proportional part, viscous
         # part (the data separate them as far as they can; a flat one is flagged, not fatal)
-        EffectParameter("F_coulomb_N", "N", 20.0, 0.0, 500.0, "Coulomb friction level", off=0.0,
-                        fit=Fit(2.0, 0.05, 400.0), slot="seal_coulomb_N"),
-        EffectParameter("pressure_coefficient_m2", "N/Pa", 0.0, 0.0, 1e-4,
-                        "Coulomb increase per Pa of |p_R| + |p_C|", off=0.0, fit=Fit(1e-9, 1e-11, 1e-5),
-                        slot="seal_pressure_coefficient_m2"),
-        EffectParameter("viscous_N_s_m", "N s/m", 0.0, 0.0, 1e5, "viscous seal friction (adds to D)", off=0.0,
-                        fit=Fit(1.0, 1e-2, 5e3), slot="seal_viscous_N_s_m"),
-        EffectParameter("F_stribeck_N", "N", 0.0, 0.0, 500.0, "breakaway excess over Coulomb", off=0.0,
-                        slot="seal_stribeck_N"),
-        EffectParameter("v_stribeck_m_s", "m/s", 5e-3, 1e-5, 0.1, "Stribeck decay speed",
-                        slot="seal_stribeck_speed_m_s"),
-        EffectParameter("v_smoothing_m_s", "m/s", 1e-4, 1e-7, 1e-2, "tanh regularisation speed",
-                        slot="seal_smoothing_speed_m_s"),
+        Parameter("F_coulomb_N", "N", "Coulomb friction level", value=20.0, lower=0.0, upper=500.0, off=0.0,
+                  hint=Hint(2.0, 0.05, 400.0), slot="seal_coulomb_N"),
+        Parameter("pressure_coefficient_m2", "N/Pa", "Coulomb increase per Pa of |p_R| + |p_C|", value=0.0,
+                  lower=0.0, upper=1e-4, off=0.0, hint=Hint(1e-9, 1e-11, 1e-5),
+                  slot="seal_pressure_coefficient_m2"),
+        Parameter("viscous_N_s_m", "N s/m", "viscous seal friction (adds to D)", value=0.0, lower=0.0,
+                  upper=1e5, off=0.0, hint=Hint(1.0, 1e-2, 5e3), slot="seal_viscous_N_s_m"),
+        Parameter("F_stribeck_N", "N", "breakaway excess over Coulomb", value=0.0, lower=0.0, upper=500.0,
+                  off=0.0, slot="seal_stribeck_N"),
+        Parameter("v_stribeck_m_s", "m/s", "Stribeck decay speed", value=5e-3, lower=1e-5, upper=0.1,
+                  slot="seal_stribeck_speed_m_s"),
+        Parameter("v_smoothing_m_s", "m/s", "tanh regularisation speed", value=1e-4, lower=1e-7, upper=1e-2,
+                  slot="seal_smoothing_speed_m_s"),
     ),
     hook="piston_force",
     kernel=piston_force,

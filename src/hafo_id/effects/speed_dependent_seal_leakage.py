@@ -22,7 +22,8 @@ from __future__ import annotations
 import math
 
 from hafo_id._jit import kernel
-from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
+from hafo_id.effects.registry import Effect, register
+from hafo_id.parameters.vocabulary import Hint, Parameter
 
 #: speed below which the seal film's speed dependence is rounded off (C1 |v|)
 SEAL_FILM_SPEED_SMOOTHING_M_S = 1e-4
@@ -45,9 +46,10 @@ EFFECT = register(Effect(
     summary="cross-piston leakage linear in p_R - p_C and in piston speed (seal film)",
     physics=__doc__,
     parameters=(
-        EffectParameter("coefficient_m3_s_Pa_per_m_s", "m3/(s Pa) per m/s", 1e-10, 0.0, 1e-8,
-                        "film conductance per unit sliding speed k_v", off=0.0, fit=Fit(1e-12, 1e-14, 5e-9),
-                        slot="seal_film_leak_coefficient_m3_s_Pa_per_m_s"),
+        Parameter("coefficient_m3_s_Pa_per_m_s", "m3/(s Pa) per m/s",
+                  "film conductance per unit sliding speed k_v", value=1e-10, lower=0.0, upper=1e-8,
+                  off=0.0, hint=Hint(1e-12, 1e-14, 5e-9),
+                  slot="seal_film_leak_coefficient_m3_s_Pa_per_m_s"),
     ),
     hook="rod_cap_leak_flow",
     kernel=leak_flow,

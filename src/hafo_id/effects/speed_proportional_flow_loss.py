@@ -9,7 +9,8 @@ speed-dependent valve-plate leak.  ``beta`` is the fraction of the displacement 
 
 from __future__ import annotations
 
-from hafo_id.effects.registry import Effect, EffectParameter, Fit, register
+from hafo_id.effects.registry import Effect, register
+from hafo_id.parameters.vocabulary import Hint, Parameter
 
 
 def _apply(slots: dict, v: dict) -> None:
@@ -21,8 +22,8 @@ EFFECT = register(Effect(
     summary="pump volumetric loss that scales with shaft speed",
     physics=__doc__,
     parameters=(
-        EffectParameter("loss_fraction", "1", 0.02, 0.0, 0.5, "fraction beta of D_p w lost", off=0.0,
-                        fit=Fit(5e-3, 1e-5, 0.5)),
+        Parameter("loss_fraction", "1", "fraction beta of D_p w lost", value=0.02, lower=0.0, upper=0.5,
+                  off=0.0, hint=Hint(5e-3, 1e-5, 0.5)),
     ),
     apply=_apply,
     sets=("pump_speed_loss_fraction",),

@@ -93,7 +93,7 @@ def physical_entry(entry: dict, spec, *, name: str, stage: str, dataset: str,
                    flags: list[str] | None = None) -> dict:
     """Judge a stage's parameter entry against its physical range, in place.
 
-    ``spec`` is a :class:`~hafo_id.parameters.spec.ParameterSpec` or the name of one
+    ``spec`` is a :class:`~hafo_id.parameters.vocabulary.Parameter` or the name of one
     (the lift model's vocabulary of physical ranges).  Inside the range nothing
     changes.  Outside it by no more than ``max(3 stderr, allowance)`` (``allowance``:
     how far the instruments' calibration accuracy can move the estimate, in its unit;

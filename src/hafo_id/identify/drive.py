@@ -44,7 +44,9 @@ from hafo_id.components.motor import (
     pi_controller_output_V,
     speed_rate_rad_s2,
 )
+from hafo_id.effects import get_effect
 from hafo_id.identify import bound_flag
+from hafo_id.parameters.spec import SPEC_BY_NAME
 
 # ---- parameter vector of the drive problem
 D_RESISTANCE_OHM = 0
@@ -256,8 +258,12 @@ class DriveFit:
     rms_rad_s: float = float("nan")
 
 
-_GAINS = (("controller_kp_V_s_rad", "V s/rad", 1e-3, 10.0), ("controller_ki_V_rad", "V/rad", 1e-3, 100.0))
-_LIMIT = ("current_limit_A", "A", 0.2, 60.0)
+#: what the drive fit varies (log-scaled, within the drive fit's own bounds; it starts
+#: the gains from the hardware set's values, the limit from ``limit_starts_A``): the PI
+#: gains, and as a candidate effect ``motor_torque_limit``'s current limit
+_GAINS = (SPEC_BY_NAME["controller_kp_V_s_rad"].varied(lower=1e-3, upper=10.0),
+          SPEC_BY_NAME["controller_ki_V_rad"].varied(lower=1e-3, upper=100.0))
+_LIMIT = get_effect("motor_torque_limit").parameters[0].varied(lower=0.2, upper=60.0)
 
 
 def _tau(r: np.ndarray) -> float:
@@ -298,11 +304,12 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
     """
     from scipy.optimize import least_squares
 
-    names = [g[0] for g in _GAINS] + ([_LIMIT[0]] if current_limit else [])
-    units = {g[0]: g[1] for g in _GAINS} | ({_LIMIT[0]: _LIMIT[1]} if current_limit else {})
-    lo = np.log([g[2] for g in _GAINS] + ([_LIMIT[2]] if current_limit else []))
-    hi = np.log([g[3] for g in _GAINS] + ([_LIMIT[3]] if current_limit else []))
-    x_base = [float(getattr(params, g[0])) for g in _GAINS]
+    free = [*_GAINS, _LIMIT] if current_limit else list(_GAINS)
+    names = [fp.name for fp in free]
+    units = {fp.name: fp.unit for fp in free}
+    lo = np.log([fp.lower for fp in free])
+    hi = np.log([fp.upper for fp in free])
+    x_base = [float(getattr(params, fp.name)) for fp in _GAINS]
 
     def residual(x):
         kp, ki = math.exp(x[0]), math.exp(x[1])

@@ -55,7 +55,7 @@ DATASHEET_TORQUE_CONSTANT = 0.0357
 #: a plateau whose speed is within this fraction of the command is "held".
 HOLD_TOL = 0.015
 
-#: the physical range of the stage's estimates: the lift model's ParameterSpec each is
+#: the physical range of the stage's estimates: the lift model's Parameter each is
 #: (or, for the efficiency, is bounded like)
 PHYSICAL_RANGE = {
     "torque_constant": "motor_torque_constant_Nm_A",

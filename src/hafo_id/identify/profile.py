@@ -501,7 +501,7 @@ def fit_intervals(
 def interval_keys(result, effects: Sequence[str]) -> list[str]:
     """What the diagnosis gives intervals for: the parameters of ``effects`` and every
     nuisance that carries a prior."""
-    return [fp.key for fp in result.spec.free if fp.effect in set(effects) or fp.prior is not None]
+    return [fp.key for fp in result.spec.free if fp.effect in set(effects) or fp.hint.prior is not None]
 
 
 def parameters_with_intervals(

@@ -68,7 +68,7 @@ DEFAULT_CALIBRATION = {
 }
 
 #: the physical range of each efficiency and leakage the stage reports: the lift
-#: model's ParameterSpec it is (eta_vol) or is bounded like (the others)
+#: model's Parameter it is (eta_vol) or is bounded like (the others)
 PHYSICAL_RANGE = {
     "eta_vol": "pump_volumetric_efficiency",
     "eta_vol_nominal": "pump_volumetric_efficiency",

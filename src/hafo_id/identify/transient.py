@@ -44,6 +44,8 @@ from hafo_id.identify import (
 from hafo_id.identify.plateaus import integrated_autocorr_time
 from hafo_id.io.dataset import Dataset
 from hafo_id.io.ingest import differentiate
+from hafo_id.parameters.spec import SPEC_BY_NAME
+from hafo_id.parameters.vocabulary import INF, Hint, LabPrior, Parameter
 
 log = logging.getLogger(__name__)
 
@@ -65,54 +67,32 @@ class SimulationCounter:
         self.n += int(k)
 
 
-@dataclass(frozen=True)
-class FreeParameter:
-    """A parameter the fit varies: a model parameter (``effect=None``) or an effect's.
-
-    ``log=True`` fits ``log(value)`` (positive quantities spanning decades).
-    ``prior``: ``(mean, sd)`` in the parameter's unit, what the lab knows (a
-    calibration accuracy, a datasheet tolerance); the fit is then MAP, with the prior
-    as a penalty residual (``fit``).
-    """
-
-    name: str
-    value: float
-    lower: float
-    upper: float
-    unit: str
-    effect: str | None = None
-    log: bool = True
-    prior: tuple[float, float] | None = None
-
-    @property
-    def key(self) -> str:
-        return f"{self.effect}.{self.name}" if self.effect else self.name
-
-    def to_u(self, x: float) -> float:
-        return math.log(x) if self.log else x
-
-    def from_u(self, u: float) -> float:
-        # exp(log(bound)) can land an ulp outside the bound (exp(log(0.1)) > 0.1); a fit
-        # that ends on its bound must realise a value the effect's range check accepts
-        x = math.exp(u) if self.log else u
-        return min(max(x, self.lower), self.upper)
-
-    def bounds_u(self) -> tuple[float, float]:
-        return self.to_u(self.lower), self.to_u(self.upper)
+def _gain_error(name: str, what: str, accuracy_option: str) -> Parameter:
+    return Parameter(name, "1", f"calibration gain error of {what}", value=0.0, lower=-1.0, upper=INF,
+                     lower_inclusive=False, effect=SENSOR,
+                     hint=Hint(0.0, -0.03, 0.03, log=False, prior=LabPrior(accuracy_option)))
 
 
-#: the transient parameters of the baseline (the thesis's model): what the
-#: component stages cannot see.  Values are starting points; bounds are physical.
-BASELINE_FREE = (
-    FreeParameter("cylinder_leak_area_m2", 1e-7, 1e-10, 2e-6, "m2"),
-    FreeParameter("fluid_bulk_modulus_Pa", 1.0e9, 5e7, 2.5e9, "Pa"),
-    FreeParameter("controller_kp_V_s_rad", 0.09, 0.005, 5.0, "V s/rad"),
-    FreeParameter("controller_ki_V_rad", 0.75, 0.02, 50.0, "V/rad"),
-    # nuisance parameters: the calibration gain errors of the two transducers (a
-    # calibrated transducer is good to a fraction of a per cent; left out, a gain
-    # error is "explained" by whichever effect shifts the steady pressure)
-    FreeParameter("pressure_gain_error", 0.0, -0.03, 0.03, "1", effect=SENSOR, log=False),
-    FreeParameter("position_gain_error", 0.0, -0.03, 0.03, "1", effect=SENSOR, log=False),
+#: the transducers' calibration gain errors (nuisance parameters of the fit; a
+#: calibrated transducer is good to a fraction of a per cent; left out, a gain error
+#: is "explained" by whichever effect shifts the steady pressure).  Their prior is the
+#: dataset's stated accuracy (``calibration.<channel>.accuracy_rel``, one standard
+#: deviation; ``hafo_id.diagnose.candidates.nuisance_priors``)
+SENSOR_PARAMETERS: dict[str, Parameter] = {p.name: p for p in (
+    _gain_error("pressure_gain_error", "the pressure transducers", "calibration.pressure.accuracy_rel"),
+    _gain_error("position_gain_error", "the position transducer", "calibration.position.accuracy_rel"),
+    # the speed monitor's gain, when the recorded speed drives the model
+    _gain_error("speed_gain_error", "the speed monitor", "calibration.motor_speed.accuracy_rel"),
+)}
+
+#: the transient parameters of the baseline (the thesis's model): what the component
+#: stages cannot see, from their fit hints in the prototype set (starting points and
+#: fit bounds), and the two transducers' gain errors
+BASELINE_FREE: tuple[Parameter, ...] = (
+    *(SPEC_BY_NAME[name].varied() for name in ("cylinder_leak_area_m2", "fluid_bulk_modulus_Pa",
+                                                "controller_kp_V_s_rad", "controller_ki_V_rad")),
+    SENSOR_PARAMETERS["pressure_gain_error"].varied(),
+    SENSOR_PARAMETERS["position_gain_error"].varied(),
 )
 
 
@@ -248,7 +228,7 @@ class ModelSpec:
 
     base: object  # hafo_id.parameters.Parameters
     effects: dict[str, dict[str, float]] = field(default_factory=dict)
-    free: tuple[FreeParameter, ...] = BASELINE_FREE
+    free: tuple[Parameter, ...] = BASELINE_FREE
 
     def values(self, u: np.ndarray) -> dict[str, float]:
         return {fp.key: fp.from_u(float(x)) for fp, x in zip(self.free, u, strict=True)}
@@ -284,7 +264,7 @@ class ModelSpec:
 
     def with_priors(self, priors: dict[str, tuple[float, float]]) -> ModelSpec:
         """The same spec with ``priors`` (key -> (mean, sd)) on the named free parameters."""
-        free = tuple(dataclasses.replace(fp, prior=priors.get(fp.key, fp.prior)) for fp in self.free)
+        free = tuple(fp.with_prior(priors.get(fp.key, fp.hint.prior)) for fp in self.free)
         return ModelSpec(self.base, self.effects, free)
 
 
@@ -476,8 +456,8 @@ def _prior_weight(r0: np.ndarray, runs: list[RunData]) -> float:
 
 def prior_residuals(spec: ModelSpec, u: np.ndarray, weight: float) -> np.ndarray:
     """Penalty residuals ``w (x - mu) / sd`` of the free parameters that carry a prior."""
-    out = [weight * (fp.from_u(float(x)) - fp.prior[0]) / fp.prior[1]
-           for fp, x in zip(spec.free, u, strict=True) if fp.prior is not None]
+    out = [weight * (fp.from_u(float(x)) - fp.hint.prior[0]) / fp.hint.prior[1]
+           for fp, x in zip(spec.free, u, strict=True) if fp.hint.prior is not None]
     return np.asarray(out, dtype=float)
 
 
@@ -492,7 +472,7 @@ def penalised_residuals(spec: ModelSpec, runs: list[RunData], u_list: list[np.nd
 
 
 def _with_priors(spec: ModelSpec, u: np.ndarray, r_data: np.ndarray, weight: float) -> np.ndarray:
-    if not any(fp.prior is not None for fp in spec.free):
+    if not any(fp.hint.prior is not None for fp in spec.free):
         return r_data
     return np.concatenate([r_data, prior_residuals(spec, u, weight)])
 
@@ -554,7 +534,8 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     >>> t = sim.time_s
     >>> run = RunData("synthetic", "s1400_l080", lift, t, differentiate(t, sim["position_m"], 0.25),
     ...               sim["pressure_rod_Pa"], 1400.0, lift.load_N, 0.25, 0.0, t)
-    >>> start = FreeParameter("fluid_bulk_modulus_Pa", 0.6e9, 5e7, 2.5e9, "Pa")
+    >>> from hafo_id.parameters import SPEC_BY_NAME
+    >>> start = SPEC_BY_NAME["fluid_bulk_modulus_Pa"].varied(start=0.6e9)
     >>> result = fit(ModelSpec(load_parameters("prototype"), {}, (start,)), [run], n_jobs=1)
     >>> round(result.values["fluid_bulk_modulus_Pa"] / 1e9, 3), result.success, result.on_bound
     (1.2, True, {})
@@ -565,7 +546,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     u0 = np.clip(spec.u0(), lo + 1e-9, hi - 1e-9)
     cache: dict[bytes, np.ndarray] = {}
     counter = {"n": 0}
-    has_prior = any(fp.prior is not None for fp in spec.free)
+    has_prior = any(fp.hint.prior is not None for fp in spec.free)
     weight = 0.0
 
     def full(u, r_data):
@@ -654,7 +635,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         sd_u = np.sqrt(np.diag(cov_u))
         for j, sdu in zip(live, sd_u, strict=True):
             fp, x = spec.free[j], res.x[j]
-            stderr[fp.key] = float(fp.from_u(x) * sdu) if fp.log else float(sdu)
+            stderr[fp.key] = float(fp.from_u(x) * sdu) if fp.hint.log else float(sdu)
         cn = cov_u / np.outer(sd_u, sd_u)
         keys = [spec.free[j].key for j in live]
         for i in range(len(live)):
@@ -673,11 +654,12 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
             on_bound[fp.key] = side
             bound = fp.lower if side == "lower" else fp.upper
             flags.append(bound_flag(fp.key, side, bound, fp.unit))
-        if fp.prior is not None:
-            z = (fp.from_u(x) - fp.prior[0]) / fp.prior[1]
+        if fp.hint.prior is not None:
+            mean, sd = fp.hint.prior
+            z = (fp.from_u(x) - mean) / sd
             if abs(z) > 3.0:
                 flags.append(f"{fp.key} is {z:+.1f} prior standard deviations from what the lab states "
-                             f"({fp.prior[0]:.4g} +- {fp.prior[1]:.3g} {fp.unit})")
+                             f"({mean:.4g} +- {sd:.3g} {fp.unit})")
     if not res.success:
         flags.append(f"fit did not converge: {res.message}")
     loglike_term = n_eff * math.log(max(chisqr / n, 1e-300))

@@ -34,12 +34,11 @@ def _write(rows: list[list[str]], as_csv: bool) -> None:
 
 def run_params(args: argparse.Namespace) -> int:
     from hafo_id.parameters import SPECS, load_parameters
-    from hafo_id.parameters.spec import range_text
 
     proto = load_parameters("prototype")
     rows = [["name", "unit", "default", "range", "meaning"]]
     for s in SPECS:
-        rows.append([s.name, s.unit, f"{getattr(proto, s.name):.6g}", range_text(s), s.description])
+        rows.append([s.name, s.unit, f"{getattr(proto, s.name):.6g}", s.range_text(), s.description])
     _write(rows, args.csv)
     return 0
 
@@ -57,7 +56,7 @@ def run_effects(args: argparse.Namespace) -> int:
         eff = get_effect(name)
         rows.append([name, "", "", "", "", eff.summary])
         for p in eff.parameters:
-            rows.append([name, p.name, p.unit, f"{p.default:.6g}", f"[{p.lower:g}, {p.upper:g}]",
+            rows.append([name, p.name, p.unit, f"{p.value:.6g}", f"[{p.lower:g}, {p.upper:g}]",
                          p.description])
     _write(rows, args.csv)
     return 0

@@ -1,7 +1,11 @@
 """The named SI parameters of the lift-test model: unit, physical bounds, meaning.
 
 This table is the single definition of what a parameter set contains; the
-prototype values and their sources live in ``prototype.yaml``.
+prototype values and their sources live in ``prototype.yaml``.  Its entries are
+:class:`~hafo_id.parameters.vocabulary.Parameter` (the one vocabulary of the
+prototype set, the effects and the fits); the parameters the transient fit varies
+by default carry their fit :class:`~hafo_id.parameters.vocabulary.Hint`
+(``hafo_id.identify.transient.BASELINE_FREE``).
 """
 
 from __future__ import annotations
@@ -9,24 +13,15 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass
 
-INF = float("inf")
+from hafo_id.parameters.vocabulary import INF, Hint, Parameter
 
 
-@dataclass(frozen=True)
-class ParameterSpec:
-    name: str
-    unit: str
-    description: str
-    lower: float = 0.0          # physical bound
-    upper: float = INF
-    lower_inclusive: bool = False
+def _p(name, unit, description, lower=0.0, upper=INF, lower_inclusive=False, hint=None):
+    return Parameter(name, unit, description, lower=lower, upper=upper, lower_inclusive=lower_inclusive,
+                     hint=hint)
 
 
-def _p(name, unit, description, lower=0.0, upper=INF, lower_inclusive=False):
-    return ParameterSpec(name, unit, description, lower, upper, lower_inclusive)
-
-
-SPECS: tuple[ParameterSpec, ...] = (
+SPECS: tuple[Parameter, ...] = (
     # supply
     _p("supply_voltage_V", "V", "battery voltage (ideal source)"),
     # motor
@@ -39,8 +34,10 @@ SPECS: tuple[ParameterSpec, ...] = (
     _p("motor_friction_speed_scale_rad_s", "rad/s", "tanh regularisation speed of the drag"),
     _p("motor_setpoint_scale_rad_s_V", "rad/s/V", "drive's set-value input scale (informational)"),
     # controller
-    _p("controller_kp_V_s_rad", "V s/rad", "PI proportional gain K_P", lower_inclusive=True),
-    _p("controller_ki_V_rad", "V/rad", "PI integral gain K_I", lower_inclusive=True),
+    _p("controller_kp_V_s_rad", "V s/rad", "PI proportional gain K_P", lower_inclusive=True,
+       hint=Hint(0.09, 0.005, 5.0)),
+    _p("controller_ki_V_rad", "V/rad", "PI integral gain K_I", lower_inclusive=True,
+       hint=Hint(0.75, 0.02, 50.0)),
     _p("controller_antiwindup_gain_1_s", "1/s", "back-calculation anti-windup gain K_aw", lower_inclusive=True),
     _p("controller_saturation_smoothing_V", "V", "width of the C1 corners of the voltage saturation"),
     # pump
@@ -77,7 +74,8 @@ SPECS: tuple[ParameterSpec, ...] = (
     _p("cylinder_stroke_m", "m", "stroke length"),
     _p("piston_mass_kg", "kg", "mass of piston and rod M, eq. (2.9)"),
     _p("cylinder_damping_N_s_m", "N s/m", "piston damping D, eq. (2.9)", lower_inclusive=True),
-    _p("cylinder_leak_area_m2", "m2", "cross-piston leakage orifice area A, eq. (2.21)", lower_inclusive=True),
+    _p("cylinder_leak_area_m2", "m2", "cross-piston leakage orifice area A, eq. (2.21)", lower_inclusive=True,
+       hint=Hint(1e-7, 1e-10, 2e-6)),
     _p("cylinder_leak_discharge_coefficient", "1", "C_d of the leakage orifice, eq. (2.24)", 0.0, 1.0, False),
     _p("end_stop_stiffness_N_m", "N/m", "end-stop contact stiffness"),
     _p("end_stop_damping_N_s_m", "N s/m", "end-stop contact damping", lower_inclusive=True),
@@ -85,12 +83,12 @@ SPECS: tuple[ParameterSpec, ...] = (
     # fluid
     _p("fluid_density_kg_m3", "kg/m3", "density rho"),
     _p("fluid_viscosity_m2_s", "m2/s", "kinematic viscosity nu"),
-    _p("fluid_bulk_modulus_Pa", "Pa", "liquid bulk modulus E_l, eq. (2.22)"),
+    _p("fluid_bulk_modulus_Pa", "Pa", "liquid bulk modulus E_l, eq. (2.22)", hint=Hint(1.0e9, 5e7, 2.5e9)),
     _p("atmospheric_pressure_Pa", "Pa", "p_a, eq. (2.22)"),
     _p("gravity_m_s2", "m/s2", "standard gravity (load mass from load weight)"),
 )
 
-SPEC_BY_NAME: dict[str, ParameterSpec] = {s.name: s for s in SPECS}
+SPEC_BY_NAME: dict[str, Parameter] = {s.name: s for s in SPECS}
 NAMES: tuple[str, ...] = tuple(s.name for s in SPECS)
 
 
@@ -100,8 +98,7 @@ def check_value(name: str, value: float) -> None:
     v = float(value)
     if v != v:
         raise ValueError(f"parameter {name} is NaN")
-    low_ok = v >= spec.lower if spec.lower_inclusive else v > spec.lower
-    if not low_ok or v > spec.upper or (abs(v) == INF):
+    if not spec.contains(v):
         rel = ">=" if spec.lower_inclusive else ">"
         hi = f" and <= {spec.upper:g}" if spec.upper != INF else ""
         raise ValueError(
@@ -110,7 +107,7 @@ def check_value(name: str, value: float) -> None:
 
 
 # ------------------------------------------------------------ estimates near a bound
-def spec_like(name: str, like: str, unit: str | None = None, description: str | None = None) -> ParameterSpec:
+def spec_like(name: str, like: str, unit: str | None = None, description: str | None = None) -> Parameter:
     """The physical range of the parameter ``like`` for a quantity of another name.
 
     For a stage's estimate that is not itself a parameter of the model but is bounded
@@ -119,15 +116,8 @@ def spec_like(name: str, like: str, unit: str | None = None, description: str | 
     of physical ranges.
     """
     base = SPEC_BY_NAME[like]
-    return ParameterSpec(name, unit or base.unit, description or f"bounded like {like}",
-                         base.lower, base.upper, base.lower_inclusive)
-
-
-def range_text(spec: ParameterSpec) -> str:
-    """The physical range as an interval, e.g. ``(0, 1]`` or ``[0, inf)``."""
-    lo = "(-inf" if spec.lower == -INF else ("[" if spec.lower_inclusive else "(") + f"{spec.lower:g}"
-    hi = "inf)" if spec.upper == INF else f"{spec.upper:g}]"
-    return f"{lo}, {hi}"
+    return Parameter(name, unit or base.unit, description or f"bounded like {like}",
+                     lower=base.lower, upper=base.upper, lower_inclusive=base.lower_inclusive)
 
 
 @dataclass(frozen=True)
@@ -148,7 +138,7 @@ class Clip:
     reason: str = ""
 
 
-def clip_to_range(spec: ParameterSpec | str, value: float, stderr: float | None = None,
+def clip_to_range(spec: Parameter | str, value: float, stderr: float | None = None,
                   allowance: float = 0.0) -> Clip:
     """Judge an estimate against its physical range and clip it when noise explains it.
 
@@ -183,23 +173,23 @@ def clip_to_range(spec: ParameterSpec | str, value: float, stderr: float | None 
     return Clip(v, v, False, 0.0, tol, True)
 
 
-def clip_message(name: str, spec: ParameterSpec | str, c: Clip, stderr: float | None = None,
+def clip_message(name: str, spec: Parameter | str, c: Clip, stderr: float | None = None,
                  allowance_note: str = "") -> str:
     """The flag of a clipped estimate (names the parameter, raw value, bound, tolerance)."""
     spec = SPEC_BY_NAME[spec] if isinstance(spec, str) else spec
     pm = f" ± {stderr:.2g}" if stderr is not None else " (no stderr)"
     side = "exceeds" if c.raw_value > c.value else "is below"
     why = f"max(3 σ, {allowance_note})" if allowance_note else "3 σ"
-    return (f"parameter {name} clipped to its physical range {range_text(spec)}: raw "
+    return (f"parameter {name} clipped to its physical range {spec.range_text()}: raw "
             f"{c.raw_value:.6g}{pm} {side} {c.value:g} by {c.excess:.2g}; used {c.value:g} "
             f"(within what noise can produce: {why} = {c.tolerance:.2g})")
 
 
-def outside_message(name: str, spec: ParameterSpec | str, c: Clip, stderr: float | None = None,
+def outside_message(name: str, spec: Parameter | str, c: Clip, stderr: float | None = None,
                     allowance_note: str = "") -> str:
     """Why an estimate outside its physical range is not explained by noise."""
     spec = SPEC_BY_NAME[spec] if isinstance(spec, str) else spec
     pm = f" ± {stderr:.2g}" if stderr is not None else " (no stderr)"
     why = f"max(3 σ, {allowance_note})" if allowance_note else "3 σ"
     return (f"{name} = {c.raw_value:.6g}{pm} [{spec.unit}] is outside its physical range "
-            f"{range_text(spec)} by {c.excess:.3g}: {c.reason} ({why} = {c.tolerance:.2g})")
+            f"{spec.range_text()} by {c.excess:.3g}: {c.reason} ({why} = {c.tolerance:.2g})")
