@@ -294,7 +294,7 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
         lo, hi = np.array([fp.bounds_u() for fp in spec.free]).T
         w = float(getattr(res, "prior_weight", 0.0) or 0.0)
         offsets = np.concatenate([[0], np.cumsum(_blocks(selection))])
-        n_prior = sum(1 for fp in spec.free if fp.prior is not None) if w else 0
+        n_prior = sum(1 for fp in spec.free if fp.hint.prior is not None) if w else 0
         r_fit, J_fit = getattr(res, "residuals", None), getattr(res, "jacobian", None)
         if (r_fit is not None and J_fit is not None and r_fit.shape == (offsets[-1] + n_prior,)
                 and J_fit.shape == (offsets[-1] + n_prior, u.size)):
@@ -453,9 +453,9 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
 
     >>> from hafo_id.circuit import LiftExperiment, simulate
     >>> from hafo_id.diagnose.candidates import candidate_parameters
-    >>> from hafo_id.identify.transient import FreeParameter, ModelSpec, RunData
+    >>> from hafo_id.identify.transient import ModelSpec, RunData
     >>> from hafo_id.io.ingest import differentiate
-    >>> from hafo_id.parameters import load_parameters
+    >>> from hafo_id.parameters import SPEC_BY_NAME, load_parameters
     >>> params = load_parameters("prototype")
     >>> plant = {"laminar_leakage": {"coefficient_m3_s_Pa": 2e-12}}
     >>> runs = []
@@ -466,7 +466,7 @@ def diagnose(base_spec: ModelSpec, runs: list[RunData], settings: Settings | Non
     ...     runs.append(RunData("plant", f"s{rpm}_l{lbf}", lift, t,
     ...                         differentiate(t, sim["position_m"], 0.25), sim["pressure_rod_Pa"],
     ...                         float(rpm), lift.load_N, 0.25, 0.0, t))
-    >>> base = ModelSpec(params, {}, (FreeParameter("fluid_bulk_modulus_Pa", 1e9, 5e7, 2.5e9, "Pa"),))
+    >>> base = ModelSpec(params, {}, (SPEC_BY_NAME["fluid_bulk_modulus_Pa"].varied(),))
     >>> others = tuple(n for n in candidate_parameters() if n != "laminar_leakage")
     >>> doc = diagnose(base, runs, Settings(split="load", force_out=others, max_nfev=15, n_jobs=1))
     >>> doc["selected_effects"], doc["trust"]["trusted"]
