@@ -205,17 +205,13 @@ def flagged_inputs(params) -> dict[str, dict]:
     return out
 
 
-#: with the recorded speed as the input, the speed monitor's gain replaces the drive's
-#: gains among the baseline's free parameters (its prior: the monitor's accuracy)
-SPEED_GAIN = ("speed_gain_error", 0.0, -0.03, 0.03)
-
-
 def baseline_spec(params, leakage_doc: dict | None, speed_input: bool = False):
     """Baseline free parameters (a ``ModelSpec``), starting from the leakage stage's
     mean orifice area.  With ``speed_input`` (the recorded speed drives the pump) the
     drive's PI gains do not act on the hydraulics and are not fitted here; the speed
-    monitor's gain error is (the drive is identified on its own, ``identify.drive``)."""
-    from hafo_id.identify.transient import BASELINE_FREE, SENSOR, FreeParameter, ModelSpec
+    monitor's gain error is (the drive is identified on its own, ``identify.drive``;
+    its prior: the monitor's accuracy)."""
+    from hafo_id.identify.transient import BASELINE_FREE, SENSOR_PARAMETERS, ModelSpec
 
     free = list(BASELINE_FREE)
     areas = [v["value"] for k, v in (leakage_doc or {}).get("parameters", {}).items()
@@ -223,13 +219,12 @@ def baseline_spec(params, leakage_doc: dict | None, speed_input: bool = False):
     if areas:
         # a starting value: inside the fit's bounds (an area the leakage stage clipped to 0 is no start)
         a0 = min(max(sum(areas) / len(areas), free[0].lower), free[0].upper)
-        free[0] = FreeParameter(free[0].name, a0, free[0].lower, free[0].upper, free[0].unit)
+        free[0] = free[0].varied(start=a0)
     bulk = params.fluid_bulk_modulus_Pa
-    free[1] = FreeParameter(free[1].name, min(bulk, free[1].upper), free[1].lower, free[1].upper, free[1].unit)
+    free[1] = free[1].varied(start=min(bulk, free[1].upper))
     if speed_input:
         free = [fp for fp in free if not fp.name.startswith("controller_")]
-        name, start, lo, hi = SPEED_GAIN
-        free.append(FreeParameter(name, start, lo, hi, "1", effect=SENSOR, log=False))
+        free.append(SENSOR_PARAMETERS["speed_gain_error"].varied())
     return ModelSpec(params, {}, tuple(free))
 
 
