@@ -14,7 +14,10 @@ that :func:`hafo_id.report.build.figure_caption` reads):
 
 * ``validation-velocity-<id>-<speed>rpm`` and ``validation-pressure-<id>-<speed>rpm``:
   one figure per commanded speed, one column per load, record vs baseline and
-  final model with the residual (record - model) below (Figs 3.15-3.20);
+  final model with the residual (record - model) below (Figs 3.15-3.20), and the
+  final model's 95 % prediction band shaded where the traces have it
+  (:mod:`hafo_id.diagnose.prediction`), the fraction of held-out samples inside it
+  in the legend and caption;
 * ``diagnosis-acf-<id>``: normalised residual autocorrelation, baseline and final,
   with the 99 % band of a white sequence;
 * ``diagnosis-features-<id>``: per-run residual features against load and speed;
