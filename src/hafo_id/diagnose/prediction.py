@@ -117,7 +117,7 @@ def laplace_covariance(res, rows: np.ndarray | None = None) -> tuple[np.ndarray,
 def draw_parameters(spec, u: np.ndarray, cov_u: np.ndarray, n_draws: int = N_DRAWS,
                     seed: int = SEED) -> np.ndarray:
     """``n_draws`` points of ``N(u, cov_u)`` in the fitted coordinates, each
-    coordinate put on its bound where a draw falls outside (``FreeParameter.bounds_u``).
+    coordinate put on its bound where a draw falls outside (``Parameter.bounds_u``).
 
     Returns an array of shape ``(n_draws, k)``."""
     u = np.asarray(u, dtype=float)
