@@ -146,3 +146,24 @@ rule figures_motor:
         stage="motor",
     script:
         "../scripts/figures_components.py"
+
+
+rule figures_located:
+    input:
+        traces=PROCESSED / "identified" / "transient" / "{dataset}_traces.parquet",
+        diagnosis=REPORTS / "diagnosis" / "{dataset}.json",
+    output:
+        pdf=REPORTS / "figures" / "diagnosis-located-{dataset}.pdf",
+        png=report(
+            REPORTS / "figures" / "diagnosis-located-{dataset}.png",
+            caption="../report/figures/diagnosis.rst",
+            category="Diagnosis",
+            subcategory="{dataset}",
+        ),
+        caption=REPORTS / "figures" / "diagnosis-located-{dataset}.caption.txt",
+    log:
+        LOGS / "figures" / "diagnosis-located-{dataset}.log",
+    conda:
+        "../envs/hafo-id.yaml"
+    script:
+        "../scripts/figures_locate.py"

@@ -40,6 +40,7 @@ def lift_figure_files(dataset):
         for q in VALIDATION_QUANTITIES
         for s in lift_speeds(dataset)
     ] + [f"diagnosis-{f}-{dataset}" for f in DIAGNOSIS_FIGURES]
+    stems.append(f"diagnosis-located-{dataset}")  # rule figures_located (issue #16)
     return [
         str(REPORTS / "figures" / f"{stem}{suf}")
         for stem in stems

@@ -278,6 +278,7 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
         unexplained = [["No systematic remainder was detected. ", _sentence(un.get("description") or "")]]
     else:
         unexplained = [["diagnosis.json records nothing on what stays unexplained."]]
+    unexplained += _located_paragraphs(un)
     return {
         "ran": True,
         "dataset": whose or "",
@@ -298,10 +299,49 @@ def _diagnosis_section(res: Results, ds_kind: str | None, ds_filter: str | None)
                                "rows": ba_rows,
                                "caption": f"Error before and after the selected effects, on {_reported_runs(doc)}."},
         "unexplained": unexplained,
+        "located_table": _located_table(un),
         "selected_effects": selected,
         "steps_table": _steps_table(doc),
         "answer": _answer(doc, whose, selected, ba_rows, unexplained),
     }
+
+
+def _located_paragraphs(un: dict) -> list[list]:
+    """What is missing and where (issue #16, ``unexplained.located``), in words: one
+    paragraph per located balance, or why nothing is located."""
+    if "located" not in un:
+        return []
+    located = un.get("located")
+    if located is None:
+        return [["Locating the missing term failed: ", _sentence(un.get("locate_error") or "no reason recorded")]]
+    if not located:
+        return [["Where the model is wrong: no balance's disturbance is significant after Holm's "
+                 "correction over the balances tried, so nothing is located."]]
+    out = []
+    for e in located:
+        words = e.get("words") or f"something is missing in {e.get('balance')}"
+        out.append(["Where the model is wrong: ", _sentence(words),
+                    " The figure of the located disturbance shows it against time, per run, with the "
+                    "located terms."])
+    return out
+
+
+def _located_table(un: dict) -> dict | None:
+    """The located terms with coefficients, units and 95 % intervals (None: none)."""
+    rows = []
+    for e in un.get("located") or []:
+        for t in e.get("terms") or []:
+            ci = t.get("interval95") or [None, None]
+            match = (t.get("matches_registry_effect") or {}).get("effect")
+            rows.append([_code(e["balance"]), t["expression"], _n(_float(t["coefficient"]), t.get("unit")),
+                         f"{fmt_text(fmt(_float(ci[0])))} to {fmt_text(fmt(_float(ci[1])))}",
+                         _code(match) if match else "—"])
+    if not rows:
+        return None
+    return {"header": ["balance", "term", "coefficient", "95 % interval", "registry form"],
+            "rows": rows, "align": ["left", "left", "right", "right", "left"],
+            "caption": "Located missing terms (diagnosis.json unexplained.located): the sparse regression "
+                       "of the balance's disturbance on the term library."}
 
 
 def _answer(doc: dict, whose: str | None, selected: list[str], ba_rows: list, unexplained: list) -> dict:

@@ -211,6 +211,7 @@ read and the configuration of the run are in Appendix A (Provenance and configur
     #if g.steps_table != none { tbl(g.steps_table) }
     #heading(level: dl)[What stays unexplained]
     #for s in g.unexplained { par(para(s)) }
+    #if g.at("located_table", default: none) != none { tbl(g.located_table) }
   ]
 ]
 
