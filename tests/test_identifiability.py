@@ -148,7 +148,7 @@ def test_plant_advised_channel_shrinks_the_loose_combination_as_predicted(tmp_pa
     sens = idf.sensitivities(res, runs)
     sd_u = np.sqrt(np.diag(np.linalg.inv(idf.fisher_information(sens.jac, sens.s2, sens.tau))))
     for fp, sdu, x in zip(res.spec.free, sd_u, res.u, strict=True):
-        expected = fp.from_u(float(x)) * sdu if fp.log else sdu
+        expected = fp.from_u(float(x)) * sdu if fp.hint.log else sdu
         assert res.stderr[fp.key] == pytest.approx(expected, rel=0.02), fp.key
     out = idf.analyse(res, runs, ds.metadata_si, recorded=["position", "pressure_rod"])
     crack = "check_valve_cracking.cracking_pressure_Pa"
