@@ -162,3 +162,27 @@ def test_a_speed_without_runs_still_gets_its_figure(diagnosed, tmp_path):
     with pytest.raises(ValueError, match="unknown figure kinds"):
         fv.save_lift_figures(paths["traces"], paths["metrics"], paths["diagnosis"], tmp_path,
                              figures=["bode"])
+
+
+def test_overlay_shades_the_prediction_band_and_quotes_its_held_out_fraction(diagnosed, figures):
+    """The band columns are in the traces; the velocity figure at a speed with a
+    held-out run quotes the fraction of that run's samples inside the band, as the
+    traces give it, and the dataset's pooled held-out fraction of diagnosis.json."""
+    import numpy as np
+    import pandas as pd
+
+    _, paths = diagnosed
+    out, _, diag = figures
+    traces = pd.read_parquet(paths["traces"])
+    lo, hi = fv.BAND_COLUMNS["velocity"]
+    assert np.all(traces[lo] <= traces["velocity_final_m_s"] + 1e-12)
+    assert np.all(traces["velocity_final_m_s"] <= traces[hi] + 1e-12)
+    held = traces[traces["split"].isin(fv.HELD_OUT)]
+    assert not held.empty
+    speed = float(held["speed_command_rpm"].iloc[0])
+    at = held[np.isclose(held["speed_command_rpm"].astype(float), speed)]
+    inside = float(np.mean((at["velocity_m_s"] >= at[lo]) & (at["velocity_m_s"] <= at[hi])))
+    caption = (out / f"{fv.validation_stem('velocity', DATASET, speed)}.caption.txt").read_text()
+    assert f"{fv.pct(inside)} % of the held-out samples in this figure ({len(at)})" in caption
+    pooled = diag["final"]["prediction_band"]["held_out_fraction"]["velocity"]
+    assert f"{fv.pct(pooled)} % of the held-out samples of the dataset" in caption
