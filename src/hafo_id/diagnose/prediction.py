@@ -169,9 +169,8 @@ def noise_sd(run: RunData) -> dict[str, np.ndarray | float]:
     from ``transient.noise_floor`` (its NRMSE times the signal's spread over
     ``sqrt(N)``); current [A] and cap pressure [Pa] the fit's per-sample sigma."""
     floor = noise_floor(run)
-    n = math.sqrt(run.t_s.size)
-    out: dict[str, np.ndarray | float] = {"velocity": floor["velocity_nrmse"] * run.v_scale / n,
-                                          "pressure": floor["pressure_nrmse"] * run.p_scale / n}
+    out: dict[str, np.ndarray | float] = {"velocity": floor["velocity_sd_m_s"],
+                                          "pressure": floor["pressure_sd_Pa"]}
     if run.current_A is not None:
         out["current"] = np.asarray(run.current_sigma_A, dtype=float)
     if run.pressure_cap_Pa is not None:

@@ -494,11 +494,20 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         if progress:
             progress(msg)
 
+    # one penalised objective for every fit the diagnosis compares: the priors weigh
+    # alike in the baseline, every candidate and every fold (the weight is the
+    # baseline's, set at its start); a weight per fit would make their chi-squares,
+    # and so ΔBIC and the held-out comparisons, differ by the weighting alone
+    prior_weight: list[float | None] = [None]
+
     def refit(spec: ModelSpec, on: list[RunData] | None = None, max_nfev: int | None = None):
         nonlocal n_fits
         n_fits += 1
-        return fit(spec.with_priors(priors), train if on is None else on, max_nfev or s.max_nfev, s.n_jobs,
-                   simulations=counter)
+        res = fit(spec.with_priors(priors), train if on is None else on, max_nfev or s.max_nfev, s.n_jobs,
+                  simulations=counter, prior_weight=prior_weight[0])
+        if prior_weight[0] is None and res.prior_weight > 0:
+            prior_weight[0] = res.prior_weight
+        return res
 
     def cv(res) -> dict:
         return cross_validate(res, folds, train, s.n_jobs, counter, s.fold_max_nfev, refit)
@@ -903,6 +912,6 @@ def _residuals(sims, runs):
     for sim, r in zip(sims, runs, strict=True):
         if sim is None:
             continue
-        out.append((r.pressure_Pa - sim[1]) / r.p_scale * math.sqrt(r.t_s.size))
-        out.append((r.velocity_m_s - sim[0]) / r.v_scale * math.sqrt(r.t_s.size))
+        out.append((r.pressure_Pa - sim[1]) / r.p_scale * math.sqrt(r.t_s.size) * r.weight("pressure_rod"))
+        out.append((r.velocity_m_s - sim[0]) / r.v_scale * math.sqrt(r.t_s.size) * r.weight("velocity"))
     return [np.asarray(x) for x in out]

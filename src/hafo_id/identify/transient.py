@@ -138,6 +138,19 @@ class RunData:
     temperature_degC: float | None = None
     #: white-noise level of the rod pressure [Pa]: the yardstick of the extra outputs' weights
     pressure_noise_Pa: float = 0.0
+    #: per output (``velocity``, ``pressure_rod``, ``pressure_cap``): ``True`` at the
+    #: instants of ``t_s`` whose reading is not censored by a DAQ rail
+    #: (:mod:`hafo_id.io.censoring`); an output without an entry is valid throughout
+    valid: dict[str, np.ndarray] = field(default_factory=dict)
+
+    def weight(self, output: str) -> np.ndarray | float:
+        """1 where the output's sample counts, 0 where it is censored (``valid``)."""
+        m = self.valid.get(output)
+        return 1.0 if m is None else m.astype(float)
+
+    def n_valid(self, output: str) -> int:
+        m = self.valid.get(output)
+        return int(self.t_s.size if m is None else np.count_nonzero(m))
 
     @property
     def outputs(self) -> tuple[str, ...]:
@@ -149,7 +162,14 @@ class RunData:
 
     @property
     def n_residuals(self) -> int:
+        """Rows of the run's data residuals (``residual_vector``): one per sample and output."""
         return len(self.outputs) * self.t_s.size
+
+    @property
+    def n_informative(self) -> int:
+        """Data residuals that carry information: the uncensored samples of every output
+        (``n_residuals`` when no reading is on a rail)."""
+        return sum(self.n_valid(o) for o in self.outputs)
 
     @property
     def extra_weight(self) -> float:
@@ -217,6 +237,7 @@ def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25,
                                velocity_window_s, sigma_x, t,
                                {c: f[c].to_numpy(float) for c in MEASURED_CHANNELS if c in f}))
             _optional_channels(out[-1], ds, f, keep, current_output)
+            out[-1].valid = censored_outputs(f, keep, velocity_window_s, out[-1].outputs)
     if not out:
         raise IdentificationError("no lift runs to fit")
     return out
@@ -336,8 +357,9 @@ def _speed_read_with_gain(experiment, gain: float):
 def residual_vector(sim_row, runs: list[RunData]) -> np.ndarray:
     """The scaled residuals of the runs, one block per output (``RunData.outputs``):
     velocity and rod pressure over their spread (``v_scale``, ``p_scale``); an extra
-    output over its uncertainty per sample times ``RunData.extra_weight``.  A failed
-    simulation's blocks are a large constant."""
+    output over its uncertainty per sample times ``RunData.extra_weight``.  A sample
+    censored by a DAQ rail (``RunData.valid``) is 0.  A failed simulation's blocks are
+    a large constant."""
     parts = []
     for sim, r in zip(sim_row, runs, strict=True):
         if sim is None:
@@ -345,14 +367,14 @@ def residual_vector(sim_row, runs: list[RunData]) -> np.ndarray:
             parts += [np.full(n, 1.0 / math.sqrt(n) * 10) for _ in r.outputs]
             continue
         v, p = sim
-        parts.append((v - r.velocity_m_s) / r.v_scale)
-        parts.append((p - r.pressure_Pa) / r.p_scale)
+        parts.append((v - r.velocity_m_s) / r.v_scale * r.weight("velocity"))
+        parts.append((p - r.pressure_Pa) / r.p_scale * r.weight("pressure_rod"))
         extra = getattr(sim, "extra", {})
         if r.current_A is not None:
             parts.append((extra["current_A"] - r.current_A) / r.current_sigma_A * r.extra_weight)
         if r.pressure_cap_Pa is not None:
             parts.append((extra["pressure_cap_Pa"] - r.pressure_cap_Pa) / r.pressure_cap_sigma_Pa
-                         * r.extra_weight)
+                         * r.extra_weight * r.weight("pressure_cap"))
     return np.concatenate(parts)
 
 
@@ -439,8 +461,10 @@ def pooled_tau(r: np.ndarray, runs: list[RunData]) -> float:
     taus, off = [], 0
     for run in runs:
         m = run.t_s.size
-        for _ in run.outputs:
-            taus.append(integrated_autocorr_time(r[off:off + m]))
+        for o in run.outputs:
+            block = r[off:off + m]
+            valid = run.valid.get(o)
+            taus.append(integrated_autocorr_time(block if valid is None else block[valid]))
             off += m
     return float(max(1.0, np.median(taus)))
 
@@ -478,7 +502,8 @@ def _with_priors(spec: ModelSpec, u: np.ndarray, r_data: np.ndarray, weight: flo
 
 
 def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 2,
-        progress=None, simulations: SimulationCounter | None = None) -> FitResult:
+        progress=None, simulations: SimulationCounter | None = None,
+        prior_weight: float | None = None) -> FitResult:
     """Least-squares fit of ``spec.free`` to ``runs`` (see module docstring).
 
     The lift model (eqs 2.9-2.22 of the reference thesis) is simulated for every run
@@ -507,6 +532,11 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         Called as ``progress(evaluations, chisqr)`` at every Jacobian.
     simulations : SimulationCounter, optional
         Advanced by the lift-test simulations the fit runs.
+    prior_weight : float, optional
+        The priors' penalty weight (``FitResult.prior_weight`` of another fit).  Fits
+        whose objectives are compared (a model and its candidates, their folds) must
+        weigh the priors alike; by default the weight is ``_prior_weight`` at this
+        fit's start.
 
     Returns
     -------
@@ -555,7 +585,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     if has_prior:
         r_start = residual_vector(simulate_runs(spec, [u0], runs, n_jobs, n_sims)[0], runs)
         counter["n"] += 1
-        weight = _prior_weight(r_start, runs)
+        weight = float(prior_weight) if prior_weight else _prior_weight(r_start, runs)
         cache[np.asarray(u0).tobytes()] = full(u0, r_start)
 
     def fun(u):
@@ -609,7 +639,8 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     res = _FitOutcome(u_best, cache[best_key], J_final, bool(out.success) and not aborted,
                       f"evaluation budget ({max_nfev}) used up" if aborted else str(out.message))
     r = res.fun
-    n = sum(run.n_residuals for run in runs)  # data residuals (the priors' penalty rows follow)
+    n_rows = sum(run.n_residuals for run in runs)  # data rows (the priors' penalty rows follow)
+    n = sum(run.n_informative for run in runs)  # the rows a censored reading leaves informative
     chisqr = float(r @ r)
     tau = pooled_tau(r, runs)  # autocorrelation of the residuals, per signal block, pooled
     n_eff = n / tau
@@ -620,7 +651,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
     corr: dict[str, float] = {}
     J = res.jac
     dof = max(n - k, 1)
-    s2 = float(r[:n] @ r[:n]) / dof
+    s2 = float(r[:n_rows] @ r[:n_rows]) / dof
     flat = [fp.key for fp, col in zip(spec.free, J.T, strict=True) if not np.any(np.abs(col) > 1e-12)]
     for key in flat:
         flags.append(f"{key}: flat profile (the data do not depend on it); not identifiable")
@@ -908,6 +939,31 @@ def _optional_channels(rd: RunData, ds: Dataset, f, keep: np.ndarray,
         rd.current_output = current_output
 
 
+def censored_outputs(frame, keep: np.ndarray, velocity_window_s: float,
+                     outputs: tuple[str, ...]) -> dict[str, np.ndarray]:
+    """``RunData.valid``: per output, the fitted instants whose reading is not on a DAQ
+    rail (:func:`hafo_id.io.censoring.rail_mask` of the channel's raw voltage).  The
+    velocity is the Savitzky-Golay derivative of the whole position record, so a
+    velocity sample whose window holds a censored position is censored too.  Only
+    outputs with censored samples get an entry."""
+    from hafo_id.io.censoring import depends_on, rail_mask
+    from hafo_id.io.ingest import derivative_operator
+
+    out: dict[str, np.ndarray] = {}
+    t = frame["time_s"].to_numpy(float)
+    if "position_V" in frame:
+        cens = rail_mask(frame["position_V"].to_numpy(float))
+        if cens.any():
+            bad = depends_on(derivative_operator(t, velocity_window_s), cens)
+            out["velocity"] = ~bad[keep]
+    for output, column in (("pressure_rod", "pressure_V"), ("pressure_cap", "pressure_cap_V")):
+        if output in outputs and column in frame:
+            cens = rail_mask(frame[column].to_numpy(float))
+            if cens.any():
+                out[output] = ~cens[keep]
+    return out
+
+
 def _white_noise(y: np.ndarray) -> float:
     """White-noise level of a sampled signal from its second differences (robust; a
     ramp or a smooth transient does not inflate it)."""
@@ -947,15 +1003,22 @@ def run_metrics(sim, run: RunData, steady_s: float = 0.5) -> dict:
                 "pressure_ss_error_rel": None, "pressure_rise_time_error_s": None, "solver_failed": True}
     v, p = sim
     t = run.t_s
-    ss = t >= t[-1] - steady_s
-    v_ss_m, v_ss_s = float(np.mean(run.velocity_m_s[ss])), float(np.mean(v[ss]))
-    p_ss_m, p_ss_s = float(np.mean(run.pressure_Pa[ss])), float(np.mean(p[ss]))
+    # censored samples (a reading on a DAQ rail, ``RunData.valid``) take no part; the
+    # steady window is the last ``steady_s`` of the uncensored record
+    mv = run.valid.get("velocity", np.ones(t.size, bool))
+    mp = run.valid.get("pressure_rod", np.ones(t.size, bool))
+    ss_v = mv & (t >= t[mv][-1] - steady_s) if mv.any() else mv
+    ss_p = mp & (t >= t[mp][-1] - steady_s) if mp.any() else mp
+    v_ss_m = float(np.mean(run.velocity_m_s[ss_v])) if ss_v.any() else 0.0
+    v_ss_s = float(np.mean(v[ss_v])) if ss_v.any() else 0.0
+    p_ss_m = float(np.mean(run.pressure_Pa[ss_p])) if ss_p.any() else 0.0
+    p_ss_s = float(np.mean(p[ss_p])) if ss_p.any() else 0.0
     t0 = run.experiment.command_start_s
-    rt_m = rise_time_s(t, run.pressure_Pa, t0, p_ss_m)
-    rt_s = rise_time_s(t, p, t0, p_ss_s)
+    rt_m = rise_time_s(t[mp], run.pressure_Pa[mp], t0, p_ss_m)
+    rt_s = rise_time_s(t[mp], p[mp], t0, p_ss_s)
     return {
-        "velocity_nrmse": nrmse(run.velocity_m_s, v),
-        "pressure_nrmse": nrmse(run.pressure_Pa, p),
+        "velocity_nrmse": nrmse(run.velocity_m_s[mv], v[mv]) if mv.any() else None,
+        "pressure_nrmse": nrmse(run.pressure_Pa[mp], p[mp]) if mp.any() else None,
         "velocity_ss_error_rel": (v_ss_s - v_ss_m) / v_ss_m if v_ss_m else None,
         "pressure_ss_error_rel": (p_ss_s - p_ss_m) / p_ss_m if p_ss_m else None,
         "pressure_rise_time_error_s": (rt_s - rt_m) if rt_m is not None and rt_s is not None else None,
@@ -972,7 +1035,9 @@ def _extra_metrics(sim, run: RunData) -> dict:
         out["current_nrmse"] = nrmse(run.current_A, extra["current_A"])
         out["current_rms_error_A"] = float(np.sqrt(np.mean((extra["current_A"] - run.current_A) ** 2)))
     if run.pressure_cap_Pa is not None and "pressure_cap_Pa" in extra:
-        out["pressure_cap_nrmse"] = nrmse(run.pressure_cap_Pa, extra["pressure_cap_Pa"])
+        m = run.valid.get("pressure_cap", np.ones(run.t_s.size, bool))
+        out["pressure_cap_nrmse"] = (nrmse(run.pressure_cap_Pa[m], extra["pressure_cap_Pa"][m])
+                                     if m.any() else None)
     return out
 
 
@@ -995,6 +1060,10 @@ def noise_floor(run: RunData, tail_s: float = 0.6) -> dict:
       through the noise gain of the Savitzky-Golay differentiator.
 
     Slow calibration errors are not noise; the fit's gain parameters take those.
+    Samples censored by a DAQ rail (``RunData.valid``) take no part, as in
+    :func:`run_metrics`: the steady tail is the uncensored record's last ``tail_s``.
+    Besides the NRMSEs, the noise levels themselves: ``pressure_sd_Pa``,
+    ``velocity_sd_m_s``.
     """
     from scipy.signal import savgol_coeffs
 
@@ -1005,16 +1074,22 @@ def noise_floor(run: RunData, tail_s: float = 0.6) -> dict:
     gain = float(np.sqrt(np.sum(savgol_coeffs(win, 2, deriv=1, delta=dt) ** 2)))
     white = {"pressure_nrmse": _robust_sigma(np.diff(run.pressure_Pa)) / math.sqrt(2.0),
              "velocity_nrmse": run.position_noise_m * gain}
-    tail = t >= t[-1] - tail_s
     out = {}
-    for key, y, scale in (("pressure_nrmse", run.pressure_Pa, run.p_scale),
-                          ("velocity_nrmse", run.velocity_m_s, run.v_scale)):
-        tt, yy = t[tail], y[tail]
+    for key, sd_key, output, y in (("pressure_nrmse", "pressure_sd_Pa", "pressure_rod", run.pressure_Pa),
+                                   ("velocity_nrmse", "velocity_sd_m_s", "velocity", run.velocity_m_s)):
+        m = run.valid.get(output, np.ones(t.size, bool))
+        if not m.any():  # nothing uncensored: the white-noise level over the whole run
+            m = np.ones(t.size, bool)
+        tv, yv = t[m], y[m]
+        tail = tv >= tv[-1] - tail_s
+        tt, yy = tv[tail], yv[tail]
         sigma = white[key]
         if tt.size >= 8:
             coef = np.polyfit(tt - tt.mean(), yy, 2)
             sigma = max(sigma, float(np.std(yy - np.polyval(coef, tt - tt.mean()), ddof=3)))
-        out[key] = sigma * math.sqrt(t.size) / scale
+        scale = max(float(np.linalg.norm(yv - yv.mean())), 1e-12)
+        out[key] = sigma * math.sqrt(tv.size) / scale
+        out[sd_key] = sigma
     return out
 
 

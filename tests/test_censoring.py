@@ -1,0 +1,143 @@
+"""Readings on a DAQ rail are censored: found by rule, left out of the fit and its metrics."""
+
+from __future__ import annotations
+
+import numpy as np
+import pandas as pd
+import pytest
+
+from hafo_id.io.censoring import MIN_STRETCH, depends_on, rail_mask
+from hafo_id.io.ingest import derivative_operator, differentiate
+
+
+def _lift_volts(rng, rail_V=10.0, n=400, lsb=10.0 / 4096):
+    """A potentiometer voltage: rest, a ramp past the rail, quantised with noise."""
+    t = np.arange(n) * 0.01
+    v = np.clip(5.5 * (t - 0.5), 0.0, None) + rng.normal(0, 0.002, n)
+    v = np.round(v / lsb) * lsb
+    return t, np.clip(v, 0.0, rail_V)
+
+
+def test_a_rail_is_found_where_the_reading_holds_full_scale():
+    t, v = _lift_volts(np.random.default_rng(1))
+    m = rail_mask(v)
+    first = int(np.flatnonzero(v >= 10.0)[0])
+    assert m[first:].all() and not m[:first].any()
+
+
+@pytest.mark.parametrize("top", [4.0, 7.3, 9.5])
+def test_a_plateau_below_full_scale_is_not_a_rail(top):
+    # a steady reading that happens to be the record's maximum, held exactly (no noise)
+    v = np.r_[np.linspace(0.0, top, 60), np.full(40, top)]
+    assert not rail_mask(v).any()
+
+
+def test_a_short_touch_of_full_scale_is_not_a_rail():
+    v = np.r_[np.linspace(0.0, 9.99, 60), np.full(MIN_STRETCH - 1, 10.0), np.linspace(9.99, 9.0, 20)]
+    assert not rail_mask(v).any()
+
+
+def test_the_negative_rail_of_a_bipolar_input_and_not_the_zero_floor():
+    v = np.r_[np.zeros(30), np.linspace(0.0, -4.99, 40), np.full(20, -5.0)]
+    m = rail_mask(v)
+    assert m.sum() == 20 and m[-20:].all()
+
+
+def test_the_velocity_near_a_rail_is_censored_exactly_where_the_filter_reaches_it():
+    t, v = _lift_volts(np.random.default_rng(2))
+    cens = rail_mask(v)
+    bad = depends_on(derivative_operator(t, 0.25), cens)
+    # the derivative of the record and of the record with the rail replaced by anything
+    # else agree exactly where the velocity is not censored
+    other = v.copy()
+    other[cens] = np.random.default_rng(0).normal(50.0, 10.0, cens.sum())
+    same = np.isclose(differentiate(t, v, 0.25), differentiate(t, other, 0.25), rtol=0, atol=1e-9)
+    assert np.array_equal(~bad, same)
+    assert bad.sum() > cens.sum()  # the half window before the rail
+
+
+def test_censored_outputs_of_a_run_frame():
+    from hafo_id.identify.transient import censored_outputs
+
+    t, v = _lift_volts(np.random.default_rng(3))
+    frame = pd.DataFrame({"time_s": t, "position_V": v, "pressure_V": np.full(t.size, 2.5)})
+    keep = t >= 0.4
+    valid = censored_outputs(frame, keep, 0.25, ("velocity", "pressure_rod"))
+    assert set(valid) == {"velocity"}  # the pressure is never on a rail here
+    assert valid["velocity"].size == keep.sum()
+    assert valid["velocity"][:20].all() and not valid["velocity"][-20:].any()
+
+
+# ----------------------------------------------------------------------------- the fit
+TRUTH = {"cylinder_leak_area_m2": 8e-8, "fluid_bulk_modulus_Pa": 1.2e9}
+WINDOW_S = 0.25
+
+
+def _railed_runs(seed: int, rail_m: float, mask: bool):
+    """Model-made lift runs whose potentiometer reads at most ``rail_m`` (a 10 V rail)."""
+    from hafo_id.circuit import LiftExperiment
+    from hafo_id.circuit.simulation import simulate
+    from hafo_id.identify.transient import RunData, censored_outputs
+    from hafo_id.parameters import load_parameters
+
+    p = load_parameters("prototype", {"cylinder_stroke_m": 0.0508, **TRUTH})
+    rng = np.random.default_rng(seed)
+    m_per_V = rail_m / 10.0
+    lsb_V = 10.0 / 4096
+    out = []
+    for rpm, lbf in ((800, 55), (1400, 105), (2000, 80)):
+        exp = LiftExperiment.from_test_point(rpm, lbf, duration_s=1.6, sample_rate_Hz=100.0)
+        r = simulate(p, exp)
+        t = r.time_s
+        volts = np.round((r["position_m"] + rng.normal(0, 2e-6, t.size)) / m_per_V / lsb_V) * lsb_V
+        volts = np.clip(volts, 0.0, 10.0)
+        x = volts * m_per_V
+        pr = r["pressure_rod_Pa"] + rng.normal(0, 3e3, t.size)
+        keep = t >= exp.command_start_s - 0.1
+        run = RunData("synthetic", f"s{rpm}_l{lbf}", exp, t[keep], differentiate(t, x, WINDOW_S)[keep],
+                      pr[keep], float(rpm), exp.load_N, WINDOW_S, 2e-6, t)
+        if mask:
+            frame = pd.DataFrame({"time_s": t, "position_V": volts})
+            run.valid = censored_outputs(frame, keep, WINDOW_S, run.outputs)
+        out.append(run)
+    return out
+
+
+def _spec():
+    from hafo_id.identify.transient import BASELINE_FREE, ModelSpec
+    from hafo_id.parameters import load_parameters
+
+    free = tuple(fp for fp in BASELINE_FREE if fp.key in TRUTH)
+    return ModelSpec(load_parameters("prototype", {"cylinder_stroke_m": 0.0508}), {}, free)
+
+
+@pytest.mark.slow
+def test_a_rail_left_out_of_the_fit_leaves_it_unbiased_and_fitted_as_readings_it_biases_it():
+    from hafo_id.identify.transient import fit, run_metrics, simulate_runs
+
+    probe = _railed_runs(5, rail_m=1.0, mask=True)
+    travel = [float(np.ptp(r.velocity_m_s)) for r in probe]
+    assert all(v > 0 for v in travel)
+    # a rail at ~60 % of the slowest run's travel: every run reaches it
+    from hafo_id.circuit.simulation import simulate
+    from hafo_id.parameters import load_parameters
+
+    p = load_parameters("prototype", {"cylinder_stroke_m": 0.0508, **TRUTH})
+    strokes = [float(simulate(p, r.experiment)["position_m"][-1]) for r in probe]
+    rail_m = 0.6 * min(strokes)
+    masked = _railed_runs(5, rail_m, mask=True)
+    assert all((~r.valid["velocity"]).sum() > 10 for r in masked)
+    res = fit(_spec(), masked, max_nfev=40)
+    assert res.success, res.message
+    assert res.n_data < sum(r.n_residuals for r in masked)  # censored rows carry no information
+    for key, truth in TRUTH.items():
+        got, sd = res.values[key], res.stderr[key]
+        assert sd is not None and abs(got - truth) <= 3 * sd, (key, got, sd, truth)
+    # the metrics leave the rail out too: at the truth the velocity error is noise only
+    sims = simulate_runs(_spec().with_values(TRUTH), [_spec().with_values(TRUTH).u0()], masked, 1)[0]
+    assert max(run_metrics(s, r)["velocity_nrmse"] for s, r in zip(sims, masked, strict=True)) < 0.1
+    # the same records fitted as if the rail were readings: the model pays for the instrument
+    naive = _railed_runs(5, rail_m, mask=False)
+    bad = fit(_spec(), naive, max_nfev=40)
+    worst = max(abs(bad.values[k] - t) / max(bad.stderr[k] or 0.0, 1e-300) for k, t in TRUTH.items())
+    assert worst > 3.0, bad.values
