@@ -174,6 +174,7 @@ def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None)
         "final_structure_remains": (diagnosis.get("unexplained") or {}).get("structure_remains"),
     })
     entry["omitted_mechanisms"] = sorted(m for m, hit in entry["recalled"].items() if not hit)
+    entry.update(_located(diagnosis, mechs, entry["outside_registry"]))
     fitted = (diagnosis.get("final") or {}).get("parameters") or {}
     for m in entry["truth_mechanisms"]:
         for key, true_value in (mechs[m].get("parameters") or {}).items():
@@ -270,6 +271,43 @@ def _quantiles(values: list[float]) -> dict[str, float | None]:
             "mean": statistics.fmean(values), "max": max(values)}
 
 
+def _located(diagnosis: dict, mechs: dict, outside: list[str]) -> dict[str, Any]:
+    """Issue #16: the balance the diagnosis located the missing term in
+    (``unexplained.located``; None: nothing located) and, per outside-registry
+    mechanism, whether it is the mechanism's ``balance`` (bench/plant_mapping.yaml).
+    ``located_reported`` is False for a diagnosis written before #16 (not scored)."""
+    un = diagnosis.get("unexplained") or {}
+    if "located" not in un or un.get("located") is None:  # older, or the estimation failed
+        return {"located_reported": "located" in un, "located_balance": None, "located_terms": None,
+                "located_right_balance": None}
+    loc = un["located"]
+    balance = loc[0]["balance"] if loc else None
+    return {"located_reported": True, "located_balance": balance,
+            "located_terms": [t.get("expression") for t in (loc[0].get("terms") or [])] if loc else [],
+            "located_right_balance": {m: balance is not None and balance == mechs[m].get("balance")
+                                      for m in outside}}
+
+
+def _located_summary(done: list[dict]) -> dict[str, Any]:
+    """How often the located balance is the outside-registry mechanism's (k/n, Wilson),
+    over the scenarios with one whose diagnosis located (issue #16); per mechanism; and
+    how often something is located on controls (no mechanism above its floor)."""
+    scored = [e for e in done if e.get("located_reported") and e["outside_registry"]
+              and e.get("located_right_balance") is not None]
+    out = proportion(sum(1 for e in scored if all(e["located_right_balance"].values())), len(scored))
+    out["by_mechanism"] = {
+        m: proportion(sum(1 for e in scored if m in e["outside_registry"] and e["located_right_balance"][m]),
+                      sum(1 for e in scored if m in e["outside_registry"]))
+        for m in sorted({m for e in scored for m in e["outside_registry"]})}
+    alone = [e for e in scored if not e["truth_mechanisms"]]
+    out["alone"] = proportion(sum(1 for e in alone if all(e["located_right_balance"].values())), len(alone))
+    out["named"] = _count(e["located_balance"] or "nothing" for e in scored)
+    controls = [e for e in done if e.get("located_reported") and not e["truth_mechanisms"]
+                and not e["outside_registry"]]
+    out["controls_located_any"] = proportion(sum(1 for e in controls if e.get("located_balance")), len(controls))
+    return out
+
+
 def summarise(entries: list[dict], whiteness_size: dict | None = None) -> dict[str, Any]:
     """The summary block of ``diagnosis_mc.json`` over ``entries`` (scored scenarios);
     ``whiteness_size``: the residual tests' size (:func:`whiteness_size_from`), else
@@ -320,6 +358,7 @@ def summarise(entries: list[dict], whiteness_size: dict | None = None) -> dict[s
                 and any(s not in e["neutral"] for s in e["selected_effects"])),
             sum(1 for e in done if not e["truth_mechanisms"] and not e["outside_registry"])),
         "outside_registry": outside_rates,
+        "located_right_balance": _located_summary(done),
         "coverage95": coverage,
         "error": {
             "definition": "mean of velocity and pressure NRMSE on the held-out runs: the test runs, "
