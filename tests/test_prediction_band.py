@@ -69,6 +69,24 @@ def test_mixture_quantiles_closed_form():
     assert 0.5 * (norm.cdf(hi[0] + a) + norm.cdf(hi[0] - a)) == pytest.approx(0.975, abs=1e-9)
 
 
+def test_draws_have_the_fits_covariance(runs):
+    """The draws' spread is the fit's: sqrt(diag C_u) are the fit's standard errors in
+    u (stderr / value for log-scaled parameters), and the draws' sample covariance
+    converges to C_u away from the bounds."""
+    res = fit(ModelSpec(TRUTH.parameter_set(), {}, BASELINE_FREE), runs[:6], 40, n_jobs=1)
+    cov, live = prediction.laplace_covariance(res)
+    assert live.all()
+    for j, fp in enumerate(res.spec.free):
+        se_u = res.stderr[fp.key] / res.values[fp.key] if fp.hint.log else res.stderr[fp.key]
+        assert np.sqrt(cov[j, j]) == pytest.approx(se_u, rel=1e-9)
+    pts = draw_parameters(res.spec, res.u, cov, n_draws=4000, seed=3)
+    inner = [j for j, fp in enumerate(res.spec.free)
+             if min(res.u[j] - fp.bounds_u()[0], fp.bounds_u()[1] - res.u[j]) > 5 * np.sqrt(cov[j, j])]
+    assert inner
+    sd = np.std(pts[:, inner], axis=0)
+    np.testing.assert_allclose(sd, np.sqrt(np.diag(cov)[inner]), rtol=0.06)  # 4000 draws: ~1.1 % sd
+
+
 def test_band_collapses_to_the_nominal_simulation(runs):
     """Zero parameter uncertainty and zero noise: the band is the nominal simulation."""
     spec = ModelSpec(TRUTH.parameter_set(), {}, BASELINE_FREE)

@@ -82,7 +82,8 @@ def laplace_covariance(res, rows: np.ndarray | None = None) -> tuple[np.ndarray,
     Returns
     -------
     cov_u : ndarray, shape (k, k)
-        Zero in the rows and columns of the parameters the data do not depend on.
+        Zero in the rows and columns of the parameters the objective does not depend
+        on (a flat column of ``J``, prior rows included, as ``transient.fit``).
     live : ndarray of bool, shape (k,)
         The parameters with a non-flat Jacobian column.
 
@@ -99,7 +100,7 @@ def laplace_covariance(res, rows: np.ndarray | None = None) -> tuple[np.ndarray,
     data = np.arange(n) if rows is None else np.asarray(rows, dtype=int)
     Jd = np.vstack([J[data], J[n:]])
     rd = r[data]
-    live = np.any(np.abs(J[:n]) > 1e-12, axis=0)
+    live = np.any(np.abs(Jd) > 1e-12, axis=0)  # as the fit: a prior's row makes a column live
     s2 = float(rd @ rd) / max(rd.size - k, 1)
     cov = np.zeros((k, k))
     Jl = Jd[:, live]
@@ -307,7 +308,7 @@ def prediction_bands(res, selection: list[RunData], runs: list[RunData], role, f
     IdentificationError
         Non-finite simulations, or every draw of a run failed (see :func:`run_bands`).
     """
-    t0 = time.perf_counter()
+    t0, c0 = time.perf_counter(), time.process_time()
     n0 = counter.n if counter is not None else 0
     cov, live = laplace_covariance(res)
     points = draw_parameters(res.spec, res.u, cov, n_draws, seed)
@@ -366,6 +367,9 @@ def prediction_bands(res, selection: list[RunData], runs: list[RunData], role, f
         "per_run": per_run,
         "n_simulations": n_sims,
         "elapsed_s": time.perf_counter() - t0,
+        # the process's CPU time (every thread of the batch integrator): on shared cores
+        # the wall time above depends on the other jobs, this does not
+        "cpu_s": time.process_time() - c0,
     }
     return {"traces": {run.name: b["bands"] for run, b in zip(runs, final, strict=True)}, "doc": doc}
 
