@@ -99,6 +99,11 @@ D_SCALE = {"piston_force": 10.0, "rod_flow": 1e-7, "cap_flow": 1e-7, "motor_torq
 X_SCALE = np.array([1.0, 100.0, 10.0, 1e6, 1e6, 1e-2, 1e-2])
 #: the simulated trajectory's sample rate at least (it is interpolated to the measured instants)
 FINE_RATE_HZ = 2000.0
+#: filter only the fitted window (from just before the command); False: the whole record,
+#: whose rest before the command pins the channels' zero offsets
+WINDOW_ONLY = False
+#: readings within this many noise deviations of the rail's reading are censored too
+RAIL_MARGIN_SD = 4.0
 #: highest AR order of a channel's noise in the filter
 MAX_AR_ORDER = 2
 #: search range of log10 q (q in the balance's D_SCALE units squared per second)
@@ -420,7 +425,7 @@ def _linearise(run, res, params, gains, channels, balances, counter_rhs=None) ->
 
     where = f"{run.dataset}/{run.name}"
     tf = np.asarray(run.t_full_s if run.t_full_s is not None else run.t_s, float)
-    keep = tf >= float(run.t_s[0]) - 1e-12
+    keep = tf >= (float(run.t_s[0]) - 1e-12 if WINDOW_ONLY else -np.inf)
     t = tf[keep]
     if t.size < 10:
         raise DisturbanceError(f"{where}: fewer than 10 samples in the fitted window")
@@ -514,10 +519,7 @@ def _linearise(run, res, params, gains, channels, balances, counter_rhs=None) ->
     gp = 1.0 + gains.get("pressure_gain_error", 0.0)
     for j, ch in enumerate(channels):
         meas = np.asarray(run.measured[ch.column], float)[keep]
-        rail = _CHANNELS[ch.name][1]
-        ok = np.isfinite(meas)
-        if rail is not None and rail in run.measured:
-            ok &= np.asarray(run.measured[rail], float)[keep] > 0.0
+        ok = np.isfinite(meas) & _off_rail(run, ch, keep)
         if ch.name == "position":
             sim = gx * X[:, 5]
             hx[:, j, 5] = gx
@@ -565,6 +567,28 @@ def _linearise(run, res, params, gains, channels, balances, counter_rhs=None) ->
     hx_s = hx[:, :, active] * S[None, None, :]
     return _RunLin(run.name, t, active, phi, gam, hx_s, hd, y, valid, channels, X, jac_s, dy_s, measured,
                    getattr(run, "temperature_degC", None), speed_in, float(t[-1] - t[0]))
+
+
+def _off_rail(run, ch: _Channel, keep: np.ndarray) -> np.ndarray:
+    """The readings of a channel that are not censored by its DAQ's lower rail: a
+    voltage at or below zero is on the rail, and so is one within ``RAIL_MARGIN_SD``
+    noise deviations of the rail's reading (the piston resting at its stop reads
+    noise clipped at 0 V: the readings above the rail there are the upper half of the
+    noise, biased).  Every reading up to the last one on the rail is left out as well:
+    a reading that passes the margin while the signal still sits at the rail is a noise
+    excursion picked for its size (a truncated, biased sample)."""
+    rail = _CHANNELS[ch.name][1]
+    meas = np.asarray(run.measured[ch.column], float)
+    ok = np.ones(meas.size, bool)
+    if rail is not None and rail in run.measured:
+        volts = np.asarray(run.measured[rail], float)
+        on = volts <= 0.0
+        ok &= ~on
+        if on.any():
+            level = float(np.median(meas[on]))
+            ok &= np.abs(meas - level) > RAIL_MARGIN_SD * ch.sigma
+            ok[:int(np.flatnonzero(on)[-1]) + 1] = False
+    return ok[keep]
 
 
 @dataclass
