@@ -241,3 +241,15 @@ def test_validation_report_section_reads_results_file(tmp_path):
     assert "2026-01-02" in text and "cdcdcdcd" in text
     row = sec["recall_table"]["rows"][0]
     assert row[0] == "bypass leak" and row[1].startswith("0.75 [") and row[1].endswith("(n=4)")
+    assert not any(r[0].startswith("residual tests") for r in sec["summary_table"]["rows"])  # none tested
+    # with residual tests: the rejection rates are rows; the size from the calibration, in the caption
+    tested = [score_scenario(_truth(f"mc-{i}", mech), _tested(_diagnosis([]), True, i > 0), {"completed": True})
+              for i in range(3)]
+    size = {"value": 0.0, "wilson95": wilson95(0, 40), "n": 40, "k": 0, "source": "calibration"}
+    path.write_text(json.dumps(benchmark_document(tested, "full", "cd" * 32, "2026-01-02T00:00:00+00:00",
+                                                  whiteness_size=size)))
+    sec = _benchmark_section({"benchmark_results": str(path)}, tmp_path)
+    rows = {r[0]: r for r in sec["summary_table"]["rows"]}
+    assert rows["residual tests reject the final model, a truth mechanism left out"][1].endswith("(n=3)")
+    assert rows["residual tests reject the thesis model, a mechanism above its floor"][1].startswith("1.0 [")
+    assert "(n=40)" in sec["summary_table"]["caption"]
