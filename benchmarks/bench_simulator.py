@@ -2,6 +2,9 @@
 
 Run: ``python benchmarks/bench_simulator.py [--repeats N]``.  Measures, in one run:
 the median wall time per ``simulate`` call (5 s lift test, rtol 1e-6, 2501 samples);
+the conversion of a result to a DataFrame (``.frame``: the derived signals' compiled
+pass and the DataFrame, timed on fresh results, and ``simulate(...).frame`` as one
+call);
 the plain-scipy baseline (``solve_ivp`` Radau, plain-Python right-hand side, i.e. the
 same source with ``NUMBA_DISABLE_JIT=1``, in a child process); LSODA and Radau with
 the compiled right-hand side and Jacobian; the maximum relative error (max |error| /
@@ -67,6 +70,18 @@ def child_plain_radau(repeats: int) -> None:
     print(json.dumps({"median_s": t, "steps": r.stats["steps"], "rhs_evaluations": r.stats["rhs_evaluations"]}))
 
 
+def code_commit() -> str | None:
+    """The commit of the code measured: ``HAFO_BENCH_COMMIT`` (a run from an exported
+    tree), else ``git rev-parse HEAD`` of this checkout (None outside git)."""
+    if os.environ.get("HAFO_BENCH_COMMIT"):
+        return os.environ["HAFO_BENCH_COMMIT"]
+    try:
+        out = subprocess.run(["git", "rev-parse", "--short", "HEAD"], cwd=HERE, capture_output=True, text=True)
+    except OSError:
+        return None
+    return out.stdout.strip() or None
+
+
 def main() -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeats", type=int, default=500)
@@ -87,6 +102,9 @@ def main() -> int:
     t_sim, r = timed(lambda: simulate(p, exp, rtol=RTOL), args.repeats)
     sim_spread = spread_ms(LAST_TIMES)
     t_full, _ = timed(lambda: simulate(p, exp, rtol=RTOL).frame, max(5, args.repeats // 5))
+    fresh = iter([simulate(p, exp, rtol=RTOL) for _ in range(max(5, args.repeats // 5))])
+    t_frame, _ = timed(lambda: next(fresh).frame, max(5, args.repeats // 5))
+    frame_spread = spread_ms(LAST_TIMES)
 
     out_path = HERE / "results" / "_plain_radau_states.npy"
     env = dict(os.environ, NUMBA_DISABLE_JIT="1", HAFO_BENCH_OUT=str(out_path))
@@ -118,11 +136,13 @@ def main() -> int:
         batch[f"{jobs}_threads"] = {"simulations_per_s": args.batch / dt, "ms_per_simulation": 1e3 * dt / args.batch}
 
     res = {
-        "experiment": EXPERIMENT, "rtol": RTOL, "samples": int(n_samples), "repeats": args.repeats,
+        "commit": code_commit(), "experiment": EXPERIMENT, "rtol": RTOL, "samples": int(n_samples), "repeats": args.repeats,
         "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine(),
                     "cpu_count": os.cpu_count(), "load_average_1min_before": load_before[0],
                     "load_average_1min_after": os.getloadavg()[0]},
-        "rodas4": {"median_ms": 1e3 * t_sim, **sim_spread, "median_ms_with_dataframe": 1e3 * t_full, **r.stats},
+        "rodas4": {"median_ms": 1e3 * t_sim, **sim_spread, "median_ms_with_dataframe": 1e3 * t_full,
+                   "frame_median_ms": 1e3 * t_frame, "frame_min_ms": frame_spread["min_ms"],
+                   "frame_p75_ms": frame_spread["p75_ms"], **r.stats},
         "scipy_radau_plain_python": {"median_ms": 1e3 * plain["median_s"], "steps": plain["steps"],
                                      "rhs_evaluations": plain["rhs_evaluations"]},
         "scipy_radau_numba_rhs_jac": {"median_ms": 1e3 * t_radau_jit, **r_radau.stats},
@@ -130,7 +150,9 @@ def main() -> int:
         "speedup_vs_plain_radau": plain["median_s"] / t_sim,
         "max_relative_error_vs_radau_1e-10": errors,
         "batch": batch,
-        "targets": {"median_ms<=1": 1e3 * t_sim <= 1.0, "speedup>=50": plain["median_s"] / t_sim >= 50,
+        # issue 18 item 3 (the issue-3 targets were 1 ms and 50x)
+        "targets": {"median_ms<=0.5": 1e3 * t_sim <= 0.5, "speedup>=300": plain["median_s"] / t_sim >= 300,
+                    "frame_median_ms<=0.2": 1e3 * t_frame <= 0.2,
                     "error<=1e-4": max(v["rodas4"] for v in errors.values()) <= 1e-4},
     }
     (HERE / "results").mkdir(exist_ok=True)
@@ -138,6 +160,7 @@ def main() -> int:
 
     rows = [("RODAS4 compiled (simulate)", res["rodas4"]["median_ms"], r.stats["steps"]),
             ("  + full DataFrame of outputs", res["rodas4"]["median_ms_with_dataframe"], r.stats["steps"]),
+            ("  .frame of a fresh result alone", res["rodas4"]["frame_median_ms"], r.stats["steps"]),
             ("scipy Radau, plain-Python RHS", res["scipy_radau_plain_python"]["median_ms"], plain["steps"]),
             ("scipy Radau, numba RHS + Jacobian", res["scipy_radau_numba_rhs_jac"]["median_ms"], r_radau.stats["steps"]),
             ("scipy LSODA, numba RHS + Jacobian", res["scipy_lsoda_numba_rhs_jac"]["median_ms"], r_lsoda.stats["steps"])]

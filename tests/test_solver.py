@@ -92,7 +92,11 @@ def test_tolerance_convergence_and_stats():
     for rtol in (1e-4, 1e-6, 1e-8):
         r = simulate(P, EXP, rtol=rtol)
         errs.append(np.max(np.abs(r["pressure_rod_Pa"] - ref["pressure_rod_Pa"])) / ref["pressure_rod_Pa"].max())
-        assert r.stats["accepted"] > 0 and r.stats["rhs_evaluations"] == 6 * r.stats["steps"]
+        # six evaluations per step, less the Jacobian's evaluation a rejected step's retry
+        # reuses (it starts from the same point)
+        st = r.stats
+        assert st["accepted"] > 0 and st["rejected"] > 0
+        assert st["rhs_evaluations"] == 6 * st["steps"] - st["rejected"]
     assert errs[0] > errs[1] > errs[2] and errs[1] < 1e-5
 
 

@@ -27,7 +27,9 @@ def test_error_falls_with_tolerance_against_published_reference(name):
     errs = {}
     for rtol in (1e-4, 1e-7, 1e-9):
         sol = solve(problem, rtol, integ)
-        assert sol.success and sol.stats["rhs_evaluations"] == 6 * sol.stats["steps"]
+        # six evaluations per step; a rejected step's retry reuses the Jacobian's
+        st = sol.stats
+        assert sol.success and st["rhs_evaluations"] == 6 * st["steps"] - st["rejected"]
         errs[rtol] = problem.error(sol.y[-1])
         # measured: error / rtol in 0.06 ... 2.4 for the three problems
         assert errs[rtol] <= 10.0 * rtol, (name, rtol, errs[rtol])

@@ -25,13 +25,13 @@ import math
 
 import numpy as np
 
-from hafo_id._jit import kernel
+from hafo_id._jit import inline_kernel
 
 #: entries before the values in a table
 TABLE_HEADER = 3
 
 
-@kernel
+@inline_kernel
 def table_input(t, table, offset):
     """Value, slope and curvature of the tabulated input at ``t``.
 

@@ -13,16 +13,32 @@ from hafo_id.circuit import layout as L
 COLUMNS = ("time_s", *L.STATE_NAMES, *L.AUX_NAMES)
 _STATE_COL = {n: 1 + k for k, n in enumerate(L.STATE_NAMES)}
 _AUX_COL = {n: 1 + L.N_STATES + k for k, n in enumerate(L.AUX_NAMES)}
+#: the columns as a pandas Index, built once (pandas turns a list of 54 names into an
+#: Index on every DataFrame call: 0.1 ms, more than the rest of the conversion)
+_COLUMN_INDEX = None
+
+
+def _column_index():
+    global _COLUMN_INDEX
+    if _COLUMN_INDEX is None:
+        import pandas as pd
+
+        _COLUMN_INDEX = pd.Index(COLUMNS)
+    return _COLUMN_INDEX
 
 
 @dataclass
 class SimulationResult:
     """Time series of one lift test.
 
-    ``result["pressure_rod_Pa"]`` returns a numpy column (states are available at no
-    cost; derived signals - flows, forces, powers - are computed on first request);
+    The simulation returns the states only; nothing else is computed until it is asked
+    for.  ``result["pressure_rod_Pa"]`` returns a numpy column without pandas (states at
+    no cost; the derived signals - flows, forces, powers - are computed together, in
+    one compiled pass over the samples, on the first request of any of them and kept);
     ``result.frame`` is the whole table as a pandas DataFrame with SI-named columns,
-    built on first access from one float64 block (no per-column copies) and kept.
+    built on first access around that one float64 block (no copy) and kept.  On the
+    5-s lift test at 500 Hz (2501 samples) the pass costs about 0.16 ms and the
+    DataFrame 0.01 ms (``benchmarks/bench_simulator.py``).
     """
 
     time_s: np.ndarray
@@ -85,5 +101,5 @@ class SimulationResult:
         if self._frame is None:
             import pandas as pd
 
-            self._frame = pd.DataFrame(self._derived(), columns=list(COLUMNS), copy=False)
+            self._frame = pd.DataFrame(self._derived(), columns=_column_index(), copy=False)
         return self._frame

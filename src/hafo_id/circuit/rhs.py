@@ -193,7 +193,7 @@ def speed_command(t, t_region, p):
     return math.copysign(rate * (t - t0), w), math.copysign(rate, w)
 
 
-@kernel
+@inline_kernel
 def solve_pump_pipe(speed, p_rod, p_cap, p):
     """Pump flow through the pipe (algebraic loop).  Returns
     (Q, dQ/dw, dQ/dp_R, dQ/dp_C, dp_pipe, d dp_pipe/dQ)."""
@@ -569,15 +569,24 @@ def make_circuit(layout: ModelLayout) -> Circuit:
             aux[A_DRIVE_CURRENT_A] = i_drive
         return dfdt_i, dfdt_w, dfdt_z
 
-    evaluate = closure_kernel(evaluate)
+    # The body is inlined (numba IR) into each compiled caller below.  A call between
+    # compiled functions that takes arrays makes the caller increment and decrement
+    # their reference counts around it (the call may fail, and numba prunes the pair
+    # only when no failure path lies between them): two atomic operations per array
+    # and call, which were a fifth of the integrator's time.  The body makes no such
+    # call (its helpers are inlined too), so its callers carry no reference counting.
+    body = closure_kernel(evaluate, inline=True)
+
+    def evaluate(t, t_region, y, p, dy, jac, aux):
+        return body(t, t_region, y, p, dy, jac, aux)
 
     def lift_rhs(t, t_seg, y, p, dy):
         """``dy = f(t, y; p)`` (the integrator's ``fun``)."""
-        evaluate(t, t_seg, y, p, dy, None, None)
+        body(t, t_seg, y, p, dy, None, None)
 
     def lift_jacobian(t, t_seg, y, p, dy, dfdy, dfdt):
         """``f``, ``df/dy`` and ``df/dt`` in one evaluation (the integrator's ``jac``)."""
-        dfi, dfw, dfz = evaluate(t, t_seg, y, p, dy, dfdy, None)
+        dfi, dfw, dfz = body(t, t_seg, y, p, dy, dfdy, None)
         for c in range(dfdt.shape[0]):
             dfdt[c] = 0.0
         dfdt[0] = dfi
@@ -587,6 +596,7 @@ def make_circuit(layout: ModelLayout) -> Circuit:
     def derived_signals(t_eval, states, p, breaks, out_aux, out_dy):
         """Derived signals (flows, forces, powers) and state derivatives at the samples."""
         n = states.shape[1]
+        y = np.empty(n)
         dy = np.empty(n)
         aux = np.empty(out_aux.shape[1])
         nb = breaks.shape[0]
@@ -597,11 +607,16 @@ def make_circuit(layout: ModelLayout) -> Circuit:
             for j in range(nb):
                 if abs(t - breaks[j]) <= 1e-12 * max(1.0, t):
                     t_region = breaks[j] + 1e-9
-            evaluate(t, t_region, states[k], p, dy, None, aux)
+            # a copy, not the row view states[k] (a view per sample is reference counted)
+            for c in range(n):
+                y[c] = states[k, c]
+            evaluate(t, t_region, y, p, dy, None, aux)
             for c in range(aux.shape[0]):
                 out_aux[k, c] = aux[c]
             for c in range(n):
                 out_dy[k, c] = dy[c]
+
+    evaluate = closure_kernel(evaluate)
 
     return Circuit(layout, evaluate, closure_kernel(lift_rhs), closure_kernel(lift_jacobian),
                    closure_kernel(derived_signals))

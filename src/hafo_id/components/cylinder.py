@@ -21,7 +21,7 @@ contact law so that the piston can rest on the extended stop before the lift.
 
 from __future__ import annotations
 
-from hafo_id._jit import kernel
+from hafo_id._jit import inline_kernel, kernel
 from hafo_id.components.smoothing import smoothstep, soft_ramp
 
 
@@ -51,7 +51,7 @@ def piston_acceleration_m_s2(hydraulic_N, load_N, damping_N_s_m, velocity_m_s, o
     return (hydraulic_N - load_N - damping_N_s_m * velocity_m_s + other_N) / mass_kg
 
 
-@kernel
+@inline_kernel
 def end_stop_force_N(position_m, velocity_m_s, stroke_m, stiffness_N_m, damping_N_s_m, smoothing_m):
     """Contact force of the two end stops (at x = 0 and x = stroke), positive = retracting.
 

@@ -3,7 +3,9 @@
 Hairer & Wanner, *Solving ODEs II* (2nd ed., 1996) §IV.7, coefficients of their code
 ``rodas.f`` (method 1), with its continuous output of order 3 and the Gustafsson
 predictive step-size controller.  Each step uses the exact Jacobian, one LU of the
-iteration matrix ``I/(h gamma) - J`` and six right-hand-side evaluations.  Stiff
+iteration matrix ``I/(h gamma) - J`` and six right-hand-side evaluations (the first
+with the Jacobian); a rejected step's retry starts from the same point and reuses
+``f``, ``df/dy`` and ``df/dt`` there (as ``rodas.f`` does), so it costs five.  Stiff
 accuracy (the last two stages end on the solution) makes the error estimate the last
 stage increment.
 
@@ -227,6 +229,9 @@ def make_rodas4(fun, jac, n: int, factor=dense_factor, solve=dense_solve, cache:
             erracc = 0.0
             first = True
             reject = False
+            # f, df/dy and df/dt at (t, y): a rejected step retries from the same point
+            # with a smaller h, and reuses them (only the iteration matrix changes)
+            fresh = False
             while t < b:
                 if steps >= max_steps:
                     info[0] = MAX_STEPS
@@ -244,8 +249,10 @@ def make_rodas4(fun, jac, n: int, factor=dense_factor, solve=dense_solve, cache:
                 if t + h >= b - 1e-12 * max(1.0, b) or t + 1.05 * h > b:
                     h = b - t
                 steps += 1
-                jac(t, t_seg, y, p, f0, dfdy, ft)
-                nfev += 1
+                if not fresh:
+                    jac(t, t_seg, y, p, f0, dfdy, ft)
+                    nfev += 1
+                    fresh = True
                 # iteration matrix E = I/(h gamma) - J
                 fac = 1.0 / (h * GAMMA)
                 for r in range(n):
@@ -337,6 +344,7 @@ def make_rodas4(fun, jac, n: int, factor=dense_factor, solve=dense_solve, cache:
                     for c in range(n):
                         y[c] = ynew[c]
                     t = tnew
+                    fresh = False
                     if reject:
                         hnew = min(hnew, h)
                     reject = False
