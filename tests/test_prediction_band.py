@@ -87,6 +87,32 @@ def test_draws_have_the_fits_covariance(runs):
     np.testing.assert_allclose(sd, np.sqrt(np.diag(cov)[inner]), rtol=0.06)  # 4000 draws: ~1.1 % sd
 
 
+def test_laplace_covariance_closed_form_with_a_prior():
+    """Linear Gaussian case: parameter a seen by the data only, b by its prior only.
+    var(a) = s^2 tau / sum(J_a^2); var(b) = sd_b^2 whatever the prior's penalty weight
+    w (the fit may weigh its priors with another fit's w); a zero (censored) data row
+    counts in neither the information nor the degrees of freedom."""
+    from types import SimpleNamespace as NS
+
+    rng = np.random.default_rng(1)
+    n, sd_b, tau = 200, 0.004, 3.0
+    ja = rng.normal(size=n)
+    r_data = rng.normal(scale=0.1, size=n)
+    ja[:20], r_data[:20] = 0.0, 0.0  # censored rows
+    free = (NS(key="a", hint=NS(prior=None)), NS(key="b", hint=NS(prior=(0.0, sd_b))))
+    for w in (0.05, 7.0):
+        J = np.zeros((n + 1, 2))
+        J[:n, 0] = ja
+        J[n, 1] = w / sd_b  # d/du of the penalty row w (x - mu) / sd
+        res = NS(residuals=np.concatenate([r_data, [0.3]]), jacobian=J, n_data=n - 20, tau_int=tau,
+                 prior_weight=w, spec=NS(free=free))
+        cov, live = prediction.laplace_covariance(res)
+        s2 = float(r_data @ r_data) / (n - 20 - 2)
+        assert live.all()
+        assert cov[0, 0] == pytest.approx(s2 * tau / float(ja @ ja), rel=1e-12)
+        assert cov[1, 1] == pytest.approx(sd_b**2, rel=1e-12) and cov[0, 1] == 0.0
+
+
 def test_band_collapses_to_the_nominal_simulation(runs):
     """Zero parameter uncertainty and zero noise: the band is the nominal simulation."""
     spec = ModelSpec(TRUTH.parameter_set(), {}, BASELINE_FREE)

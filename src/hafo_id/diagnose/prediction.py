@@ -5,14 +5,15 @@ parameters' uncertainty propagated by sampling, plus the measurement noise.
 
 1. **Parameter draws.**  ``N_DRAWS`` vectors from the fit's Laplace approximation in
    the fitted coordinates ``u`` (``log(value)`` for log-scaled parameters): the
-   multivariate normal about the MAP optimum with the covariance the fit's standard
-   errors come from (``identify.transient.fit``),
+   multivariate normal about the MAP optimum with the Laplace posterior's covariance
+   (:func:`laplace_covariance`),
 
-       C_u = s^2 tau (J^T J)^-1,   s^2 = r_d^T r_d / (N - k),
+       C_u = (J_d^T J_d / (s^2 tau) + J_p^T J_p / w^2)^-1,   s^2 = r_d^T r_d / (N - k),
 
-   ``J`` the Jacobian of the penalised objective (data rows and the priors' rows:
-   the priors are in as fitted), ``tau`` the residuals' integrated autocorrelation
-   time.  A parameter the data do not depend on (a flat Jacobian column) is held at
+   ``J_d`` the data rows of the penalised objective's Jacobian, ``J_p`` its priors'
+   rows (weight ``w``: each prior counts as its standard deviation says), ``tau`` the
+   residuals' integrated autocorrelation time; with ``w^2 = s^2 tau`` it is the
+   ``s^2 tau (J^T J)^-1`` of the fit's standard errors (``identify.transient.fit``).  A parameter the data do not depend on (a flat Jacobian column) is held at
    its fitted value; a draw outside a bound is put on the bound (a parameter fitted
    on its bound thus gets a one-sided spread, as its profile interval is one-sided).
    The generator is ``numpy.random.default_rng(SEED)``.
@@ -67,9 +68,25 @@ OUTPUTS = (("velocity", 0, "velocity_m_s", "m_s"), ("pressure", 1, "pressure_Pa"
 FOLD_DAMPING = 1e-3
 
 
+def n_data_rows(res) -> int:
+    """Rows of a fit's residual vector that are data (the priors' penalty rows follow:
+    one per free parameter with a prior when the fit weighed priors); censored samples
+    are zero rows among them (``FitResult.n_data`` counts only the informative ones)."""
+    n_prior = sum(1 for fp in res.spec.free if fp.hint.prior is not None) if res.prior_weight else 0
+    return int(np.asarray(res.residuals).size) - n_prior
+
+
 def laplace_covariance(res, rows: np.ndarray | None = None) -> tuple[np.ndarray, np.ndarray]:
-    """Covariance of the fitted coordinates ``u`` at a fit's optimum (``C_u = s^2 tau
-    (J^T J)^-1`` of the penalised objective, as ``transient.fit``).
+    """Covariance of the fitted coordinates ``u`` at a fit's MAP optimum: the Laplace
+    posterior of the data's likelihood and the priors,
+
+        C_u = (J_d^T J_d / (s^2 tau) + J_p^T J_p / w^2)^-1,   s^2 = r_d^T r_d / (N - k),
+
+    ``J_d`` the data rows of the Jacobian, ``J_p`` the priors' penalty rows (weight
+    ``w = FitResult.prior_weight``, so ``J_p / w`` is the Jacobian of ``(x - mu) / sd``:
+    each prior weighs as its own standard deviation says), ``N`` the informative rows.
+    With ``w^2 = s^2 tau`` (a fit that set its own prior weight) this is
+    ``s^2 tau (J^T J)^-1``, the covariance of ``transient.fit``'s standard errors.
 
     Parameters
     ----------
@@ -90,24 +107,26 @@ def laplace_covariance(res, rows: np.ndarray | None = None) -> tuple[np.ndarray,
     Raises
     ------
     IdentificationError
-        The fit kept no residuals or Jacobian, or ``J^T J`` is singular.
+        The fit kept no residuals or Jacobian, or the information matrix is singular.
     """
     r, J = getattr(res, "residuals", None), getattr(res, "jacobian", None)
     if r is None or J is None:
         raise IdentificationError("prediction band: the fit kept no residuals/Jacobian (FitResult.residuals, "
                                   ".jacobian) to take its covariance from")
-    n, k = int(res.n_data), J.shape[1]
+    n, k = n_data_rows(res), J.shape[1]
     data = np.arange(n) if rows is None else np.asarray(rows, dtype=int)
-    Jd = np.vstack([J[data], J[n:]])
-    rd = r[data]
-    live = np.any(np.abs(Jd) > 1e-12, axis=0)  # as the fit: a prior's row makes a column live
-    s2 = float(rd @ rd) / max(rd.size - k, 1)
+    Jd, Jp, rd = J[data], J[n:], r[data]
+    live = np.any(np.abs(np.vstack([Jd, Jp])) > 1e-12, axis=0)  # as the fit: a prior's row makes it live
+    informative = int(np.count_nonzero(np.any(Jd != 0.0, axis=1) | (rd != 0.0)))  # censored rows are zero
+    s2tau = max(float(rd @ rd) / max(informative - k, 1) * float(res.tau_int), 1e-300)
+    H = Jd[:, live].T @ Jd[:, live] / s2tau
+    if Jp.shape[0]:
+        H = H + Jp[:, live].T @ Jp[:, live] / float(res.prior_weight) ** 2
     cov = np.zeros((k, k))
-    Jl = Jd[:, live]
     try:
-        cl = np.linalg.inv(Jl.T @ Jl) * s2 * float(res.tau_int)
+        cl = np.linalg.inv(H)
     except np.linalg.LinAlgError as err:
-        raise IdentificationError(f"prediction band: J^T J of the fit is singular ({err}); "
+        raise IdentificationError(f"prediction band: the information matrix of the fit is singular ({err}); "
                                   f"parameters {[fp.key for fp in res.spec.free]}") from None
     if not np.all(np.isfinite(cl)):
         raise IdentificationError("prediction band: non-finite covariance of the fit")
@@ -263,7 +282,7 @@ def _fold_model(res, fold, selection: list[RunData]) -> tuple[np.ndarray, np.nda
     offsets = np.concatenate([[0], np.cumsum(sizes)])
     index = {r.name: k for k, r in enumerate(selection)}
     rows = np.concatenate([np.arange(offsets[index[r.name]], offsets[index[r.name] + 1]) for r in fold.train])
-    n = int(res.n_data)
+    n = n_data_rows(res)
     J = np.vstack([res.jacobian[rows], res.jacobian[n:]])
     r = np.concatenate([res.residuals[rows], res.residuals[n:]])
     A = J.T @ J
@@ -345,7 +364,8 @@ def prediction_bands(res, selection: list[RunData], runs: list[RunData], role, f
     doc = {
         "method": (f"{n_draws} parameter vectors drawn (numpy default_rng seed {seed}) from the Laplace "
                    "approximation of the MAP fit in the fitted coordinates (log of log-scaled parameters): "
-                   "N(u, s^2 tau (J^T J)^-1), priors included as fitted, draws outside a bound put on it, "
+                   "N(u, (J_d^T J_d / (s^2 tau) + J_p^T J_p / w^2)^-1), the priors at their own standard "
+                   "deviations, draws outside a bound put on it, "
                    "flat parameters held; every run simulated at every draw; per sample the 2.5/97.5 % "
                    "quantiles of the draws' simulations each widened by a normal of the run's measurement "
                    "noise (mixture quantiles)"),
