@@ -102,9 +102,18 @@ def main() -> int:
     t_sim, r = timed(lambda: simulate(p, exp, rtol=RTOL), args.repeats)
     sim_spread = spread_ms(LAST_TIMES)
     t_full, _ = timed(lambda: simulate(p, exp, rtol=RTOL).frame, max(5, args.repeats // 5))
-    fresh = iter([simulate(p, exp, rtol=RTOL) for _ in range(max(5, args.repeats // 5))])
-    t_frame, _ = timed(lambda: next(fresh).frame, max(5, args.repeats // 5))
-    frame_spread = spread_ms(LAST_TIMES)
+    # .frame alone: each result is simulated untimed, converted, then dropped (as a caller
+    # that reads one run and moves on; results all kept alive would each take fresh pages
+    # from the system, about 0.4 ms of page faults per MB block on this machine)
+    frame_ts = []
+    for _ in range(max(5, args.repeats // 2)):
+        fresh = simulate(p, exp, rtol=RTOL)
+        t0 = time.perf_counter()
+        _ = fresh.frame
+        frame_ts.append(time.perf_counter() - t0)
+        del fresh
+    t_frame = float(np.median(frame_ts))
+    frame_spread = spread_ms(frame_ts)
 
     out_path = HERE / "results" / "_plain_radau_states.npy"
     env = dict(os.environ, NUMBA_DISABLE_JIT="1", HAFO_BENCH_OUT=str(out_path))

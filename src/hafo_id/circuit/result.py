@@ -64,21 +64,17 @@ class SimulationResult:
 
     def _derived(self) -> np.ndarray:
         if self._table is None:
+            from hafo_id.circuit.packing import check_vector
             from hafo_id.circuit.rhs import circuit, circuit_for
 
+            c = circuit() if self.layout is None else circuit_for(self.layout)
+            check_vector(self.pvec, c.layout)
             n = self.time_s.size
             table = np.empty((n, len(COLUMNS)))
-            table[:, 0] = self.time_s
-            table[:, 1:1 + L.N_STATES] = self.states
-            self._dy = np.empty((n, L.N_STATES))
+            dy = np.empty((n, L.N_STATES))
             breaks = np.asarray(self.experiment.breakpoints_s(), dtype=float)
-            c = circuit() if self.layout is None else circuit_for(self.layout)
-            from hafo_id.circuit.packing import check_vector
-
-            check_vector(self.pvec, c.layout)
-            c.derived_signals(self.time_s, np.ascontiguousarray(self.states), self.pvec, breaks,
-                              table[:, 1 + L.N_STATES:], self._dy)
-            self._table = table
+            c.signal_table(self.time_s, np.ascontiguousarray(self.states), self.pvec, breaks, table, dy)
+            self._table, self._dy = table, dy
         return self._table
 
     def derivatives(self) -> np.ndarray:

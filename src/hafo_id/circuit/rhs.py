@@ -326,6 +326,10 @@ class Circuit:
     derived_signals : numba dispatcher
         ``derived_signals(t_eval, states, p, breaks, out_aux, out_dy)``: derived
         signals and state derivatives at the samples.
+    signal_table : numba dispatcher
+        ``signal_table(t_eval, states, p, breaks, table, out_dy)``: the same in one
+        pass into the rows of ``table`` (n x (1 + 7 + derived)): time, states, derived
+        signals (:attr:`hafo_id.circuit.result.SimulationResult.frame`'s block).
     """
 
     layout: ModelLayout
@@ -333,6 +337,7 @@ class Circuit:
     lift_rhs: object
     lift_jacobian: object
     derived_signals: object
+    signal_table: object
 
 
 def make_circuit(layout: ModelLayout) -> Circuit:
@@ -616,10 +621,34 @@ def make_circuit(layout: ModelLayout) -> Circuit:
             for c in range(n):
                 out_dy[k, c] = dy[c]
 
+    def signal_table(t_eval, states, p, breaks, table, out_dy):
+        """Time, states and derived signals into the rows of ``table``; state
+        derivatives into ``out_dy``.  One pass: each row is written once."""
+        n = states.shape[1]
+        y = np.empty(n)
+        dy = np.empty(n)
+        aux = np.empty(table.shape[1] - 1 - n)
+        nb = breaks.shape[0]
+        for k in range(t_eval.shape[0]):
+            t = t_eval[k]
+            t_region = t
+            for j in range(nb):
+                if abs(t - breaks[j]) <= 1e-12 * max(1.0, t):
+                    t_region = breaks[j] + 1e-9
+            table[k, 0] = t
+            for c in range(n):
+                y[c] = states[k, c]
+                table[k, 1 + c] = y[c]
+            evaluate(t, t_region, y, p, dy, None, aux)
+            for c in range(aux.shape[0]):
+                table[k, 1 + n + c] = aux[c]
+            for c in range(n):
+                out_dy[k, c] = dy[c]
+
     evaluate = closure_kernel(evaluate)
 
     return Circuit(layout, evaluate, closure_kernel(lift_rhs), closure_kernel(lift_jacobian),
-                   closure_kernel(derived_signals))
+                   closure_kernel(derived_signals), closure_kernel(signal_table))
 
 
 @lru_cache(maxsize=16)
