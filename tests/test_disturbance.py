@@ -101,10 +101,10 @@ def test_a_constant_disturbance_of_a_linear_system_is_recovered_by_the_filter():
     P0q[1, 1] = n * dt
 
     def ll(q):
-        return D._kalman(F, Q1, np.zeros((2, 2)), q, q * P0q, H, Y, V, R, False)[0]
+        return D._kalman(F, Q1, np.zeros((n, 2, 2)), q, q * P0q, H, Y, V, R, False)[0]
 
     assert ll(1.0) > ll(0.0) + 100
-    _, zs, Ps = D._kalman(F, Q1, np.zeros((2, 2)), 1.0, P0q, H, Y, V, R, True)
+    _, zs, Ps = D._kalman(F, Q1, np.zeros((n, 2, 2)), 1.0, P0q, H, Y, V, R, True)
     assert abs(zs[-1, 1] - 3.0) < 3 * math.sqrt(Ps[-1, 1, 1])
     assert math.sqrt(Ps[-1, 1, 1]) < 0.3
 

@@ -187,6 +187,8 @@ class BalanceDisturbance:
         The measured channels used.
     note : str
         How the balance reaches the records.
+    given : list of str
+        Balances whose disturbances were carried (:func:`locate_sequentially`).
     """
 
     balance: str
@@ -201,6 +203,7 @@ class BalanceDisturbance:
     loglik: float = 0.0
     channels: list[str] = field(default_factory=list)
     note: str = ""
+    given: list[str] = field(default_factory=list)
 
 
 @dataclass
@@ -217,7 +220,7 @@ def _kalman(F, Q1, Q0, q, P0, H, Y, V, R, smooth):
     """Time-varying Kalman filter (scalar sequential updates) and, with ``smooth``, the
     Rauch-Tung-Striebel smoother.
 
-    ``z_k = F_k z_(k-1) + w_k``, ``Cov w_k = Q0 + q Q1_k``; ``z_0 ~ N(0, P0)`` (P0 already
+    ``z_k = F_k z_(k-1) + w_k``, ``Cov w_k = Q0_k + q Q1_k``; ``z_0 ~ N(0, P0)`` (P0 already
     holds q); reading ``j`` at ``k`` (where ``V[k, j]``): ``Y[k, j] = H[k, j] z_k + v``,
     ``Var v = R[j]``.  Returns (loglik, smoothed means, smoothed covariances' diagonal
     blocks as full matrices or an empty array).
@@ -241,7 +244,7 @@ def _kalman(F, Q1, Q0, q, P0, H, Y, V, R, smooth):
     for k in range(n):
         if k > 0:
             z = F[k] @ z
-            P = F[k] @ P @ F[k].T + Q0 + q * Q1[k]
+            P = F[k] @ P @ F[k].T + Q0[k] + q * Q1[k]
             P = 0.5 * (P + P.T)
         if smooth:
             zp[k] = z
@@ -356,21 +359,34 @@ class _RunLin:
 
 
 def _noise_channel(name, column, rail, mine_runs) -> _Channel | str:
-    """The AR noise model of one channel from the quiet parts of the runs of its dataset."""
+    """The noise model of one channel from the runs of its dataset (one instrument
+    records them all): an AR(p) model (BIC, ``p <= MAX_AR_ORDER``) of the rest before
+    the command (:func:`hafo_id.diagnose.residual_tests.quiet_segments` without the
+    tail: on a plant record the last 0.6 s hold the end of the stroke and the line's
+    oscillations, not noise); where the rest is on a rail (the potentiometer at its
+    zero) or too short, white noise of the level of the readings' second differences
+    (robust, ``identify.transient._white_noise``)."""
     from hafo_id.diagnose import residual_tests as rt
+    from hafo_id.identify.transient import _white_noise
 
-    segs = []
+    segs, white = [], []
     for r in mine_runs:
         if column not in r.measured:
             continue
         tf = np.asarray(r.t_full_s if r.t_full_s is not None else r.t_s, float)
         y = np.asarray(r.measured[column], float)
-        valid = np.ones(tf.size, bool) if rail is None else np.asarray(r.measured.get(rail, y), float) > 0.0
-        segs += rt.quiet_segments(tf, y, r.experiment.command_start_s, valid=valid)
+        valid = _uncensored(r, name, column)
+        segs += rt.quiet_segments(tf, y, r.experiment.command_start_s, tail_s=0.0, valid=valid)
+        for i, j in rt._stretches(valid & np.isfinite(y)):
+            if j - i > 8:
+                white.append(_white_noise(y[i:j]))
     try:
         model = rt.fit_noise_model(segs, MAX_AR_ORDER)
     except ValueError as exc:
-        return f"{name}: no noise model from the quiet parts ({exc})"
+        level = float(np.median(white)) if white else 0.0
+        if not level > 0:
+            return f"{name}: no noise model ({exc}; the readings' second differences give none either)"
+        return _Channel(name, column, level, np.zeros(0), 1.0, np.zeros((0, 0)))
     p = model.order
     if p == 0:
         return _Channel(name, column, model.sigma, np.zeros(0), 1.0, np.zeros((0, 0)))
@@ -385,6 +401,22 @@ def _noise_channel(name, column, rail, mine_runs) -> _Channel | str:
         return f"{name}: AR noise model {model.phi} is not stationary"
     sigma = math.sqrt(g0)
     return _Channel(name, column, sigma, model.phi.copy(), model.sigma**2 / g0, P / g0)
+
+
+def _uncensored(run, name: str, column: str) -> np.ndarray:
+    """Readings of a channel (at every instant of the record) not on a DAQ rail: the
+    full-scale rail (:func:`hafo_id.io.censoring.rail_mask`) and, for a transducer whose
+    record reads 0 V, the floor (a potentiometer at rest with a zero offset reads its
+    noise clipped at 0 V)."""
+    from hafo_id.io.censoring import rail_mask
+
+    rail = _CHANNELS[name][1]
+    y = np.asarray(run.measured[column], float)
+    ok = np.isfinite(y)
+    if rail is not None and rail in run.measured:
+        volts = np.asarray(run.measured[rail], float)
+        ok &= ~rail_mask(volts) & (volts > 0.0)
+    return ok
 
 
 def _companion(phi: np.ndarray) -> np.ndarray:
@@ -570,20 +602,17 @@ def _linearise(run, res, params, gains, channels, balances, counter_rhs=None) ->
 
 
 def _off_rail(run, ch: _Channel, keep: np.ndarray) -> np.ndarray:
-    """The readings of a channel that are not censored by its DAQ's lower rail: a
-    voltage at or below zero is on the rail, and so is one within ``RAIL_MARGIN_SD``
-    noise deviations of the rail's reading (the piston resting at its stop reads
-    noise clipped at 0 V: the readings above the rail there are the upper half of the
-    noise, biased).  Every reading up to the last one on the rail is left out as well:
-    a reading that passes the margin while the signal still sits at the rail is a noise
-    excursion picked for its size (a truncated, biased sample)."""
+    """The readings of a channel the filter uses (at the instants ``keep``): not on a
+    rail (:func:`_uncensored`), and, where the record touches the 0 V floor, none
+    within ``RAIL_MARGIN_SD`` noise deviations of the floor's reading nor any before
+    the last floor reading (the piston resting at its stop reads noise clipped at
+    0 V: a reading above the floor there is a noise excursion picked for its size, a
+    truncated, biased sample)."""
     rail = _CHANNELS[ch.name][1]
     meas = np.asarray(run.measured[ch.column], float)
-    ok = np.ones(meas.size, bool)
+    ok = _uncensored(run, ch.name, ch.column)
     if rail is not None and rail in run.measured:
-        volts = np.asarray(run.measured[rail], float)
-        on = volts <= 0.0
-        ok &= ~on
+        on = np.asarray(run.measured[rail], float) <= 0.0
         if on.any():
             level = float(np.median(meas[on]))
             ok &= np.abs(meas - level) > RAIL_MARGIN_SD * ch.sigma
@@ -606,46 +635,63 @@ class _System:
     R: np.ndarray
     na: int
     ar_index: list  # per channel: index of its AR state or -1
+    n_model: int = 0  # states before the noise states (δx, disturbances, offsets)
 
 
-def _system(lin: _RunLin, balance: str) -> _System:
-    """Augmented state ``[δx (scaled), d (scaled), AR noise states]``."""
+def _input_noise(lin: _RunLin, balance: str, at: int, nz: int) -> np.ndarray:
+    """Covariance per unit q of a random-walk disturbance of ``balance`` at state
+    ``at``: ``d_k = d_(k-1) + w_k``, and the held ``d_k`` drives the states over the
+    interval, so the increment ``w_k`` enters them through ``Γ_k`` as well."""
+    n, na = lin.phi.shape[0], lin.phi.shape[1]
+    Q = np.zeros((n, nz, nz))
+    g = lin.gam.get(balance)
+    if g is not None:
+        Q[:, :na, :na] = g[:, :, None] * g[:, None, :]
+        Q[:, :na, at] = g
+        Q[:, at, :na] = g
+    Q[:, at, at] = 1.0
+    dt = np.concatenate([[0.0], np.diff(lin.t)])
+    return Q * dt[:, None, None]
+
+
+def _system(lin: _RunLin, balance: str, given: tuple = ()) -> _System:
+    """Augmented state ``[δx (scaled), d (scaled), given disturbances, zero offsets,
+    AR noise states]``; ``given``: ``(balance, q_scaled)`` of disturbances already
+    located, carried with their fitted intensity."""
     n, na = lin.phi.shape[0], lin.phi.shape[1]
     orders = [ch.phi.size for ch in lin.channels]
     m = len(lin.channels)
-    nz = na + 1 + m + sum(orders)
+    nd = 1 + len(given)
+    nz = na + nd + m + sum(orders)
     F = np.zeros((n, nz, nz))
-    Q1 = np.zeros((n, nz, nz))
-    Q0 = np.zeros((nz, nz))
+    Q0 = np.zeros((n, nz, nz))
     P0_fixed = np.zeros((nz, nz))
     P0_q = np.zeros((nz, nz))
-    F[:, :na, :na] = lin.phi
-    g = lin.gam.get(balance)
-    F[:, na, na] = 1.0
-    if g is not None:
-        F[:, :na, na] = g
-        # d_k = d_(k-1) + w_k and the held d_k drives the states over the interval:
-        # the increment w_k enters the states through Γ_k as well
-        Q1[:, :na, :na] = g[:, :, None] * g[:, None, :]
-        Q1[:, :na, na] = g
-        Q1[:, na, :na] = g
-    Q1[:, na, na] = 1.0
-    dt = np.concatenate([[0.0], np.diff(lin.t)])
-    Q1 *= dt[:, None, None]
-    P0_q[na, na] = lin.window_s
     H = np.zeros((n, m, nz))
+    F[:, :na, :na] = lin.phi
     H[:, :, :na] = lin.hx
-    H[:, :, na] = lin.hd[balance]
+    for i, (b, q_b) in enumerate(((balance, None), *given)):
+        at = na + i
+        F[:, at, at] = 1.0
+        if lin.gam.get(b) is not None:
+            F[:, :na, at] = lin.gam[b]
+        H[:, :, at] = lin.hd[b]
+        if q_b is None:
+            Q1 = _input_noise(lin, b, at, nz)
+            P0_q[at, at] = lin.window_s
+        else:
+            Q0 += q_b * _input_noise(lin, b, at, nz)
+            P0_fixed[at, at] = q_b * lin.window_s
     # each channel's zero offset in the run: a constant with a wide prior, in both the
     # model with the disturbance and the model without (a calibration zero is not a
     # missing term; the residual tests demean for the same reason)
     for j in range(m):
-        F[:, na + 1 + j, na + 1 + j] = 1.0
-        H[:, j, na + 1 + j] = 1.0
-        P0_fixed[na + 1 + j, na + 1 + j] = OFFSET_PRIOR_SD**2
+        F[:, na + nd + j, na + nd + j] = 1.0
+        H[:, j, na + nd + j] = 1.0
+        P0_fixed[na + nd + j, na + nd + j] = OFFSET_PRIOR_SD**2
     R = np.zeros(m)
     ar_index = []
-    off = na + 1 + m
+    off = na + nd + m
     for j, ch in enumerate(lin.channels):
         p = ch.phi.size
         if p == 0:
@@ -654,13 +700,13 @@ def _system(lin: _RunLin, balance: str) -> _System:
             continue
         T = _companion(ch.phi)
         F[:, off:off + p, off:off + p] = T
-        Q0[off, off] = ch.innov_var
+        Q0[:, off, off] += ch.innov_var
         P0_fixed[off:off + p, off:off + p] = ch.stationary
         H[:, j, off] = 1.0
         R[j] = 1e-8  # numerical floor (the AR state carries the noise)
         ar_index.append(off)
         off += p
-    return _System(F, Q1, Q0, P0_fixed, P0_q, H, lin.y, lin.valid, R, na, ar_index)
+    return _System(F, Q1, Q0, P0_fixed, P0_q, H, lin.y, lin.valid, R, na, ar_index, na + nd + m)
 
 
 def _loglik(systems: list[_System], q: float) -> float:
@@ -760,7 +806,7 @@ def _measured_channels(runs) -> list[tuple[str, str, str | None]]:
 
 
 def estimate_disturbances(result, runs, *, n_jobs: int = 2, counter=None,
-                          balances=BALANCES) -> list[BalanceDisturbance]:
+                          balances=BALANCES, given=()) -> list[BalanceDisturbance]:
     """Estimate a disturbance in each balance from the records, best first.
 
     Parameters
@@ -778,6 +824,10 @@ def estimate_disturbances(result, runs, *, n_jobs: int = 2, counter=None,
         The balances to try (:data:`BALANCES`); those whose disturbance reaches no
         recorded channel are skipped (:func:`reachable_balances`; the list is in the
         attribute ``skipped`` of the returned list).
+    given : sequence of BalanceDisturbance
+        Disturbances already located (:func:`locate_sequentially`): carried in every
+        model, with and without the balance tried, at their fitted ``q``; their
+        balances are not tried again.
 
     Returns
     -------
@@ -794,9 +844,76 @@ def estimate_disturbances(result, runs, *, n_jobs: int = 2, counter=None,
     """
     import time
 
-    from scipy import stats
+    t0 = time.perf_counter()
+    prep = _prepare(result, runs, n_jobs, counter, balances)
+    out = _estimate(prep, [b for b in prep.todo if b not in {g.balance for g in given}], given, n_jobs)
+    out.elapsed_s = time.perf_counter() - t0
+    return out
+
+
+def locate_sequentially(result, runs, *, n_jobs: int = 2, counter=None, balances=BALANCES,
+                        alpha: float = ALPHA, max_located: int = 3) -> list[BalanceDisturbance]:
+    """The balances whose disturbances are significant one after another: the best
+    balance (:func:`best_balance`), then, with its disturbance carried at its fitted
+    intensity, the best of the remaining ones tested again (Holm over those tried at
+    each step), until none is significant or ``max_located`` are found.
+
+    A model error that shows in one channel only (a pressure transducer's lag) is
+    then located even when a larger one elsewhere (a flow error the position
+    integrates) explains more of the residual in the first step.
+
+    Parameters
+    ----------
+    result, runs, n_jobs, counter, balances
+        As for :func:`estimate_disturbances`.
+    alpha : float
+        Family-wise level of each step.
+    max_located : int
+        Most balances located.
+
+    Returns
+    -------
+    list of BalanceDisturbance
+        In the order located; each estimated with the earlier ones carried (its
+        ``loglik_gain``, ``p_value`` and ``explained_fraction`` are over the model with
+        them); empty: nothing located.  ``.steps``: every step's full ranking;
+        ``.skipped``, ``.elapsed_s`` as for :func:`estimate_disturbances`.
+    """
+    import time
 
     t0 = time.perf_counter()
+    prep = _prepare(result, runs, n_jobs, counter, balances)
+    located: list[BalanceDisturbance] = []
+    steps = []
+    while len(located) < max_located:
+        todo = [b for b in prep.todo if b not in {g.balance for g in located}]
+        if not todo:
+            break
+        found = _estimate(prep, todo, tuple(located), n_jobs)
+        steps.append(found)
+        best = best_balance(found, alpha)
+        if best is None:
+            break
+        located.append(best)
+    out = _Found(located)
+    out.steps = steps
+    out.skipped = steps[0].skipped if steps else []
+    out.elapsed_s = time.perf_counter() - t0
+    return out
+
+
+@dataclass
+class _Prepared:
+    lins: list
+    todo: list
+    skipped: list
+    params: object
+    runs: list
+    n_readings: int
+    speed_in: bool
+
+
+def _prepare(result, runs, n_jobs, counter, balances) -> _Prepared:
     runs = list(runs)
     if not runs:
         raise ValueError("estimate_disturbances: no runs")
@@ -825,13 +942,22 @@ def estimate_disturbances(result, runs, *, n_jobs: int = 2, counter=None,
     for r, c in zip(runs, row, strict=True):
         chans = [noise[(r.dataset, name)] for name in used]
         lins.append(_linearise(r, c[0], params, gains, chans, todo))
-    n_readings = int(sum(int(lin.valid.sum()) for lin in lins))
-    speed_in = any(lin.speed_input for lin in lins)
+    skipped = skipped + [SkippedBalance(f"channel:{k[1]}", v) for k, v in bad.items()]
+    return _Prepared(lins, todo, skipped, params, runs, int(sum(int(lin.valid.sum()) for lin in lins)),
+                     any(lin.speed_input for lin in lins))
 
-    def corrected(lin: _RunLin, s: _System, zs: np.ndarray, upto: int) -> float:
+
+def _estimate(prep: _Prepared, todo: list, given: tuple, n_jobs: int) -> list[BalanceDisturbance]:
+    """Every balance of ``todo`` tried, with the ``given`` disturbances carried."""
+    from scipy import stats
+
+    lins, params, runs = prep.lins, prep.params, prep.runs
+    carried = tuple((g.balance, g.q / D_SCALE[g.balance] ** 2) for g in given)
+
+    def corrected(lin: _RunLin, s: _System, zs: np.ndarray) -> float:
         """Whitened sum of squares of the readings less the correction of the filter's
-        states ``0..upto`` (states, disturbance, zero offsets; not the noise states)."""
-        corr = np.einsum("kjz,kz->kj", s.H[:, :, :upto], zs[:, :upto])
+        model states (states, disturbances, zero offsets; not the noise states)."""
+        corr = np.einsum("kjz,kz->kj", s.H[:, :, :s.n_model], zs[:, :s.n_model])
         ss = 0.0
         for j, ch in enumerate(lin.channels):
             ok = lin.valid[:, j]
@@ -845,16 +971,17 @@ def estimate_disturbances(result, runs, *, n_jobs: int = 2, counter=None,
             raise DisturbanceError(f"{where}: the smoother's estimate is not finite (q = {q_s:.3g})")
         return zs, Ps
 
-    # the residual with the zero offsets alone (q = 0): the yardstick of explained_fraction
+    # the residual with the zero offsets (and the given disturbances) alone, q = 0: the
+    # yardstick of explained_fraction
     ss_null = 0.0
     if todo:
         for lin in lins:
-            s0 = _system(lin, todo[0])
+            s0 = _system(lin, todo[0], carried)
             zs0, _ = smooth(s0, 0.0, f"{lin.name}/no disturbance")
-            ss_null += corrected(lin, s0, zs0, s0.na + 1 + len(lin.channels))
+            ss_null += corrected(lin, s0, zs0)
 
     def one(balance: str) -> BalanceDisturbance:
-        systems = [_system(lin, balance) for lin in lins]
+        systems = [_system(lin, balance, carried) for lin in lins]
         q_s, ll, ll0 = _fit_q(systems)
         gain = max(ll - ll0, 0.0)
         lr = 2.0 * gain
@@ -865,15 +992,18 @@ def estimate_disturbances(result, runs, *, n_jobs: int = 2, counter=None,
             na = s.na
             value = zs[:, na] * D_SCALE[balance]
             sd = np.sqrt(np.maximum(Ps[:, na, na], 0.0)) * D_SCALE[balance]
-            ss1 += corrected(lin, s, zs, na + 1 + len(lin.channels))
+            ss1 += corrected(lin, s, zs)
             out_runs.append(RunDisturbance(lin.name, lin.t.copy(), value, sd,
                                            _signals(lin, zs[:, :na], params, runs, balance)))
-        ss0 = ss_null
         q = q_s * D_SCALE[balance] ** 2
+        note = _note(balance, prep.speed_in)
+        if given:
+            note += "; with " + ", ".join(g.balance for g in given) + " carried"
         return BalanceDisturbance(balance, UNITS[balance], out_runs, float(q), float(gain),
-                                  float(lr - math.log(max(n_readings, 2))),
-                                  float(1.0 - ss1 / ss0) if ss0 > 0 else 0.0, p, n_readings, float(ll),
-                                  [ch.name for ch in lins[0].channels], _note(balance, speed_in))
+                                  float(lr - math.log(max(prep.n_readings, 2))),
+                                  float(1.0 - ss1 / ss_null) if ss_null > 0 else 0.0, p, prep.n_readings,
+                                  float(ll), [ch.name for ch in lins[0].channels], note,
+                                  [g.balance for g in given])
 
     workers = max(1, min(int(n_jobs), len(todo)))
     if workers > 1:
@@ -883,8 +1013,8 @@ def estimate_disturbances(result, runs, *, n_jobs: int = 2, counter=None,
         found = [one(b) for b in todo]
     found.sort(key=lambda f: -f.delta_bic)
     out = _Found(found)
-    out.skipped = skipped + [SkippedBalance(f"channel:{k[1]}", v) for k, v in bad.items()]
-    out.elapsed_s = time.perf_counter() - t0
+    out.skipped = list(prep.skipped)
+    out.elapsed_s = 0.0
     return out
 
 
@@ -980,4 +1110,5 @@ def best_balance(found: list[BalanceDisturbance], alpha: float = ALPHA) -> Balan
 
 
 __all__ = ["ALPHA", "BALANCES", "BalanceDisturbance", "DisturbanceError", "EQUATIONS", "RunDisturbance",
-           "SkippedBalance", "UNITS", "best_balance", "estimate_disturbances", "reachable_balances"]
+           "SkippedBalance", "UNITS", "best_balance", "estimate_disturbances", "locate_sequentially",
+           "reachable_balances"]
