@@ -169,15 +169,15 @@ def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[i
     terms = [Term("const", "1", "1", "a constant"),
              Term("sign_v", f"sign(v) [tanh(v/{SIGN_V_SCALE_M_S * 1e3:g} mm/s)]", "1",
                   "a constant that changes sign with the motion (Coulomb friction)"),
-             Term("v", "v", "m/s", "proportional to the piston velocity (viscous)"),
-             Term("v_abs_v", "|v|·v", "m2/s2", "quadratic in the velocity (turbulent/orifice)"),
-             Term("p_rod", "p_rod", "Pa", "proportional to the rod-side pressure"),
-             Term("p_cap", "p_cap", "Pa", "proportional to the cap-side pressure"),
-             Term("dp", "Δp = p_cap - p_rod", "Pa", "proportional to the pressure difference across the piston"),
-             Term("omega", "ω", "rad/s", "proportional to the motor/pump speed"),
-             Term("dp_dt", "dp_rod/dt", "Pa/s", "proportional to the rate of the rod pressure (compliance, lag)")]
+             Term("v", "v", "m/s", "a term proportional to the piston velocity (viscous)"),
+             Term("v_abs_v", "|v|·v", "m2/s2", "a term quadratic in the velocity (turbulent, orifice)"),
+             Term("p_rod", "p_rod", "Pa", "a term proportional to the rod-side pressure"),
+             Term("p_cap", "p_cap", "Pa", "a term proportional to the cap-side pressure"),
+             Term("dp", "Δp = p_cap - p_rod", "Pa", "a term proportional to the pressure difference across the piston"),
+             Term("omega", "ω", "rad/s", "a term proportional to the motor and pump speed"),
+             Term("dp_dt", "dp_rod/dt", "Pa/s", "a term proportional to the rate of the rod pressure (a compliance, or a lag)")]
     if has_T:
-        terms.append(Term("T", "T", "degC", "proportional to the oil temperature"))
+        terms.append(Term("T", "T", "degC", "a term proportional to the oil temperature"))
         if viscosity is not None:
             terms.append(Term("dp_visc", "Δp/ν(T)", "Pa s/m2",
                               "a laminar flow through a gap: Δp over the oil's viscosity at its temperature"))
@@ -213,12 +213,17 @@ def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[i
         cols.append(np.column_stack([c[term.key] for term in terms]))
         idx.append(np.full(t.size, r))
     theta = np.vstack(cols)
-    if not np.isfinite(theta).all():
-        bad = [terms[k].key for k in range(theta.shape[1]) if not np.isfinite(theta[:, k]).all()]
+    measured = [k for k, t in enumerate(terms) if t.key.startswith("p_delay_")]
+    bad = [terms[k].key for k in range(theta.shape[1])
+           if k not in measured and not np.isfinite(theta[:, k]).all()]
+    if bad:  # a censored reading may leave a measured copy NaN (masked by the caller); a state may not
         raise ValueError(f"build_library: non-finite values in the terms {bad}")
     keep, notes = [], []
     for k, term in enumerate(terms):
-        col = theta[:, k]
+        col = theta[np.isfinite(theta[:, k]), k]
+        if col.size == 0:
+            notes.append(f"{term.expression}: no finite value, left out")
+            continue
         if term.key != "const" and np.ptp(col) <= 1e-12 * max(np.abs(col).max(), 1e-300):
             notes.append(f"{term.expression}: constant over the runs, left out (the constant stands for it)")
             continue
@@ -305,6 +310,7 @@ class Regression:
     phi: dict = field(default_factory=dict)  # run -> AR(1) coefficient of the transform
     explained_fraction_plain: float = 0.0  # 1 - Σw(d - Θξ)²/Σw d², untransformed
     shares: dict = field(default_factory=dict)  # term key -> share of the whitened SS it alone explains
+    n_used: int = 0  # samples the regression used (:func:`usable_samples`)
 
 
 def _lag1(x: np.ndarray) -> float:
@@ -405,27 +411,32 @@ def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray,
     maxlags = int(min(math.ceil(5 * tau_max), n_max - 1))
     ss_d = float(np.sum(w * d**2))
     while support:
-        X = prais_winsten(lib.theta[:, support] * sw[:, None], lib.run_index, phi)
+        X = A[:, support]  # scaled columns (unit weighted RMS): the fit sees no scale
+        sc = scale[support]
         fit = sm.OLS(y, X).fit(cov_type="hac-panel",
                                cov_kwds={"groups": lib.run_index, "maxlags": maxlags})
-        coef = np.asarray(fit.params)
+        coef = np.asarray(fit.params) / sc
         # the estimate's own error (d^ = d - e, Cov e ~ sd² with correlation time tau_e)
-        Xe = lib.theta[:, support] * np.sqrt(w_abs * te)[:, None]
+        Xe = lib.theta[:, support] / sc * np.sqrt(w_abs * te)[:, None]
         # the residual shows that error where the smoother did not shrink it away: the
         # larger of the two variances, not their sum (which would count it twice)
-        var = np.maximum(np.diag(np.asarray(fit.cov_params())), np.diag(np.linalg.pinv(Xe.T @ Xe)))
+        var = np.maximum(np.diag(np.asarray(fit.cov_params())),
+                         np.diag(np.linalg.pinv(Xe.T @ Xe))) / sc**2
         se = np.sqrt(np.maximum(var, 0.0))
         ci = np.column_stack([coef - Z95 * se, coef + Z95 * se])
         p = 2.0 * norm.sf(np.abs(coef) / np.maximum(se, 1e-300))
         if not (np.isfinite(ci).all() and np.isfinite(p).all()):
             raise ValueError(f"sparse_regression: non-finite HAC intervals on {support}")
         bad = [i for i in range(len(support)) if p[i] > ALPHA_TERM]
-        rss = float(np.sum((y - X @ coef) ** 2))
+        rss = float(np.sum((y - X @ (coef * sc)) ** 2))
         share = np.array([(wrss(tuple(support[:i] + support[i + 1:])) - rss) / ss0
                           for i in range(len(support))])
         small = [i for i in range(len(support)) if share[i] < MIN_SHARE]
         if not bad and not small:
             fitted = lib.theta[:, support] @ coef
+            order = np.argsort(-share, kind="stable")  # the term that explains most first
+            support, coef, ci, p = [support[i] for i in order], coef[order], ci[order], p[order]
+            share = share[order]
             return Regression(support, coef, ci, p, fitted, float(1.0 - rss / ss0), n_eff, tau_max, bic,
                               dropped, phi, float(1.0 - np.sum(w * (d - fitted) ** 2) / ss_d),
                               {lib.terms[k].key: float(share[i]) for i, k in enumerate(support)})
@@ -462,7 +473,11 @@ def _term_sentence(balance: str, term: Term, coef: float, ci, unit: str) -> str:
                 "a transducer or amplifier time constant")
     if balance == "pressure_measurement" and term.key.startswith("p_delay_"):
         return f"the reading follows a delayed copy of itself ({term.expression}, coefficient {rng}): a lag"
-    return f"a term {term.words} ({term.expression}, coefficient {rng})"
+    if balance in ("rod_flow", "cap_flow") and term.key == "dp_dt":
+        return (f"a flow proportional to the rate of the rod pressure ({term.expression}, coefficient {rng}): "
+                "a compliance the model lacks (gas in the oil), or a lag of the rod-pressure reading "
+                "that the model can only follow this way")
+    return f"{term.words} ({term.expression}, coefficient {rng})"
 
 
 def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
@@ -519,7 +534,8 @@ def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
             "matches_registry_effect": sorted(seen),
             "p_value": bd.p_value, "delta_bic": bd.delta_bic, "loglik_gain": bd.loglik_gain,
             "q": bd.q,
-            "regression": {"n_eff": reg.n_eff, "tau_samples": reg.tau,
+            "regression": {"n_eff": reg.n_eff, "tau_samples": reg.tau, "n_used": reg.n_used,
+                           "n_samples": int(sum(np.asarray(r.t_s).size for r in bd.runs)),
                            "dropped_insignificant": [lib.terms[k].key for k in reg.dropped_insignificant],
                            "library": [t.expression for t in lib.terms], "library_notes": lib.notes,
                            "rule": ("STLSQ path on the AR(1)-whitened weighted problem, BIC with n_eff = sum N/tau; "
@@ -551,8 +567,40 @@ def locate(bd, *, viscosity=None, doc: dict | None = None,
     lib = build_library(sigs, viscosity=viscosity, run_order=run_order)
     d = np.concatenate([np.asarray(r.value, float) for r in bd.runs])
     sd = np.concatenate([np.asarray(r.sd, float) for r in bd.runs])
-    reg = sparse_regression(lib, d, sd, np.concatenate([error_time(r, bd.q) for r in bd.runs]))
+    te = np.concatenate([error_time(r, bd.q) for r in bd.runs])
+    use = usable_samples(bd, lib)
+    if use.sum() < max(10, 2 * len(lib.terms)):
+        raise ValueError(f"locate {bd.balance}: {int(use.sum())} usable samples of {use.size}")
+    sub = Library(lib.terms, lib.theta[use], lib.run_index[use], lib.notes)
+    reg = sparse_regression(sub, d[use], sd[use], te[use])
+    with np.errstate(invalid="ignore"):  # a masked sample's NaN term gives NaN: not fitted there
+        reg.fitted = (lib.theta[:, reg.support] @ reg.coefficients if reg.support
+                      else np.zeros_like(d))
+    reg.n_used = int(use.sum())
     return located_entry(bd, reg, lib, doc), reg, lib
+
+
+#: the piston is at rest below this model speed [m/s]: on a stop (whose reaction takes
+#: any force) or held by static friction, eq. 2.9 does not fix the force there
+REST_SPEED_M_S = 1e-4
+
+
+def usable_samples(bd, lib: Library) -> np.ndarray:
+    """The samples the regression uses: every term finite; every measured channel of
+    the run present (a reading on a transducer's rail leaves the disturbance to its
+    prior there); and for ``piston_force`` the piston moving (|v| >= ``REST_SPEED_M_S``:
+    at rest a stop or static friction takes whatever force acts)."""
+    use = np.isfinite(lib.theta).all(axis=1)
+    parts = []
+    for r in bd.runs:
+        ok = np.ones(np.asarray(r.t_s).size, bool)
+        for key, sig in r.signals.items():
+            if key.startswith("measured_"):
+                ok &= np.isfinite(np.asarray(sig, float))
+        if bd.balance == "piston_force":
+            ok &= np.abs(np.asarray(r.signals["v_m_s"], float)) >= REST_SPEED_M_S
+        parts.append(ok)
+    return use & np.concatenate(parts)
 
 
 def error_time(run, q: float) -> np.ndarray:
