@@ -80,8 +80,11 @@ def test_draws_have_the_fits_covariance(runs):
         se_u = res.stderr[fp.key] / res.values[fp.key] if fp.hint.log else res.stderr[fp.key]
         assert np.sqrt(cov[j, j]) == pytest.approx(se_u, rel=1e-9)
     pts = draw_parameters(res.spec, res.u, cov, n_draws=4000, seed=3)
-    inner = [j for j, fp in enumerate(res.spec.free)
-             if min(res.u[j] - fp.bounds_u()[0], fp.bounds_u()[1] - res.u[j]) > 5 * np.sqrt(cov[j, j])]
+    inner = [
+        j
+        for j, fp in enumerate(res.spec.free)
+        if min(res.u[j] - fp.bounds_u()[0], fp.bounds_u()[1] - res.u[j]) > 5 * np.sqrt(cov[j, j])
+    ]
     assert inner
     sd = np.std(pts[:, inner], axis=0)
     np.testing.assert_allclose(sd, np.sqrt(np.diag(cov)[inner]), rtol=0.06)  # 4000 draws: ~1.1 % sd
@@ -104,8 +107,14 @@ def test_laplace_covariance_closed_form_with_a_prior():
         J = np.zeros((n + 1, 2))
         J[:n, 0] = ja
         J[n, 1] = w / sd_b  # d/du of the penalty row w (x - mu) / sd
-        res = NS(residuals=np.concatenate([r_data, [0.3]]), jacobian=J, n_data=n - 20, tau_int=tau,
-                 prior_weight=w, spec=NS(free=free))
+        res = NS(
+            residuals=np.concatenate([r_data, [0.3]]),
+            jacobian=J,
+            n_data=n - 20,
+            tau_int=tau,
+            prior_weight=w,
+            spec=NS(free=free),
+        )
         cov, live = prediction.laplace_covariance(res)
         s2 = float(r_data @ r_data) / (n - 20 - 2)
         assert live.all()
@@ -120,15 +129,25 @@ def test_band_collapses_to_the_nominal_simulation(runs):
     points = draw_parameters(spec, u, np.zeros((u.size, u.size)), n_draws=5)
     np.testing.assert_array_equal(points, np.tile(u, (5, 1)))
     nominal = simulate_runs(spec, [u], runs[:2], n_jobs=1)[0]
-    for band, sim in zip(run_bands(spec, points, runs[:2], n_jobs=1, with_noise=False), nominal, strict=True):
+    for band, sim in zip(
+        run_bands(spec, points, runs[:2], n_jobs=1, with_noise=False), nominal, strict=True
+    ):
         assert band["n_failed"] == 0
         for name, k in (("velocity", 0), ("pressure", 1)):
             lo, hi = band["bands"][name]
-            np.testing.assert_allclose(lo, sim[k], rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(sim[k]))))
-            np.testing.assert_allclose(hi, sim[k], rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(sim[k]))))
+            np.testing.assert_allclose(
+                lo, sim[k], rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(sim[k])))
+            )
+            np.testing.assert_allclose(
+                hi, sim[k], rtol=0, atol=1e-12 * max(1.0, np.max(np.abs(sim[k])))
+            )
         cols = trace_columns(band["bands"])
-        assert sorted(cols) == ["pressure_band_hi_Pa", "pressure_band_lo_Pa", "velocity_band_hi_m_s",
-                                "velocity_band_lo_m_s"]
+        assert sorted(cols) == [
+            "pressure_band_hi_Pa",
+            "pressure_band_lo_Pa",
+            "velocity_band_hi_m_s",
+            "velocity_band_lo_m_s",
+        ]
 
 
 def test_non_finite_simulation_raises_and_failed_draws_are_counted(runs, monkeypatch):
@@ -136,7 +155,9 @@ def test_non_finite_simulation_raises_and_failed_draws_are_counted(runs, monkeyp
     u = spec.u0()
     real = simulate_runs(spec, [u], runs[:1], n_jobs=1)[0][0]
 
-    def failing(spec, points, rr, n_jobs=2, counter=None):  # draw 0 fails to integrate, the others work
+    def failing(
+        spec, points, rr, n_jobs=2, counter=None
+    ):  # draw 0 fails to integrate, the others work
         return [[None if k == 0 else real for _ in rr] for k in range(len(points))]
 
     monkeypatch.setattr(prediction, "simulate_runs", failing)
@@ -151,8 +172,11 @@ def test_non_finite_simulation_raises_and_failed_draws_are_counted(runs, monkeyp
     monkeypatch.setattr(prediction, "simulate_runs", nan)
     with pytest.raises(IdentificationError, match="not finite at parameter draw 0"):
         run_bands(spec, np.tile(u, (3, 1)), runs[:1], n_jobs=1)
-    monkeypatch.setattr(prediction, "simulate_runs", lambda s, p, rr, n_jobs=2, counter=None:
-                        [[None for _ in rr] for _ in p])
+    monkeypatch.setattr(
+        prediction,
+        "simulate_runs",
+        lambda s, p, rr, n_jobs=2, counter=None: [[None for _ in rr] for _ in p],
+    )
     with pytest.raises(IdentificationError, match="every one of the 3 parameter draws failed"):
         run_bands(spec, np.tile(u, (3, 1)), runs[:1], n_jobs=1)
 
@@ -160,8 +184,9 @@ def test_non_finite_simulation_raises_and_failed_draws_are_counted(runs, monkeyp
 def _held_out_coverage(runs, spec):
     plan = plan_split(runs)
     res = fit(spec, plan.selection, 40, n_jobs=1)
-    doc = prediction_bands(res, plan.selection, plan.selection + plan.test, plan.role, plan.folds,
-                           n_jobs=1)["doc"]
+    doc = prediction_bands(
+        res, plan.selection, plan.selection + plan.test, plan.role, plan.folds, n_jobs=1
+    )["doc"]
     assert doc["n_failed"] == 0 and doc["n_draws"] == prediction.N_DRAWS
     assert set(doc["coverage"]) == {"train", "test", "validation", "held_out"}
     return doc["coverage"]["held_out"]
@@ -192,5 +217,7 @@ def test_band_of_a_model_missing_a_mechanism_does_not_cover():
     """The band can fail: records with 40 N seal friction, the model without it (its
     baseline parameters refitted) leaves far more held-out samples outside."""
     truth = LiftTruth(effects={"seal_friction": {"F_coulomb_N": 40.0}}, duration_s=2.3)
-    cov = _held_out_coverage(_bench(3000, truth), ModelSpec(truth.parameter_set(), {}, BASELINE_FREE))
+    cov = _held_out_coverage(
+        _bench(3000, truth), ModelSpec(truth.parameter_set(), {}, BASELINE_FREE)
+    )
     assert min(cov["velocity"]["fraction"], cov["pressure"]["fraction"]) < 0.8

@@ -27,8 +27,19 @@ from pathlib import Path
 
 ROOT = Path(__file__).resolve().parents[3]
 #: summary blocks the rescoring must leave as they were
-UNCHANGED = ("n", "completed", "failed_by_stage", "recall", "recall_with_rivals", "false_claim_rate",
-             "false_claims_by_effect", "controls_any_claim", "outside_registry", "coverage95", "error")
+UNCHANGED = (
+    "n",
+    "completed",
+    "failed_by_stage",
+    "recall",
+    "recall_with_rivals",
+    "false_claim_rate",
+    "false_claims_by_effect",
+    "controls_any_claim",
+    "outside_registry",
+    "coverage95",
+    "error",
+)
 
 
 def main() -> int:
@@ -39,8 +50,15 @@ def main() -> int:
 
     ap = argparse.ArgumentParser()
     ap.add_argument("--size", required=True, choices=("full", "quick", "test"))
-    ap.add_argument("--work", required=True, type=Path, help="the plant's cached records (<work_dir>/<hash[:12]>)")
-    ap.add_argument("--diagnosed-at", required=True, help="the commit the cached diagnoses were run at")
+    ap.add_argument(
+        "--work",
+        required=True,
+        type=Path,
+        help="the plant's cached records (<work_dir>/<hash[:12]>)",
+    )
+    ap.add_argument(
+        "--diagnosed-at", required=True, help="the commit the cached diagnoses were run at"
+    )
     ap.add_argument("--results", type=Path, default=ROOT / "benchmarks" / "results")
     args = ap.parse_args()
     stem = "diagnosis_mc" if args.size == "full" else f"diagnosis_mc_{args.size}"
@@ -50,51 +68,86 @@ def main() -> int:
     for sid in scenario_ids(args.size):
         dirs = sorted(args.work.glob(f"{sid}-*"))
         if len(dirs) != 1:
-            raise SystemExit(f"{sid}: {len(dirs)} cached record directories under {args.work} (want one)")
+            raise SystemExit(
+                f"{sid}: {len(dirs)} cached record directories under {args.work} (want one)"
+            )
         d = dirs[0]
         truth = json.loads((d / "truth.json").read_text())
         if truth.get("plant_hash") != old["plant_hash"]:
-            raise SystemExit(f"{d}: plant {truth.get('plant_hash')} is not the file's {old['plant_hash']}")
-        entries.append(scenario_entry(truth, json.loads((d / "record.json").read_text()),
-                                      json.loads((d / "chain.json").read_text())))
+            raise SystemExit(
+                f"{d}: plant {truth.get('plant_hash')} is not the file's {old['plant_hash']}"
+            )
+        entries.append(
+            scenario_entry(
+                truth,
+                json.loads((d / "record.json").read_text()),
+                json.loads((d / "chain.json").read_text()),
+            )
+        )
     size_doc = whiteness_size_from(args.results / "residual_tests.json")
-    head = subprocess.run(["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True,
-                          cwd=ROOT).stdout.strip()
+    head = subprocess.run(
+        ["git", "rev-parse", "--short", "HEAD"], capture_output=True, text=True, cwd=ROOT
+    ).stdout.strip()
     now = dt.datetime.now(tz=dt.UTC).replace(microsecond=0).isoformat()
-    extra = {k: v for k, v in old.items() if k not in ("plant_hash", "size", "date", "notes", "scenarios",
-                                                       "summary")}
-    extra["rescored"] = {"date": now, "scorer_commit": head, "diagnoses_commit": args.diagnosed_at,
-                         "from": "cached per-scenario records (truth.json, record.json, chain.json and its "
-                                 "diagnosis.json); no diagnosis re-run"}
-    doc = benchmark_document(entries, old["size"], old["plant_hash"], old["date"], extra, whiteness_size=size_doc)
-    doc["notes"].append(f"Rescored on {now} (scorer at {head}) from the cached diagnoses of commit "
-                        f"{args.diagnosed_at}, without re-running them: the whiteness block and the per-scenario "
-                        "residual-test fields are new; every other number is as first scored.")
+    extra = {
+        k: v
+        for k, v in old.items()
+        if k not in ("plant_hash", "size", "date", "notes", "scenarios", "summary")
+    }
+    extra["rescored"] = {
+        "date": now,
+        "scorer_commit": head,
+        "diagnoses_commit": args.diagnosed_at,
+        "from": "cached per-scenario records (truth.json, record.json, chain.json and its "
+        "diagnosis.json); no diagnosis re-run",
+    }
+    doc = benchmark_document(
+        entries, old["size"], old["plant_hash"], old["date"], extra, whiteness_size=size_doc
+    )
+    doc["notes"].append(
+        f"Rescored on {now} (scorer at {head}) from the cached diagnoses of commit "
+        f"{args.diagnosed_at}, without re-running them: the whiteness block and the per-scenario "
+        "residual-test fields are new; every other number is as first scored."
+    )
     w = doc["summary"]["whiteness"]
     ctl = w["final_rejected_on_controls"]
     if ctl["n"] and ctl["k"] == ctl["n"]:
         doc["notes"].append(
-            f"On these plant records the residual tests reject every model: the final model on every "
-            f"control too ({ctl['k']}/{ctl['n']}), so a rejection does not single out a left-out mechanism; "
-            "the power quoted is that of a test that rejects the plant whatever the model (the plant is never "
-            "the model: residual_tests.json rejects the plant's registry description on every record too).")
+            "On these plant records the residual tests reject every model: the final model on "
+            f"every control too ({ctl['k']}/{ctl['n']}), so a rejection does not single out a "
+            "left-out mechanism; the power quoted is that of a test that rejects the plant "
+            "whatever the model (the plant is never the model: residual_tests.json rejects the "
+            "plant's registry description on every record too)."
+        )
     doc = finite_json(doc)
     new_s, old_s = doc["summary"], old["summary"]
-    differ = [k for k in UNCHANGED if json.dumps(new_s.get(k), sort_keys=True) != json.dumps(old_s.get(k),
-                                                                                            sort_keys=True)]
-    differ += [f"by_channels.{cs}.{k}" for cs in old_s.get("by_channels", {}) for k in UNCHANGED
-               if json.dumps(new_s["by_channels"][cs].get(k), sort_keys=True)
-               != json.dumps(old_s["by_channels"][cs].get(k), sort_keys=True)]
+    differ = [
+        k
+        for k in UNCHANGED
+        if json.dumps(new_s.get(k), sort_keys=True) != json.dumps(old_s.get(k), sort_keys=True)
+    ]
+    differ += [
+        f"by_channels.{cs}.{k}"
+        for cs in old_s.get("by_channels", {})
+        for k in UNCHANGED
+        if json.dumps(new_s["by_channels"][cs].get(k), sort_keys=True)
+        != json.dumps(old_s["by_channels"][cs].get(k), sort_keys=True)
+    ]
     if differ:
         raise SystemExit(f"rescoring changed what was scored before: {differ}; not written")
     write_json(out, doc)
     os.chmod(out, 0o644)
     w = new_s["whiteness"]
-    print(f"{out}: size {w['size_true_structure'] and w['size_true_structure']['k']}/"
-          f"{w['size_true_structure'] and w['size_true_structure']['n']}; baseline power "
-          f"{w['power_baseline_mechanism_present']['k']}/{w['power_baseline_mechanism_present']['n']}; final, "
-          f"omitted {w['power_final_mechanism_omitted']['k']}/{w['power_final_mechanism_omitted']['n']}; "
-          f"final on controls {w['final_rejected_on_controls']['k']}/{w['final_rejected_on_controls']['n']}")
+
+    def kn(block: dict | None) -> str:
+        return f"{block['k']}/{block['n']}" if block else "none"
+
+    print(
+        f"{out}: size {kn(w['size_true_structure'])}; baseline power "
+        f"{kn(w['power_baseline_mechanism_present'])}; final, omitted "
+        f"{kn(w['power_final_mechanism_omitted'])}; final on controls "
+        f"{kn(w['final_rejected_on_controls'])}"
+    )
     return 0
 
 

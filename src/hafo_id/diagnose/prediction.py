@@ -13,7 +13,8 @@ parameters' uncertainty propagated by sampling, plus the measurement noise.
    ``J_d`` the data rows of the penalised objective's Jacobian, ``J_p`` its priors'
    rows (weight ``w``: each prior counts as its standard deviation says), ``tau`` the
    residuals' integrated autocorrelation time; with ``w^2 = s^2 tau`` it is the
-   ``s^2 tau (J^T J)^-1`` of the fit's standard errors (``identify.transient.fit``).  A parameter the data do not depend on (a flat Jacobian column) is held at
+   ``s^2 tau (J^T J)^-1`` of the fit's standard errors (``identify.transient.fit``).
+   A parameter the objective does not depend on (a flat Jacobian column) is held at
    its fitted value; a draw outside a bound is put on the bound (a parameter fitted
    on its bound thus gets a one-sided spread, as its profile interval is one-sided).
    The generator is ``numpy.random.default_rng(SEED)``.
@@ -62,8 +63,12 @@ SEED = 15
 #: central probability of the band
 LEVEL = 0.95
 #: outputs: (name, simulated element or extra key, measured attribute, trace unit suffix)
-OUTPUTS = (("velocity", 0, "velocity_m_s", "m_s"), ("pressure", 1, "pressure_Pa", "Pa"),
-           ("current", "current_A", "current_A", "A"), ("pressure_cap", "pressure_cap_Pa", "pressure_cap_Pa", "Pa"))
+OUTPUTS = (
+    ("velocity", 0, "velocity_m_s", "m_s"),
+    ("pressure", 1, "pressure_Pa", "Pa"),
+    ("current", "current_A", "current_A", "A"),
+    ("pressure_cap", "pressure_cap_Pa", "pressure_cap_Pa", "Pa"),
+)
 #: damping of the fold models' Gauss-Newton step (as ``selection.cross_validate``)
 FOLD_DAMPING = 1e-3
 
@@ -111,13 +116,19 @@ def laplace_covariance(res, rows: np.ndarray | None = None) -> tuple[np.ndarray,
     """
     r, J = getattr(res, "residuals", None), getattr(res, "jacobian", None)
     if r is None or J is None:
-        raise IdentificationError("prediction band: the fit kept no residuals/Jacobian (FitResult.residuals, "
-                                  ".jacobian) to take its covariance from")
+        raise IdentificationError(
+            "prediction band: the fit kept no residuals/Jacobian (FitResult.residuals, "
+            ".jacobian) to take its covariance from"
+        )
     n, k = n_data_rows(res), J.shape[1]
     data = np.arange(n) if rows is None else np.asarray(rows, dtype=int)
     Jd, Jp, rd = J[data], J[n:], r[data]
-    live = np.any(np.abs(np.vstack([Jd, Jp])) > 1e-12, axis=0)  # as the fit: a prior's row makes it live
-    informative = int(np.count_nonzero(np.any(Jd != 0.0, axis=1) | (rd != 0.0)))  # censored rows are zero
+    live = np.any(
+        np.abs(np.vstack([Jd, Jp])) > 1e-12, axis=0
+    )  # as the fit: a prior's row makes it live
+    informative = int(
+        np.count_nonzero(np.any(Jd != 0.0, axis=1) | (rd != 0.0))
+    )  # censored rows are zero
     s2tau = max(float(rd @ rd) / max(informative - k, 1) * float(res.tau_int), 1e-300)
     H = Jd[:, live].T @ Jd[:, live] / s2tau
     if Jp.shape[0]:
@@ -126,16 +137,19 @@ def laplace_covariance(res, rows: np.ndarray | None = None) -> tuple[np.ndarray,
     try:
         cl = np.linalg.inv(H)
     except np.linalg.LinAlgError as err:
-        raise IdentificationError(f"prediction band: the information matrix of the fit is singular ({err}); "
-                                  f"parameters {[fp.key for fp in res.spec.free]}") from None
+        raise IdentificationError(
+            f"prediction band: the information matrix of the fit is singular ({err}); "
+            f"parameters {[fp.key for fp in res.spec.free]}"
+        ) from None
     if not np.all(np.isfinite(cl)):
         raise IdentificationError("prediction band: non-finite covariance of the fit")
     cov[np.ix_(live, live)] = 0.5 * (cl + cl.T)
     return cov, live
 
 
-def draw_parameters(spec, u: np.ndarray, cov_u: np.ndarray, n_draws: int = N_DRAWS,
-                    seed: int = SEED) -> np.ndarray:
+def draw_parameters(
+    spec, u: np.ndarray, cov_u: np.ndarray, n_draws: int = N_DRAWS, seed: int = SEED
+) -> np.ndarray:
     """``n_draws`` points of ``N(u, cov_u)`` in the fitted coordinates, each
     coordinate put on its bound where a draw falls outside (``Parameter.bounds_u``).
 
@@ -148,8 +162,9 @@ def draw_parameters(spec, u: np.ndarray, cov_u: np.ndarray, n_draws: int = N_DRA
     return np.clip(u + z @ root.T, lo, hi)
 
 
-def mixture_quantiles(centres: np.ndarray, sigma, level: float = LEVEL,
-                      iterations: int = 60) -> tuple[np.ndarray, np.ndarray]:
+def mixture_quantiles(
+    centres: np.ndarray, sigma, level: float = LEVEL, iterations: int = 60
+) -> tuple[np.ndarray, np.ndarray]:
     """Per-sample lower and upper quantile (``(1 -+ level) / 2``) of the equal-weight
     mixture of normals ``N(centres[k, j], sigma[j]^2)`` over ``k``.
 
@@ -189,8 +204,10 @@ def noise_sd(run: RunData) -> dict[str, np.ndarray | float]:
     from ``transient.noise_floor`` (its NRMSE times the signal's spread over
     ``sqrt(N)``); current [A] and cap pressure [Pa] the fit's per-sample sigma."""
     floor = noise_floor(run)
-    out: dict[str, np.ndarray | float] = {"velocity": floor["velocity_sd_m_s"],
-                                          "pressure": floor["pressure_sd_Pa"]}
+    out: dict[str, np.ndarray | float] = {
+        "velocity": floor["velocity_sd_m_s"],
+        "pressure": floor["pressure_sd_Pa"],
+    }
     if run.current_A is not None:
         out["current"] = np.asarray(run.current_sigma_A, dtype=float)
     if run.pressure_cap_Pa is not None:
@@ -206,9 +223,15 @@ def _simulated(sim, key):
     return sim[key] if isinstance(key, int) else getattr(sim, "extra", {}).get(key)
 
 
-def run_bands(spec, points: np.ndarray, runs: list[RunData], n_jobs: int = 2,
-              counter: SimulationCounter | None = None, with_noise: bool = True,
-              where: str = "final model") -> list[dict]:
+def run_bands(
+    spec,
+    points: np.ndarray,
+    runs: list[RunData],
+    n_jobs: int = 2,
+    counter: SimulationCounter | None = None,
+    with_noise: bool = True,
+    where: str = "final model",
+) -> list[dict]:
     """The band of each run from the simulations at ``points`` (draws in ``u``).
 
     Returns per run ``{"run", "n_failed", "bands": {output: (lo, hi)},
@@ -225,8 +248,10 @@ def run_bands(spec, points: np.ndarray, runs: list[RunData], n_jobs: int = 2,
         sims = [(k, row[j]) for k, row in enumerate(grid) if row[j] is not None]
         n_failed = len(grid) - len(sims)
         if not sims:
-            raise IdentificationError(f"prediction band ({where}): every one of the {len(grid)} parameter draws "
-                                      f"failed to integrate on {run.dataset}/{run.name}")
+            raise IdentificationError(
+                f"prediction band ({where}): every one of the {len(grid)} parameter draws "
+                f"failed to integrate on {run.dataset}/{run.name}"
+            )
         noise = noise_sd(run)
         bands, par_only = {}, {}
         for name, key, attr, _ in OUTPUTS:
@@ -237,12 +262,20 @@ def run_bands(spec, points: np.ndarray, runs: list[RunData], n_jobs: int = 2,
             if np.any(bad):
                 k = sims[int(np.flatnonzero(bad)[0])][0]
                 raise IdentificationError(
-                    f"prediction band ({where}): the {name} of {run.dataset}/{run.name} is not finite at "
-                    f"parameter draw {k} ({spec.values(points[k])})")
+                    f"prediction band ({where}): the {name} of {run.dataset}/{run.name} is not "
+                    f"finite at parameter draw {k} ({spec.values(points[k])})"
+                )
             par_only[name] = mixture_quantiles(c, 0.0)
             bands[name] = mixture_quantiles(c, noise[name] if with_noise else 0.0)
-        out.append({"run": run.name, "n_failed": n_failed, "bands": bands, "parameters_only": par_only,
-                    "noise_sd": noise})
+        out.append(
+            {
+                "run": run.name,
+                "n_failed": n_failed,
+                "bands": bands,
+                "parameters_only": par_only,
+                "noise_sd": noise,
+            }
+        )
     return out
 
 
@@ -272,7 +305,10 @@ def _pool(rows: list[dict], key: str) -> dict:
             t = tot.setdefault(name, [0, 0])
             t[0] += k
             t[1] += n
-    return {name: {"fraction": k / n if n else None, "inside": k, "n_samples": n} for name, (k, n) in tot.items()}
+    return {
+        name: {"fraction": k / n if n else None, "inside": k, "n_samples": n}
+        for name, (k, n) in tot.items()
+    }
 
 
 def _fold_model(res, fold, selection: list[RunData]) -> tuple[np.ndarray, np.ndarray]:
@@ -281,12 +317,16 @@ def _fold_model(res, fold, selection: list[RunData]) -> tuple[np.ndarray, np.nda
     sizes = [r.n_residuals for r in selection]
     offsets = np.concatenate([[0], np.cumsum(sizes)])
     index = {r.name: k for k, r in enumerate(selection)}
-    rows = np.concatenate([np.arange(offsets[index[r.name]], offsets[index[r.name] + 1]) for r in fold.train])
+    rows = np.concatenate(
+        [np.arange(offsets[index[r.name]], offsets[index[r.name] + 1]) for r in fold.train]
+    )
     n = n_data_rows(res)
     J = np.vstack([res.jacobian[rows], res.jacobian[n:]])
     r = np.concatenate([res.residuals[rows], res.residuals[n:]])
     A = J.T @ J
-    A = A + FOLD_DAMPING * np.diag(np.maximum(np.diag(A), 1e-12 * max(float(np.max(np.diag(A))), 1e-300)))
+    A = A + FOLD_DAMPING * np.diag(
+        np.maximum(np.diag(A), 1e-12 * max(float(np.max(np.diag(A))), 1e-300))
+    )
     du = np.linalg.solve(A, -J.T @ r)
     lo, hi = np.array([fp.bounds_u() for fp in res.spec.free]).T
     u = np.clip(np.asarray(res.u, dtype=float) + du, lo, hi)
@@ -294,9 +334,17 @@ def _fold_model(res, fold, selection: list[RunData]) -> tuple[np.ndarray, np.nda
     return u, cov
 
 
-def prediction_bands(res, selection: list[RunData], runs: list[RunData], role, folds=(),
-                     n_jobs: int = 2, counter: SimulationCounter | None = None,
-                     n_draws: int = N_DRAWS, seed: int = SEED) -> dict:
+def prediction_bands(
+    res,
+    selection: list[RunData],
+    runs: list[RunData],
+    role,
+    folds=(),
+    n_jobs: int = 2,
+    counter: SimulationCounter | None = None,
+    n_draws: int = N_DRAWS,
+    seed: int = SEED,
+) -> dict:
     """The final model's 95 % prediction band on every run, and its coverage.
 
     Parameters
@@ -335,55 +383,100 @@ def prediction_bands(res, selection: list[RunData], runs: list[RunData], role, f
     per_run, n_failed = [], 0
     for run, b in zip(runs, final, strict=True):
         n_failed += b["n_failed"]
-        per_run.append({"run": run.name, "split": role(run), "model": "final", "n_failed": b["n_failed"],
-                        "inside": _inside(run, b["bands"]),
-                        "inside_parameters_only": _inside(run, b["parameters_only"]),
-                        "noise_sd": {k: (float(np.median(v)) if np.ndim(v) else float(v))
-                                     for k, v in b["noise_sd"].items()}})
+        per_run.append(
+            {
+                "run": run.name,
+                "split": role(run),
+                "model": "final",
+                "n_failed": b["n_failed"],
+                "inside": _inside(run, b["bands"]),
+                "inside_parameters_only": _inside(run, b["parameters_only"]),
+                "noise_sd": {
+                    k: (float(np.median(v)) if np.ndim(v) else float(v))
+                    for k, v in b["noise_sd"].items()
+                },
+            }
+        )
     for fold in folds:
         u_f, cov_f = _fold_model(res, fold, selection)
         pts = draw_parameters(res.spec, u_f, cov_f, n_draws, seed)
-        for run, b in zip(fold.held, run_bands(res.spec, pts, fold.held, n_jobs, counter,
-                                                where=f"fold {fold.name}"), strict=True):
+        for run, b in zip(
+            fold.held,
+            run_bands(res.spec, pts, fold.held, n_jobs, counter, where=f"fold {fold.name}"),
+            strict=True,
+        ):
             n_failed += b["n_failed"]
-            per_run.append({"run": run.name, "split": "validation", "model": f"fold {fold.name}",
-                            "n_failed": b["n_failed"], "inside": _inside(run, b["bands"]),
-                            "inside_parameters_only": _inside(run, b["parameters_only"])})
+            per_run.append(
+                {
+                    "run": run.name,
+                    "split": "validation",
+                    "model": f"fold {fold.name}",
+                    "n_failed": b["n_failed"],
+                    "inside": _inside(run, b["bands"]),
+                    "inside_parameters_only": _inside(run, b["parameters_only"]),
+                }
+            )
     coverage = {}
-    for split, members in (("train", ("train",)), ("test", ("test",)), ("validation", ("validation",)),
-                           ("held_out", ("test", "validation"))):
+    for split, members in (
+        ("train", ("train",)),
+        ("test", ("test",)),
+        ("validation", ("validation",)),
+        ("held_out", ("test", "validation")),
+    ):
         rows = [r for r in per_run if r["split"] in members]
         if rows:
-            coverage[split] = {"runs": len(rows), **_pool(rows, "inside"),
-                               "parameters_only": _pool(rows, "inside_parameters_only")}
+            coverage[split] = {
+                "runs": len(rows),
+                **_pool(rows, "inside"),
+                "parameters_only": _pool(rows, "inside_parameters_only"),
+            }
     for r in per_run:
         r["fraction_inside"] = {k: i / n if n else None for k, (i, n) in r.pop("inside").items()}
-        r["fraction_inside_parameters_only"] = {k: i / n if n else None
-                                                for k, (i, n) in r.pop("inside_parameters_only").items()}
+        r["fraction_inside_parameters_only"] = {
+            k: i / n if n else None for k, (i, n) in r.pop("inside_parameters_only").items()
+        }
     n_sims = (counter.n - n0) if counter is not None else None
     doc = {
-        "method": (f"{n_draws} parameter vectors drawn (numpy default_rng seed {seed}) from the Laplace "
-                   "approximation of the MAP fit in the fitted coordinates (log of log-scaled parameters): "
-                   "N(u, (J_d^T J_d / (s^2 tau) + J_p^T J_p / w^2)^-1), the priors at their own standard "
-                   "deviations, draws outside a bound put on it, "
-                   "flat parameters held; every run simulated at every draw; per sample the 2.5/97.5 % "
-                   "quantiles of the draws' simulations each widened by a normal of the run's measurement "
-                   "noise (mixture quantiles)"),
-        "contains": ("a new record of the run, sample by sample, with 95 % probability if the final model's "
-                     "structure is right: parameter uncertainty (Gauss-Newton/Laplace, tau-scaled) plus "
-                     "measurement noise (velocity and rod pressure: transient.noise_floor's level; current "
-                     "and cap pressure: the fit's per-sample sigma); pointwise, not simultaneous; not the "
-                     "calibration offsets or drift of the transducers, nor model-structure error"),
-        "validation": ("each cross-validation fold's model (the final fit moved by one damped Gauss-Newton "
-                       "step of the fold's objective, no line search) with the covariance of its rows, drawn "
-                       "and simulated on the fold's held-out runs"),
-        "level": LEVEL, "n_draws": n_draws, "seed": seed,
+        "method": (
+            f"{n_draws} parameter vectors drawn (numpy default_rng seed {seed}) from the Laplace "
+            "approximation of the MAP fit in the fitted coordinates (log of log-scaled "
+            "parameters): "
+            "N(u, (J_d^T J_d / (s^2 tau) + J_p^T J_p / w^2)^-1), the priors at their own standard "
+            "deviations, draws outside a bound put on it, "
+            "flat parameters held; every run simulated at every draw; per sample the 2.5/97.5 % "
+            "quantiles of the draws' simulations each widened by a normal of the run's measurement "
+            "noise (mixture quantiles)"
+        ),
+        "contains": (
+            "a new record of the run, sample by sample, with 95 % probability if the final model's "
+            "structure is right: parameter uncertainty (Gauss-Newton/Laplace, tau-scaled) plus "
+            "measurement noise (velocity and rod pressure: transient.noise_floor's level; current "
+            "and cap pressure: the fit's per-sample sigma); pointwise, not simultaneous; not the "
+            "calibration offsets or drift of the transducers, nor model-structure error"
+        ),
+        "validation": (
+            "each cross-validation fold's model (the final fit moved by one damped Gauss-Newton "
+            "step of the fold's objective, no line search) with the covariance of its rows, drawn "
+            "and simulated on the fold's held-out runs"
+        ),
+        "level": LEVEL,
+        "n_draws": n_draws,
+        "seed": seed,
         "n_failed": n_failed,
         "n_parameters_drawn": int(np.sum(live)),
-        "parameter_sd_u": {fp.key: float(math.sqrt(cov[j, j])) for j, fp in enumerate(res.spec.free)},
+        "parameter_sd_u": {
+            fp.key: float(math.sqrt(cov[j, j])) for j, fp in enumerate(res.spec.free)
+        },
         "coverage": coverage,
-        "held_out_fraction": ({k: v["fraction"] for k, v in coverage["held_out"].items()
-                               if isinstance(v, dict) and "fraction" in v} if "held_out" in coverage else None),
+        "held_out_fraction": (
+            {
+                k: v["fraction"]
+                for k, v in coverage["held_out"].items()
+                if isinstance(v, dict) and "fraction" in v
+            }
+            if "held_out" in coverage
+            else None
+        ),
         "per_run": per_run,
         "n_simulations": n_sims,
         "elapsed_s": time.perf_counter() - t0,
@@ -391,7 +484,10 @@ def prediction_bands(res, selection: list[RunData], runs: list[RunData], role, f
         # the wall time above depends on the other jobs, this does not
         "cpu_s": time.process_time() - c0,
     }
-    return {"traces": {run.name: b["bands"] for run, b in zip(runs, final, strict=True)}, "doc": doc}
+    return {
+        "traces": {run.name: b["bands"] for run, b in zip(runs, final, strict=True)},
+        "doc": doc,
+    }
 
 
 def trace_columns(bands: dict | None) -> dict[str, np.ndarray]:
