@@ -170,7 +170,8 @@ def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None)
         "n_simulations": diagnosis.get("n_simulations"),
         # residual tests (Holm at 1 % family-wise): "structure remains" of the thesis's
         # model (no effect) and of the final model; the truth mechanisms the selection left out
-        "baseline_structure_remains": (diagnosis.get("residual_tests") or {}).get("structure_remains"),
+        "baseline_structure_remains":
+            (diagnosis.get("residual_tests") or {}).get("structure_remains"),
         "final_structure_remains": (diagnosis.get("unexplained") or {}).get("structure_remains"),
     })
     entry["omitted_mechanisms"] = sorted(m for m, hit in entry["recalled"].items() if not hit)
@@ -206,13 +207,14 @@ def whiteness_size_from(path: str | Path) -> dict[str, Any] | None:
     doc = json.loads(path.read_text())
     true = doc.get("size_true_parameters") or {}
     if "whiteness_rejection_rate_true_structure" not in doc or "n" not in true:
-        raise ValueError(f"{path}: no whiteness_rejection_rate_true_structure / size_true_parameters "
-                         "(not a bench_residual_tests.py results file)")
+        raise ValueError(f"{path}: no whiteness_rejection_rate_true_structure / "
+                         "size_true_parameters (not a bench_residual_tests.py results file)")
     k, n = int(true["rejected"]), int(true["n"])
-    out = {"source": f"{path.name} (benchmarks/bench_residual_tests.py at {doc.get('commit')}): records the "
-                     "model makes itself (tests/model_bench.py), the exact model at its true parameters "
-                     "and calibration gains; not from plant records (the plant is never the model)",
-           "alpha_family": doc.get("alpha_family"), **proportion(k, n)}
+    source = (f"{path.name} (benchmarks/bench_residual_tests.py at {doc.get('commit')}): "
+              "records the model makes itself (tests/model_bench.py), the exact model at its "
+              "true parameters and calibration gains; not from plant records (the plant is "
+              "never the model)")
+    out = {"source": source, "alpha_family": doc.get("alpha_family"), **proportion(k, n)}
     fitted = doc.get("size_fitted") or {}
     if "n" in fitted:
         out["exact_structure_fitted"] = proportion(int(fitted["rejected"]), int(fitted["n"]))
@@ -231,22 +233,25 @@ def _whiteness(done: list[dict], size: dict | None) -> dict[str, Any]:
     present = [e for e in done if e["truth_mechanisms"]]
     omitted = [e for e in done if e.get("omitted_mechanisms")]
     controls = [e for e in done if not e["truth_mechanisms"] and not e["outside_registry"]]
-    by_mechanism = {m: rejections([e for e in omitted if m in e["omitted_mechanisms"]], "final_structure_remains")
-                    for m in sorted({m for e in omitted for m in e["omitted_mechanisms"]})}
+    left_out = sorted({m for e in omitted for m in e["omitted_mechanisms"]})
+    by_mechanism = {m: rejections([e for e in omitted if m in e["omitted_mechanisms"]],
+                                  "final_structure_remains") for m in left_out}
     return {
-        "test": "structure remains: a Holm-adjusted p of the residual tests below 0.01 (family-wise)",
+        "test": "structure remains: a Holm-adjusted p of the residual tests below 0.01 "
+                "(family-wise)",
         "size_true_structure": size,
         "power_baseline_mechanism_present": {
-            "definition": "thesis model (no effect; residual_tests.structure_remains) rejected, over the "
-                          "completed scenarios with a mechanism above its floor",
+            "definition": "thesis model (no effect; residual_tests.structure_remains) rejected, "
+                          "over the completed scenarios with a mechanism above its floor",
             **rejections(present, "baseline_structure_remains")},
         "power_final_mechanism_omitted": {
-            "definition": "final model (unexplained.structure_remains) rejected, over the completed scenarios "
-                          "whose selection left a truth mechanism out (strict: not selected)",
+            "definition": "final model (unexplained.structure_remains) rejected, over the "
+                          "completed scenarios whose selection left a truth mechanism out "
+                          "(strict: not selected)",
             **rejections(omitted, "final_structure_remains"), "by_mechanism": by_mechanism},
         "final_rejected_on_controls": {
-            "definition": "final model rejected on the controls (no mechanism above its floor, none outside "
-                          "the registry): not a size (the plant is never the model)",
+            "definition": "final model rejected on the controls (no mechanism above its floor, "
+                          "none outside the registry): not a size (the plant is never the model)",
             **rejections(controls, "final_structure_remains")},
         "baseline_rejected_on_controls": rejections(controls, "baseline_structure_remains"),
     }
@@ -370,7 +375,8 @@ def summarise(entries: list[dict], whiteness_size: dict | None = None) -> dict[s
             "reduced": proportion(sum(1 for e in paired if e["error_after"] < e["error_before"]), len(paired)),
         },
         "whiteness": whiteness,
-        "whiteness_rejection_rate_true_structure": whiteness_size["value"] if whiteness_size else None,
+        "whiteness_rejection_rate_true_structure":
+            whiteness_size["value"] if whiteness_size else None,
         "whiteness_power_omitted_mechanism": whiteness["power_baseline_mechanism_present"]["value"],
         "core_seconds_per_scenario": statistics.fmean(core) if core else None,
         "core_seconds": {"per_scenario": _quantiles(core), "per_stage": per_stage,
@@ -386,7 +392,8 @@ def _count(items: Iterable[str]) -> dict[str, int]:
 
 
 def benchmark_document(entries: list[dict], size: str, plant_hash: str | None, date: str,
-                       extra: dict | None = None, whiteness_size: dict | None = None) -> dict[str, Any]:
+                       extra: dict | None = None,
+                       whiteness_size: dict | None = None) -> dict[str, Any]:
     """The whole ``diagnosis_mc.json``: plant hash, size, scenarios, summary (overall and
     ``by_channels``), notes on what the numbers mean.  ``whiteness_size``: the residual
     tests' size from their calibration benchmark (:func:`whiteness_size_from`)."""
@@ -404,12 +411,12 @@ def benchmark_document(entries: list[dict], size: str, plant_hash: str | None, d
         "Rates are over the completed scenarios; a mechanism's n_not_completed counts the scenarios "
         "with it whose chain raised.",
         "coverage95 is over the mapped parameters of truth mechanisms whose effect was selected.",
-        "whiteness_rejection_rate_true_structure is the size of the residual tests from their calibration "
-        "benchmark (summary.whiteness.size_true_structure.source; null without it): plant records cannot "
-        "give a size. whiteness_power_omitted_mechanism is the rejection rate of the thesis's model "
-        "(no effect) on the scenarios with a mechanism above its floor "
-        "(summary.whiteness.power_baseline_mechanism_present); the final model's rate where the selection "
-        "left a truth mechanism out and on the controls are in summary.whiteness.",
+        "whiteness_rejection_rate_true_structure is the size of the residual tests from their "
+        "calibration benchmark (summary.whiteness.size_true_structure.source; null without it): "
+        "plant records cannot give a size. whiteness_power_omitted_mechanism is the rejection rate "
+        "of the thesis's model (no effect) on the scenarios with a mechanism above its floor "
+        "(summary.whiteness.power_baseline_mechanism_present); the final model's rate where the "
+        "selection left a truth mechanism out and on the controls are in summary.whiteness.",
     ]
     if not summary["rivals_reported"]:
         notes.append("The diagnosis writes no 'rivals' list: recall_with_rivals equals recall.")
