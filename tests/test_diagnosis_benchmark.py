@@ -157,20 +157,25 @@ def test_whiteness_size_and_power(tmp_path):
     done = {"completed": True}
     entries = [
         # leak present and found: baseline rejected, final not
-        score_scenario(_truth("mc-a", leak), _tested(_diagnosis(["laminar_leakage"]), True, False), done),
+        score_scenario(_truth("mc-a", leak), _tested(_diagnosis(["laminar_leakage"]), True, False),
+                       done),
         # leak present, not found: both rejected
         score_scenario(_truth("mc-b", leak), _tested(_diagnosis([]), True, True), done),
         # two present, friction left out: baseline not rejected (a miss of power), final rejected
-        score_scenario(_truth("mc-c", both), _tested(_diagnosis(["laminar_leakage"]), False, True), done),
+        score_scenario(_truth("mc-c", both), _tested(_diagnosis(["laminar_leakage"]), False, True),
+                       done),
         # controls: one final model rejected, one not
         score_scenario(_truth("mc-d", {}), _tested(_diagnosis([]), True, True), done),
         score_scenario(_truth("mc-e", {}), _tested(_diagnosis([]), False, False), done),
         # an older diagnosis without residual tests: counted as without tests, not as a rejection
         score_scenario(_truth("mc-f", leak), _diagnosis([]), done),
-        score_scenario(_truth("mc-g", leak), None, {"completed": False, "failed_stage": "diagnosis"}),
+        score_scenario(_truth("mc-g", leak), None,
+                       {"completed": False, "failed_stage": "diagnosis"}),
     ]
-    assert entries[2]["omitted_mechanisms"] == ["seal_friction"] and entries[0]["omitted_mechanisms"] == []
-    assert entries[1]["baseline_structure_remains"] is True and entries[5]["final_structure_remains"] is None
+    assert entries[2]["omitted_mechanisms"] == ["seal_friction"]
+    assert entries[0]["omitted_mechanisms"] == []
+    assert entries[1]["baseline_structure_remains"] is True
+    assert entries[5]["final_structure_remains"] is None
     calib = tmp_path / "residual_tests.json"
     calib.write_text(json.dumps({"alpha_family": 0.01, "commit": "abc1234",
                                  "whiteness_rejection_rate_true_structure": 1 / 40,
@@ -187,12 +192,14 @@ def test_whiteness_size_and_power(tmp_path):
     assert pb["wilson95"] == pytest.approx(wilson95(2, 3))
     pf = w["power_final_mechanism_omitted"]  # mc-b (leak), mc-c (friction); mc-f without tests
     assert (pf["k"], pf["n"], pf["n_without_tests"]) == (2, 2, 1)
-    assert pf["by_mechanism"]["seal_friction"]["k"] == 1 and pf["by_mechanism"]["bypass_leak"]["n"] == 1
+    assert pf["by_mechanism"]["seal_friction"]["k"] == 1
+    assert pf["by_mechanism"]["bypass_leak"]["n"] == 1
     ctl = w["final_rejected_on_controls"]
     assert (ctl["k"], ctl["n"]) == (1, 2)
     assert s["whiteness_rejection_rate_true_structure"] == pytest.approx(1 / 40)
     assert s["whiteness_power_omitted_mechanism"] == pytest.approx(2 / 3)
-    doc = benchmark_document(entries, "test", "ab" * 32, "2026-01-01T00:00:00+00:00", whiteness_size=size)
+    doc = benchmark_document(entries, "test", "ab" * 32, "2026-01-01T00:00:00+00:00",
+                             whiteness_size=size)
     assert "size_true_structure" not in doc["summary"]["by_channels"]["all"]["whiteness"]
     assert doc["summary"]["whiteness"]["size_true_structure"]["n"] == 40
     json.dumps(doc, allow_nan=False)
@@ -241,15 +248,18 @@ def test_validation_report_section_reads_results_file(tmp_path):
     assert "2026-01-02" in text and "cdcdcdcd" in text
     row = sec["recall_table"]["rows"][0]
     assert row[0] == "bypass leak" and row[1].startswith("0.75 [") and row[1].endswith("(n=4)")
-    assert not any(r[0].startswith("residual tests") for r in sec["summary_table"]["rows"])  # none tested
-    # with residual tests: the rejection rates are rows; the size from the calibration, in the caption
-    tested = [score_scenario(_truth(f"mc-{i}", mech), _tested(_diagnosis([]), True, i > 0), {"completed": True})
-              for i in range(3)]
+    # none tested: no rows of the residual tests
+    assert not any(r[0].startswith("residual tests") for r in sec["summary_table"]["rows"])
+    # with residual tests: the rejection rates are rows; their size, from the calibration, in
+    # the caption
+    tested = [score_scenario(_truth(f"mc-{i}", mech), _tested(_diagnosis([]), True, i > 0),
+                             {"completed": True}) for i in range(3)]
     size = {"value": 0.0, "wilson95": wilson95(0, 40), "n": 40, "k": 0, "source": "calibration"}
     path.write_text(json.dumps(benchmark_document(tested, "full", "cd" * 32, "2026-01-02T00:00:00+00:00",
                                                   whiteness_size=size)))
     sec = _benchmark_section({"benchmark_results": str(path)}, tmp_path)
     rows = {r[0]: r for r in sec["summary_table"]["rows"]}
-    assert rows["residual tests reject the final model, a truth mechanism left out"][1].endswith("(n=3)")
-    assert rows["residual tests reject the thesis model, a mechanism above its floor"][1].startswith("1.0 [")
+    left_out = rows["residual tests reject the final model, a truth mechanism left out"]
+    present = rows["residual tests reject the thesis model, a mechanism above its floor"]
+    assert left_out[1].endswith("(n=3)") and present[1].startswith("1.0 [")
     assert "(n=40)" in sec["summary_table"]["caption"]
