@@ -513,26 +513,32 @@ def _benchmark_section(config: dict, build_dir: Path) -> dict:
         return fmt((((b or {}).get("error") or {}).get(key) or {}).get("median"), 3)
 
     blocks = [s, by.get("thesis"), by.get("all")]
+    white = s.get("whiteness") or {}
+    white_rows = [[label] + [_rate_cell(((b or {}).get("whiteness") or {}).get(key))
+                             for b in blocks]
+                  for label, key in (
+                      ("residual tests reject the thesis model, a mechanism above its floor",
+                       "power_baseline_mechanism_present"),
+                      ("residual tests reject the final model, a truth mechanism left out",
+                       "power_final_mechanism_omitted"),
+                      ("residual tests reject the final model, controls",
+                       "final_rejected_on_controls"))
+                  if (white.get(key) or {}).get("n")]
+    size_words = (f"; their size, from records the model makes itself, "
+                  f"{_rate_cell(white['size_true_structure'])}"
+                  if white.get("size_true_structure") else "")
     summary_table = {
         "header": ["", "all scenarios", "thesis channels", "all channels"],
         "rows": [["false-claim rate"] + [_rate_cell((b or {}).get("false_claim_rate")) for b in blocks],
                  ["coverage of 95 % intervals"] + [cov(b) for b in blocks],
                  ["held-out NRMSE before (median)"] + [err(b, "before") for b in blocks],
                  ["held-out NRMSE after (median)"] + [err(b, "after") for b in blocks]]
-        + [[label] + [_rate_cell(((b or {}).get("whiteness") or {}).get(key)) for b in blocks]
-           for label, key in (("residual tests reject the thesis model, a mechanism above its floor",
-                               "power_baseline_mechanism_present"),
-                              ("residual tests reject the final model, a truth mechanism left out",
-                               "power_final_mechanism_omitted"),
-                              ("residual tests reject the final model, controls", "final_rejected_on_controls"))
-           if ((s.get("whiteness") or {}).get(key) or {}).get("n")],
+        + white_rows,
         "align": ["left", "right", "right", "right"],
         "caption": "False claims (an effect neither in the truth nor neutral), interval coverage, the "
-                   "mean held-out velocity and pressure NRMSE of the thesis's model and the final model, "
-                   "and how often the residual tests (Holm, 1 % family-wise) find structure left"
-                   + (f"; their size, from records the model makes itself, "
-                      f"{_rate_cell((s.get('whiteness') or {}).get('size_true_structure'))}"
-                      if (s.get("whiteness") or {}).get("size_true_structure") else "") + ".",
+                   "mean held-out velocity and pressure NRMSE of the thesis's model and the final "
+                   "model, and how often the residual tests (Holm, 1 % family-wise) find structure "
+                   "left" + size_words + ".",
     }
     fig = _stage_figure(path.with_name(f"{path.stem}_confusion.png"), build_dir,
                         "Truth mechanism (rows) against selected effect (columns): the fraction of the row's "
