@@ -754,10 +754,16 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
 
 
 def _best_start(spec: ModelSpec, starts: list[dict], runs: list[RunData], current, n_jobs: int,
-                counter: SimulationCounter | None = None, keep: int = 2) -> list[dict]:
+                counter: SimulationCounter | None = None, keep: int = 4) -> list[dict]:
     """Of several starting points of a candidate (a threshold effect across its active
     range, ``candidates.MULTI_STARTS``), the ``keep`` to fit from: one simulation of
     every run per start, and ``keep`` fits instead of one per start.
+
+    The cost at a start is a poor guide to where its fit ends: on plant mc-030 (a
+    drive current limit of 2.56 A, thesis channels) the start at 1.5 A cost the most
+    and was the only one whose fit found the limit (ΔBIC -680); with ``keep = 2`` the
+    two cheapest starts were fitted and both ended with the limit out of reach.  So
+    every declared start is fitted (each threshold effect declares four).
 
     From a start where the threshold is never reached the objective is the current
     model's (``current.chisqr``) and the data do not depend on the threshold: a flat
