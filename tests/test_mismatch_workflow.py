@@ -81,3 +81,21 @@ def test_friction_is_found_when_speed_and_current_are_recorded(tmp_path):
     assert fitted == pytest.approx(true, rel=0.35)
     extra = set(doc["selected_effects"]) - {"seal_friction"} - _neutral_effects(truth)
     assert not extra, extra
+
+
+def test_a_drive_current_limit_is_found_with_the_thesis_two_channels(tmp_path):
+    """Only position and rod pressure recorded; the drive clamps the current at 2.6 A
+    (its heaviest run barely lifts). The limit is a threshold: its fit must start
+    inside its active range (every declared start is fitted), then it is selected
+    and lands near the plant's clamp."""
+    sc, truth, doc = _diagnose(tmp_path, "mc-030")
+    assert sc.channel_set == "thesis" and sc.mechanisms == ("drive_current_limit",)
+    assert "motor_torque_limit" in doc["selected_effects"]
+    true = truth["mechanisms"]["drive_current_limit"]["parameters"]["motor_torque_limit.current_limit_A"]
+    fitted = doc["final"]["parameters"]["motor_torque_limit.current_limit_A"]["value"]
+    # the model's drive (a voltage-mode PI with a torque clamp) stands in for the
+    # plant's current-mode drive with its own shunt and electronics: the same scale,
+    # not the same number (measured at 437f5a1: 1.58 A against the plant's 2.56 A)
+    assert 0.5 * true <= fitted <= 2.0 * true, (fitted, true)
+    extra = set(doc["selected_effects"]) - {"motor_torque_limit"} - _neutral_effects(truth)
+    assert not extra, extra
