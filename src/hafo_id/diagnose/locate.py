@@ -26,7 +26,8 @@ The regression (a documented equivalent of PySINDy's STLSQ, see ``docs/locating.
    dropped (the weakest first) and the rest refitted.  The intervals are those of
    the final refit; each coefficient's variance is at least that of the disturbance
    estimate's own error (its sd, correlated over ``P/q``: :func:`error_time`).  A term that alone explains less than ``MIN_SHARE`` (5 %) of the
-   whitened disturbance is dropped too (the smallest first): with thousands of
+   weighted disturbance (not whitened: whitening hides a constant level) is dropped too
+   (the smallest first): with thousands of
    samples many small terms are significant, and none of them is what is missing.
 
 Nothing here is tuned to the tests: the thresholds, the criterion and the
@@ -48,8 +49,11 @@ log = logging.getLogger(__name__)
 #: about 2-5 % of the lifting speeds of the rig (40-120 mm/s), so the term is +-1
 #: over a lift and differs from a constant only at lift-off and at the stop
 SIGN_V_SCALE_M_S = 2e-3
-#: delays [s] of the delayed copies of the measured rod pressure, as differences
-#: p_meas(t - L) - p_meas(t) (a copy p_meas(t - L) itself is collinear with p_rod)
+#: delays [s] of the delayed copies of the rod pressure, as differences p(t - L) - p(t)
+#: (a copy p(t - L) itself is collinear with p_rod).  The copies are of the smoothed
+#: model state, not of the reading: the smoothed disturbance is linear in the readings,
+#: so it shares their noise, and a regression on a noisy reading finds that noise (seen
+#: on the plant: a 10 ms copy of the reading "explained" 65 % of a friction force)
 DELAYS_S = (0.01, 0.03, 0.1)
 #: ridge of the thresholding path, relative to the mean diagonal of the scaled Gram matrix
 RIDGE = 1e-4
@@ -57,9 +61,12 @@ RIDGE = 1e-4
 N_THRESHOLDS = 40
 #: largest AR(1) coefficient of the residual's transform (0.999: near-differencing)
 PHI_MAX = 0.999
-#: a term stays when it alone explains at least this share of the (whitened) disturbance:
+#: a term stays when it alone explains at least this share of the (weighted) disturbance:
 #: a term below it is not what is missing, whatever its p-value
 MIN_SHARE = 0.05
+#: largest condition number of a support's (unit-norm) columns: two terms correlated
+#: beyond 0.998 are not told apart
+COND_MAX = 30.0
 #: two-sided 95 % normal quantile
 Z95 = 1.959963984540054
 #: a term stays when its HAC 95 % interval excludes zero
@@ -133,8 +140,15 @@ def _delayed_difference(t_s: np.ndarray, y: np.ndarray, delay_s: float) -> np.nd
     return np.interp(t_s - delay_s, t_s, y, left=y[0]) - y
 
 
+#: balances whose library has the viscosity/temperature flow term (Δp/ν(T) or Δp × k_run)
+FLOW_BALANCES = ("rod_flow", "cap_flow")
+#: balances whose library has the delayed copies of the rod pressure (a reading's lag)
+LAG_BALANCES = ("pressure_measurement", "position_measurement", "speed_measurement",
+                "current_measurement")
+
+
 def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[int] | None = None,
-                  delays_s=DELAYS_S) -> Library:
+                  delays_s=DELAYS_S, balance: str | None = None) -> Library:
     """The candidate terms of every run, stacked.
 
     Parameters
@@ -142,7 +156,7 @@ def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[i
     runs_signals : list of dict
         Per run, ``RunDisturbance.signals`` plus ``t_s``: SI arrays on the disturbance's
         grid (``x_m``, ``v_m_s``, ``p_rod_Pa``, ``p_cap_Pa``, ``dp_Pa``, ``omega_rad_s``,
-        ``dp_rod_dt_Pa_s``, optionally ``temperature_degC`` and ``measured_p_rod_Pa``).
+        ``dp_rod_dt_Pa_s``, optionally ``temperature_degC``).
     viscosity : callable, optional
         ν(T) [m²/s] of the oil (``components.fluid.viscosity_at_temperature_m2_s`` with
         the dataset's reference): with a recorded temperature, the laminar flow term
@@ -151,7 +165,13 @@ def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[i
         The runs' places in the recording order (0 = first): without a recorded
         temperature the oil's warming over the session is stood in for by Δp × k_run.
     delays_s : tuple of float
-        Delays of the delayed copies of the measured rod pressure.
+        Delays of the delayed copies of the (smoothed) rod pressure.
+    balance : str, optional
+        The balance the library is for: the terms that make sense there.  The flow term
+        of a thinning oil (Δp/ν(T), Δp × k_run) only in a flow balance
+        (:data:`FLOW_BALANCES`); the delayed copies only in a measurement equation
+        (:data:`LAG_BALANCES`: a reading's lag; in a force balance a delayed pressure
+        has no physical reading and fits the line's oscillation); None: every term.
 
     Returns
     -------
@@ -164,7 +184,8 @@ def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[i
         raise ValueError("build_library: no runs")
     has_T = all(np.isfinite(np.asarray(s.get("temperature_degC", np.nan), float)).all()
                 and "temperature_degC" in s for s in runs_signals)
-    has_pm = all("measured_p_rod_Pa" in s for s in runs_signals)
+    has_pm = balance is None or balance in LAG_BALANCES  # copies of the smoothed p_rod (DELAYS_S)
+    flow = balance is None or balance in FLOW_BALANCES
     order = run_order if run_order is not None else list(range(len(runs_signals)))
     terms = [Term("const", "1", "1", "a constant"),
              Term("sign_v", f"sign(v) [tanh(v/{SIGN_V_SCALE_M_S * 1e3:g} mm/s)]", "1",
@@ -178,17 +199,17 @@ def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[i
              Term("dp_dt", "dp_rod/dt", "Pa/s", "a term proportional to the rate of the rod pressure (a compliance, or a lag)")]
     if has_T:
         terms.append(Term("T", "T", "degC", "a term proportional to the oil temperature"))
-        if viscosity is not None:
+        if viscosity is not None and flow:
             terms.append(Term("dp_visc", "Δp/ν(T)", "Pa s/m2",
                               "a laminar flow through a gap: Δp over the oil's viscosity at its temperature"))
-    else:
+    elif flow:
         terms.append(Term("dp_run", "Δp × k_run", "Pa",
                           "a conductance that grows run by run (k_run = 0, 1, ... in recording order): "
                           "the oil thinning as it warms, temperature not an input"))
     if has_pm:
         for L in delays_s:
-            terms.append(Term(f"p_delay_{L * 1e3:g}ms", f"p_rod,meas(t-{L * 1e3:g} ms) - p_rod,meas(t)", "Pa",
-                              f"the measured rod pressure delayed by {L * 1e3:g} ms (a measurement lag)"))
+            terms.append(Term(f"p_delay_{L * 1e3:g}ms", f"p_rod(t-{L * 1e3:g} ms) - p_rod(t)", "Pa",
+                              f"the rod pressure delayed by {L * 1e3:g} ms (a lag)"))
     cols, idx = [], []
     for r, s in enumerate(runs_signals):
         t = np.asarray(s["t_s"], float)
@@ -202,12 +223,12 @@ def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[i
         if has_T:
             T = np.asarray(s["temperature_degC"], float) * np.ones_like(t)
             c["T"] = T
-            if viscosity is not None:
+            if viscosity is not None and flow:
                 c["dp_visc"] = dp / np.asarray(viscosity(T), float)
-        else:
+        elif flow:
             c["dp_run"] = dp * float(order[r])
         if has_pm:
-            pm = np.asarray(s["measured_p_rod_Pa"], float)
+            pm = np.asarray(s["p_rod_Pa"], float)
             for L in delays_s:
                 c[f"p_delay_{L * 1e3:g}ms"] = _delayed_difference(t, pm, L)
         cols.append(np.column_stack([c[term.key] for term in terms]))
@@ -311,6 +332,7 @@ class Regression:
     explained_fraction_plain: float = 0.0  # 1 - Σw(d - Θξ)²/Σw d², untransformed
     shares: dict = field(default_factory=dict)  # term key -> share of the whitened SS it alone explains
     n_used: int = 0  # samples the regression used (:func:`usable_samples`)
+    used: np.ndarray | None = None  # which (on the full stacked grid)
 
 
 def _lag1(x: np.ndarray) -> float:
@@ -396,11 +418,35 @@ def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray,
         xi = _wls(A[:, list(S)], y, one)
         return float(np.sum((y - A[:, list(S)] @ xi) ** 2))
 
+    def wrss_plain(S):
+        if not S:
+            return float(np.sum(d_w**2))
+        xi = _wls(ts_w[:, list(S)], d_w, one)
+        return float(np.sum((d_w - ts_w[:, list(S)] @ xi) ** 2))
+
+    def cond(S):
+        B = ts_w[:, list(S)]
+        B = B / np.maximum(np.linalg.norm(B, axis=0), 1e-300)
+        sv = np.linalg.svd(B, compute_uv=False)
+        return float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+
+    def admissible(S):
+        """Near-collinear terms (p_rod, p_cap and Δp together; T and the constant when the
+        oil's temperature hardly varies) are not determined separately: the term whose
+        removal lowers the condition number most is dropped until it is <= COND_MAX; of
+        removals within 1 % of the best, the later term of the library (the less simple:
+        T before the constant, Δp/ν(T) before Δp)."""
+        S = list(S)
+        while len(S) > 1 and cond(S) > COND_MAX:
+            c = [cond(S[:i] + S[i + 1:]) for i in range(len(S))]
+            lo = min(c)
+            S.pop(max(i for i in range(len(S)) if c[i] <= 1.01 * lo))
+        return tuple(S)
+
     bic = {}
     best, best_bic = (), math.inf
-    for S in stlsq_path(A, y, one):
-        if S and np.linalg.matrix_rank(A[:, list(S)]) < len(S):
-            continue  # collinear terms (e.g. p_rod, p_cap and Δp together): not a model
+    candidates = sorted({admissible(S) for S in stlsq_path(A, y, one)}, key=lambda S: (len(S), S))
+    for S in candidates:
         b = n_eff * math.log(max(wrss(S), 1e-300) / y.size) + len(S) * math.log(n_eff)
         bic["+".join(lib.terms[k].key for k in S) or "(none)"] = b
         if b < best_bic - 1e-9:
@@ -429,7 +475,10 @@ def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray,
             raise ValueError(f"sparse_regression: non-finite HAC intervals on {support}")
         bad = [i for i in range(len(support)) if p[i] > ALPHA_TERM]
         rss = float(np.sum((y - X @ (coef * sc)) ** 2))
-        share = np.array([(wrss(tuple(support[:i] + support[i + 1:])) - rss) / ss0
+        # the share each term alone explains, of the disturbance as it is (weighted, not
+        # whitened: whitening hides a constant level, which only the run starts then carry)
+        full_plain = wrss_plain(support)
+        share = np.array([(wrss_plain(support[:i] + support[i + 1:]) - full_plain) / ss_d
                           for i in range(len(support))])
         small = [i for i in range(len(support)) if share[i] < MIN_SHARE]
         if not bad and not small:
@@ -564,11 +613,15 @@ def locate(bd, *, viscosity=None, doc: dict | None = None,
         The ``located`` entry, the regression, the library.
     """
     sigs = [{"t_s": r.t_s, **r.signals} for r in bd.runs]
-    lib = build_library(sigs, viscosity=viscosity, run_order=run_order)
+    lib = build_library(sigs, viscosity=viscosity, run_order=run_order, balance=bd.balance)
     d = np.concatenate([np.asarray(r.value, float) for r in bd.runs])
     sd = np.concatenate([np.asarray(r.sd, float) for r in bd.runs])
     te = np.concatenate([error_time(r, bd.q) for r in bd.runs])
-    use = usable_samples(bd, lib)
+    use = usable_samples(bd, lib) & (sd > 0) & np.isfinite(sd) & np.isfinite(d)
+    if bd.q <= 0 or not use.any():  # no disturbance (q = 0: d = 0 exactly), nothing to describe
+        reg = Regression([], np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros_like(d), 0.0,
+                         0.0, 0.0, {}, [], {}, 0.0, {}, 0, use)
+        return located_entry(bd, reg, lib, doc), reg, lib
     if use.sum() < max(10, 2 * len(lib.terms)):
         raise ValueError(f"locate {bd.balance}: {int(use.sum())} usable samples of {use.size}")
     sub = Library(lib.terms, lib.theta[use], lib.run_index[use], lib.notes)
@@ -577,6 +630,7 @@ def locate(bd, *, viscosity=None, doc: dict | None = None,
         reg.fitted = (lib.theta[:, reg.support] @ reg.coefficients if reg.support
                       else np.zeros_like(d))
     reg.n_used = int(use.sum())
+    reg.used = use
     return located_entry(bd, reg, lib, doc), reg, lib
 
 
@@ -622,11 +676,14 @@ def disturbance_traces(bd, reg: Regression | None, lib: Library | None) -> list[
     for r in bd.runs:
         n = r.t_s.size
         fitted = reg.fitted[off:off + n] if reg is not None else np.full(n, np.nan)
+        used = (reg.used[off:off + n] if reg is not None and reg.used is not None
+                else np.ones(n, bool))
         off += n
         rows.append({"run": r.run, "time_s": np.asarray(r.t_s, float),
                      "disturbance_balance": bd.balance, "disturbance_unit": bd.unit,
                      "disturbance": np.asarray(r.value, float), "disturbance_sd": np.asarray(r.sd, float),
-                     "disturbance_fitted": np.asarray(fitted, float)})
+                     "disturbance_fitted": np.asarray(fitted, float),
+                     "disturbance_used": np.asarray(used, bool)})
     return rows
 
 
@@ -714,8 +771,9 @@ def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: flo
 def merge_traces(traces: list[dict], rows: list[dict]) -> None:
     """Add the located disturbance of each run to its row of the traces file (in place).
 
-    The columns ``disturbance`` [its balance's unit], ``disturbance_sd`` and
-    ``disturbance_fitted`` (the located terms), plus ``disturbance_balance`` and
+    The columns ``disturbance`` [its balance's unit], ``disturbance_sd``,
+    ``disturbance_fitted`` (the located terms) and ``disturbance_used`` (the sample
+    took part in the regression, :func:`usable_samples`), plus ``disturbance_balance`` and
     ``disturbance_unit``, on the row's ``time_s`` (interpolated where the
     disturbance's grid is another; NaN outside it and for runs the final model was
     not fitted on).
@@ -726,11 +784,10 @@ def merge_traces(traces: list[dict], rows: list[dict]) -> None:
         if got is None:
             continue
         t = np.asarray(tr["time_s"], float)
-        for key in ("disturbance", "disturbance_sd", "disturbance_fitted"):
+        same = got["time_s"].shape == t.shape and np.allclose(got["time_s"], t)
+        for key in ("disturbance", "disturbance_sd", "disturbance_fitted", "disturbance_used"):
             src = np.asarray(got[key], float)
-            if got["time_s"].shape == t.shape and np.allclose(got["time_s"], t):
-                tr[key] = src
-            else:
-                tr[key] = np.interp(t, got["time_s"], src, left=np.nan, right=np.nan)
+            val = src if same else np.interp(t, got["time_s"], src, left=np.nan, right=np.nan)
+            tr[key] = (val > 0.5) if key == "disturbance_used" else val
         tr["disturbance_balance"] = got["disturbance_balance"]
         tr["disturbance_unit"] = got["disturbance_unit"]

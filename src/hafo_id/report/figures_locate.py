@@ -61,12 +61,18 @@ def plot_located(traces: pd.DataFrame, diagnosis: dict):
         t = r["time_s"].to_numpy(float)
         d = r["disturbance"].to_numpy(float)
         sd = r["disturbance_sd"].to_numpy(float)
-        ax.fill_between(t, d - 1.96 * sd, d + 1.96 * sd, color=c_d, alpha=0.2, lw=0,
+        used = (r["disturbance_used"].fillna(False).to_numpy(bool) if "disturbance_used" in r
+                else np.ones(t.size, bool))
+        shown = np.where(used, d, np.nan)
+        ax.fill_between(t, shown - 1.96 * sd, shown + 1.96 * sd, color=c_d, alpha=0.2, lw=0,
                         label="95 % band")
-        ax.plot(t, d, color=c_d, lw=1.0, label=f"disturbance d ({unit})")
-        fit = r["disturbance_fitted"].to_numpy(float)
+        ax.plot(t, shown, color=c_d, lw=1.0, label=f"disturbance d ({unit})")
+        fit = np.where(used, r["disturbance_fitted"].to_numpy(float), np.nan)
         if entry.get("terms") and np.isfinite(fit).any():
             ax.plot(t, fit, color=c_fit, lw=1.0, ls="--", label="located terms")
+        if not used.all():  # where the regression does not look (a stop, a censored reading)
+            ax.plot(t[~used], np.zeros((~used).sum()), "|", color="0.6", ms=3,
+                    label="not used (at rest / censored)")
         ax.set_title(str(run))
         ax.set_xlabel("time (s)")
         ax.set_ylabel(f"d ({unit})")
@@ -78,11 +84,12 @@ def plot_located(traces: pd.DataFrame, diagnosis: dict):
         spare[0].legend(handles, labels, loc="center")
     else:
         fig.legend(handles, labels, loc="upper center", ncol=3, bbox_to_anchor=(0.5, 0.95))
-    fig.suptitle(f"{balance}: {_terms_words(entry)}")
+    fig.suptitle(f"Located disturbance: {balance} ({len(entry.get('terms') or [])} term(s), see caption)")
     frac = entry.get("explained_fraction")
     cap = (f"Located missing term of {ds}: the disturbance of {balance} [{unit}] estimated per run "
            "(Kalman/RTS smoother on a random walk, solid, with its 95 % band) and the located terms "
-           f"(dashed): {_terms_words(entry)}"
+           "(dashed), on the samples the regression used (grey ticks: not used, the piston at rest "
+           f"or a reading censored): {_terms_words(entry)}"
            + (f", explaining about {100 * frac:.0f} % of the residual" if frac is not None else "")
            + f". {entry.get('words', '')}")
     if len(set(traces.loc[traces['disturbance'].notna(), 'run'])) > len(runs):
