@@ -209,10 +209,10 @@ def plot_validation_speed(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis
         if has_band:
             lo, hi = (tr[c].to_numpy(float) * k for c in band_cols)
             if np.all(np.isfinite(lo)) and np.all(np.isfinite(hi)):
-                ax.fill_between(t, lo, hi, color=style.MODEL_AFTER, alpha=0.18, linewidth=0, zorder=1)
+                shade = {"color": style.MODEL_AFTER, "alpha": 0.18, "linewidth": 0, "zorder": 1}
+                ax.fill_between(t, lo, hi, **shade)
                 # the same band about the final model, where the residual shows it at scale
-                axr.fill_between(t, lo - yf, hi - yf, color=style.MODEL_AFTER, alpha=0.18, linewidth=0,
-                                 zorder=1)
+                axr.fill_between(t, lo - yf, hi - yf, **shade)
                 half_widths.append(0.5 * (hi - lo))
                 if held:
                     inside[0] += int(np.sum((y >= lo) & (y <= hi)))
@@ -243,11 +243,12 @@ def plot_validation_speed(traces: pd.DataFrame, metrics: pd.DataFrame, diagnosis
     if has_band:
         from matplotlib.patches import Patch
 
-        frac = inside[0] / inside[1] if inside[1] else _held_out_band_fraction(diagnosis, quantity)
-        handles.append(Patch(color=style.MODEL_AFTER, alpha=0.18, linewidth=0,
-                             label="final model, 95 % prediction band"
-                             + (f" ({_pct_or_dash(frac)} of held-out samples inside)" if frac is not None
-                                else "")))
+        frac = (inside[0] / inside[1] if inside[1]
+                else _held_out_band_fraction(diagnosis, quantity))
+        label_band = "final model, 95 % prediction band"
+        if frac is not None:
+            label_band += f" ({_pct_or_dash(frac)} of held-out samples inside)"
+        handles.append(Patch(color=style.MODEL_AFTER, alpha=0.18, linewidth=0, label=label_band))
     # two columns when the labels are long (several effects in the final model): the
     # legend must not be wider than the figure
     ncol = 4 if sum(len(h.get_label()) for h in handles) <= 110 else 2
@@ -292,16 +293,18 @@ def _band_words(diagnosis: dict, quantity: str, inside: list[int]) -> str:
     pb = (diagnosis.get("final") or {}).get("prediction_band") or {}
     cov = pb.get("coverage") or {}
     here = (f"{_pct_or_dash(inside[0] / inside[1])} of the held-out samples in this figure "
-            f"({inside[1]}) inside the 95 % band" if inside[1] else "no held-out run in this figure")
+            f"({inside[1]}) inside the 95 % band" if inside[1]
+            else "no held-out run in this figure")
     pooled = [f"{_pct_or_dash((cov[s].get(quantity) or {}).get('fraction'))} of the {words} "
               f"({(cov[s].get(quantity) or {}).get('n_samples')} samples)"
               for s, words in (("held_out", "held-out samples of the dataset (test and the folds' "
                                              "validation runs)"), ("train", "training samples"))
               if s in cov and quantity in cov[s]]
     draws = f"{pb['n_draws']} parameter draws" if pb.get("n_draws") else "parameter draws"
-    return (f"Shaded: the final model's 95 % prediction band of the record ({draws} from the fit's "
-            "Laplace approximation, priors as fitted, plus the run's measurement noise; pointwise; in the "
-            "lower panels about the final model, to compare with its residual); "
+    return (f"Shaded: the final model's 95 % prediction band of the record ({draws} from "
+            "the fit's Laplace approximation, each prior at its own standard deviation, plus the "
+            "run's measurement noise; pointwise; in the lower panels about the final model, to "
+            "compare with its residual); "
             f"{here}" + (f"; {'; '.join(pooled)} inside" if pooled else "") + ". ")
 
 
