@@ -14,6 +14,7 @@ With the exact model nothing is located, at about the nominal rate.  The plant c
 from __future__ import annotations
 
 import dataclasses
+import json
 import math
 import types
 
@@ -218,3 +219,86 @@ def test_best_balance_holm_over_the_balances_tried():
     assert found.balance == "piston_force"
     # significant but not worth its hyperparameter by BIC: nothing located
     assert D.best_balance([bd("rod_flow", 1e-4, -1.0)]) is None
+
+
+# ------------------------------------------------------------------ the plant (slow)
+def _final_fit_from_chain(rec: dict):
+    """The final fit of a chain's diagnosis, rebuilt from its documents: the baseline
+    spec of the stage, the selected effects (the drive's limit left out when the speed
+    is the input: it is judged on the drive alone) and the final values; and the
+    selection runs it was fitted on."""
+    from pathlib import Path
+
+    from hafo_id.diagnose.jobs import baseline_spec, lift_parameters
+    from hafo_id.diagnose.selection import _extend
+    from hafo_id.identify.transient import CurrentOutput, prepare_runs
+    from hafo_id.io.dataset import load_processed
+
+    work = Path(rec["work_dir"])
+    diag = json.loads(Path(rec["diagnosis_json"]).read_text())
+    lift = rec["datasets"]["lift"]
+    ds = load_processed(work / "processed" / lift)
+
+    def doc(stage, dataset):
+        return json.loads((work / "processed" / "identified" / stage / f"{dataset}.json").read_text())
+
+    pump, motor = doc("pump", rec["datasets"]["pump"]), doc("motor", rec["datasets"]["motor"])
+    params = lift_parameters(ds.metadata_si, pump, motor)
+    runs = prepare_runs([ds], 0.25, current_output=CurrentOutput.from_stages(pump, motor), speed_input=True)
+    driven = all(r.experiment.speed_input is not None for r in runs)
+    spec = baseline_spec(params, doc("leakage", lift), speed_input=driven)
+    for effect in diag["final"]["effects"]:
+        if not (driven and effect == "motor_torque_limit"):
+            spec = _extend(spec, effect, {}, runs)
+    spec = spec.with_values({k: v["value"] for k, v in diag["final"]["parameters"].items()
+                             if v.get("value") is not None})
+    selection = set(diag["split"]["selection_runs"])
+    return types.SimpleNamespace(spec=spec, u=spec.u0()), [r for r in runs if r.name in selection], diag
+
+
+def _chain(tmp_path, scenario_id: str, **diagnosis):
+    from pathlib import Path
+
+    import yaml
+
+    from hafo_id.bench.scenarios import draw_scenario, write_scenario
+    from hafo_id.diagnose.benchmark_chain import run_chain
+
+    sc = draw_scenario(scenario_id)
+    truth = write_scenario(sc, tmp_path / "raw")
+    cfg = yaml.safe_load((Path(__file__).parents[1] / "config" / "config.yaml").read_text())
+    cfg.setdefault("diagnosis", {}).update(diagnosis)
+    rec = run_chain(tmp_path / "raw", tmp_path / "work", tmp_path / "chain.json", cfg, n_jobs=2)
+    assert rec["completed"], rec["error"]
+    return sc, truth, rec
+
+
+@pytest.mark.slow
+@pytest.mark.workflow
+def test_plant_pressure_transducer_lag_is_located_in_the_pressure_measurement(tmp_path):
+    """Plant scenario mc-001: a 28 ms lag of the rod-pressure transducer, nothing else
+    above its floor, every channel recorded.  The final model's flow error (about 1 %,
+    integrated by the position into hundreds of noise deviations) takes the first
+    step (rod_flow); with it carried, the pressure reading's disturbance is located."""
+    sc, truth, rec = _chain(tmp_path, "mc-001")
+    assert sc.mechanisms == ("pressure_transducer_lag",)
+    result, runs, _ = _final_fit_from_chain(rec)
+    located = D.locate_sequentially(result, runs, n_jobs=2)
+    names = [f.balance for f in located]
+    assert "pressure_measurement" in names, [[(f.balance, round(f.loglik_gain)) for f in s] for s in located.steps]
+
+
+@pytest.mark.slow
+@pytest.mark.workflow
+def test_plant_seal_friction_forced_out_is_located_in_the_piston_force(tmp_path):
+    """Plant scenario mc-062: seal friction of 21 % of the load force, every channel
+    recorded, the registry's seal_friction forced out of the diagnosis: the piston's
+    force balance is located."""
+    sc, truth, rec = _chain(tmp_path, "mc-062", force_out=["seal_friction"])
+    assert sc.mechanisms == ("seal_friction",)
+    result, runs, diag = _final_fit_from_chain(rec)
+    assert "seal_friction" not in diag["final"]["effects"]
+    located = D.locate_sequentially(result, runs, n_jobs=2)
+    names = [f.balance for f in located]
+    assert names and names[0] == "piston_force", [[(f.balance, round(f.loglik_gain)) for f in s]
+                                                  for s in located.steps]
