@@ -37,7 +37,7 @@ Method (per balance; :func:`estimate_disturbances`):
    equation (:class:`hafo_id.identify.transient.CurrentOutput`).
 2. ``d`` is held over each sample interval (zero-order hold) and walks at random from
    sample to sample, ``d_k = d_(k-1) + w_k``, ``Var w_k = q Δt_k``; it starts from
-   ``d_0 ~ N(0, q T)`` (``T``: the run's window), so that ``q = 0`` is exactly "no
+   ``d_0 ~ N(0, q T)`` (``T``: the record's length), so that ``q = 0`` is exactly "no
    disturbance" and a constant offset costs no more than a drift.  The state and input
    are discretised exactly for that hold: ``[Φ Γ] `` from one matrix exponential
    of ``[[A, E], [0, 0]] Δt`` (``scipy.linalg.expm``; the model is stiff, no explicit
@@ -57,6 +57,14 @@ Method (per balance; :func:`estimate_disturbances`):
    ``p = ½ P(χ²₁ > LR)``; ``ΔBIC = LR - ln N`` (one hyperparameter, ``N`` readings).
 5. A Rauch-Tung-Striebel smoother at ``q̂`` gives ``d̂(t)`` and its standard deviation,
    and the smoothed states for the term library (``RunDisturbance.signals``).
+6. Nuisances in every model, with or without a disturbance: each channel's zero offset
+   in each run (a constant, prior sd ``OFFSET_PRIOR_SD`` noise deviations: a
+   calibration zero is not a missing term).  Readings on a DAQ rail are missing
+   (:func:`_off_rail`).
+7. :func:`locate_sequentially`: the best balance, then the best of the rest with the
+   located disturbances carried at their fitted ``q``, Holm per step.
+
+``docs/locating.md`` has the choices, what was measured and the limits.
 
 Limits: the linearisation holds while the disturbance's effect on the trajectory is
 small against the trajectory's own scale (a large missing term should be put in the
@@ -136,7 +144,8 @@ class RunDisturbance:
     run : str
         Run id (``RunData.name``).
     t_s : ndarray
-        Sample times [s] (the measured instants of the fitted window).
+        Sample times [s]: every measured instant of the record (``WINDOW_ONLY``: of the
+        fitted window only).
     value : ndarray
         Smoothed disturbance [``UNITS[balance]``].
     sd : ndarray
