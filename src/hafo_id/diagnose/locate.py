@@ -736,36 +736,43 @@ def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: flo
     Returns
     -------
     dict
-        ``located`` (a list, empty when no balance's disturbance is significant),
-        ``balances`` (every balance tried: q, log-likelihood gain, ΔBIC, p-value,
-        explained fraction), ``locate_cost`` (seconds) and ``_traces`` (per-run
+        ``located`` (a list in the order located, empty when no balance's disturbance
+        is significant: :func:`hafo_id.diagnose.disturbance.locate_sequentially`),
+        ``balances`` (every balance tried in the first step: q, log-likelihood gain,
+        ΔBIC, p-value, explained fraction; ``balances_by_step``: every step's),
+        ``locate_cost`` (seconds) and ``_traces`` (the first located balance's per-run
         disturbance rows for the traces file; the stage pops it).  When the estimation
         fails, ``located`` is None and ``locate_error`` says why (the diagnosis stands).
     """
     if final_fit is None:
         return {}
-    from hafo_id.diagnose.disturbance import best_balance, estimate_disturbances
+    from hafo_id.diagnose import disturbance as dist
 
     t0 = time.perf_counter()
     result, runs = final_fit
     try:
-        found = estimate_disturbances(result, runs, n_jobs=n_jobs)
-        best = best_balance(found, alpha=alpha)
-        tried = [{"balance": b.balance, "unit": b.unit, "q": b.q, "loglik_gain": b.loglik_gain,
-                  "delta_bic": b.delta_bic, "explained_fraction": b.explained_fraction,
-                  "p_value": b.p_value} for b in found]
+        # the best balance, then the best of the rest with it carried (Holm per step)
+        found = dist.locate_sequentially(result, runs, n_jobs=n_jobs, alpha=alpha)
+        steps = getattr(found, "steps", None) or [list(found)]
+        tried = [[{"balance": b.balance, "unit": b.unit, "q": b.q, "loglik_gain": b.loglik_gain,
+                   "delta_bic": b.delta_bic, "explained_fraction": b.explained_fraction,
+                   "p_value": b.p_value} for b in step] for step in steps]
         located, traces = [], []
-        if best is not None:
-            entry, reg, lib = locate(best, viscosity=_viscosity_law(ds), doc=doc,
-                                     run_order=_run_order(ds, best))
+        for i, bd in enumerate(found):
+            entry, reg, lib = locate(bd, viscosity=_viscosity_law(ds), doc=doc,
+                                     run_order=_run_order(ds, bd))
+            entry["step"] = i + 1
             located.append(entry)
-            traces = disturbance_traces(best, reg, lib)
+            if i == 0:  # the traces carry the first located balance (the report's figure)
+                traces = disturbance_traces(bd, reg, lib)
     except (ValueError, np.linalg.LinAlgError, RuntimeError, ArithmeticError) as exc:
         msg = f"dataset {getattr(ds, 'id', '?')}: locating the missing term failed: {exc}"
         log.warning(msg)
         return {"located": None, "locate_error": msg, "_traces": []}
-    return {"located": located, "balances": tried,
-            "locate_cost": {"seconds": time.perf_counter() - t0}, "_traces": traces}
+    return {"located": located, "balances": tried[0] if tried else [], "balances_by_step": tried,
+            "locate_cost": {"seconds": time.perf_counter() - t0,
+                            "disturbance_seconds": getattr(found, "elapsed_s", None)},
+            "_traces": traces}
 
 
 def merge_traces(traces: list[dict], rows: list[dict]) -> None:

@@ -92,6 +92,9 @@ def plot_located(traces: pd.DataFrame, diagnosis: dict):
            f"or a reading censored): {_terms_words(entry)}"
            + (f", explaining about {100 * frac:.0f} % of the residual" if frac is not None else "")
            + f". {entry.get('words', '')}")
+    if len(located) > 1:
+        cap += " Also located, each with the ones before it carried: " + "; ".join(
+            f"{e['balance']} ({_terms_words(e)})" for e in located[1:]) + "."
     if len(set(traces.loc[traces['disturbance'].notna(), 'run'])) > len(runs):
         cap += f" The first {len(runs)} runs are shown."
     return fig, cap
