@@ -40,4 +40,5 @@ def test_located_balance_scored_against_the_mapping():
     assert s["wilson95"] == wilson95(1, 3)
     assert s["by_mechanism"]["pressure_transducer_lag"]["n"] == 3
     assert s["named"] == {"pressure_measurement": 1, "rod_flow": 1, "nothing": 1}
+    assert (s["any_step"]["k"], s["any_step"]["n"]) == (1, 3)
     assert (s["controls_located_any"]["k"], s["controls_located_any"]["n"]) == (1, 1)

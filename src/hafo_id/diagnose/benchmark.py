@@ -287,15 +287,18 @@ def _located(diagnosis: dict, mechs: dict, outside: list[str]) -> dict[str, Any]
                 "located_right_balance": None}
     loc = un["located"]
     balance = loc[0]["balance"] if loc else None
-    return {"located_reported": True, "located_balance": balance,
+    every = [e["balance"] for e in loc]
+    return {"located_reported": True, "located_balance": balance, "located_balances": every,
             "located_terms": [t.get("expression") for t in (loc[0].get("terms") or [])] if loc else [],
             "located_right_balance": {m: balance is not None and balance == mechs[m].get("balance")
-                                      for m in outside}}
+                                      for m in outside},
+            "located_right_balance_any": {m: mechs[m].get("balance") in every for m in outside}}
 
 
 def _located_summary(done: list[dict]) -> dict[str, Any]:
-    """How often the located balance is the outside-registry mechanism's (k/n, Wilson),
-    over the scenarios with one whose diagnosis located (issue #16); per mechanism; and
+    """How often the (first) located balance is the outside-registry mechanism's (k/n,
+    Wilson), over the scenarios with one whose diagnosis located (issue #16); at any
+    step of the sequential location (``any_step``); per mechanism; and
     how often something is located on controls (no mechanism above its floor)."""
     scored = [e for e in done if e.get("located_reported") and e["outside_registry"]
               and e.get("located_right_balance") is not None]
@@ -304,6 +307,8 @@ def _located_summary(done: list[dict]) -> dict[str, Any]:
         m: proportion(sum(1 for e in scored if m in e["outside_registry"] and e["located_right_balance"][m]),
                       sum(1 for e in scored if m in e["outside_registry"]))
         for m in sorted({m for e in scored for m in e["outside_registry"]})}
+    out["any_step"] = proportion(  # named at any step of the sequential location
+        sum(1 for e in scored if all((e.get("located_right_balance_any") or {}).values())), len(scored))
     alone = [e for e in scored if not e["truth_mechanisms"]]
     out["alone"] = proportion(sum(1 for e in alone if all(e["located_right_balance"].values())), len(alone))
     out["named"] = _count(e["located_balance"] or "nothing" for e in scored)
