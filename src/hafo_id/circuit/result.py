@@ -62,24 +62,33 @@ class SimulationResult:
         """Names of the signals (time, states, derived signals)."""
         return list(COLUMNS)
 
+    def _signal_pass(self, with_derivatives: bool) -> None:
+        """The compiled pass over the samples: the table (time, states, derived signals)
+        and, if asked for, the state derivatives."""
+        from hafo_id.circuit.packing import check_vector
+        from hafo_id.circuit.rhs import circuit, circuit_for
+
+        c = circuit() if self.layout is None else circuit_for(self.layout)
+        check_vector(self.pvec, c.layout)
+        n = self.time_s.size
+        table = np.empty((n, len(COLUMNS)))
+        dy = np.empty((n if with_derivatives else 0, L.N_STATES))
+        breaks = np.asarray(self.experiment.breakpoints_s(), dtype=float)
+        c.signal_table(self.time_s, np.ascontiguousarray(self.states), self.pvec, breaks, table, dy)
+        if self._table is None:
+            self._table = table
+        if with_derivatives:
+            self._dy = dy
+
     def _derived(self) -> np.ndarray:
         if self._table is None:
-            from hafo_id.circuit.packing import check_vector
-            from hafo_id.circuit.rhs import circuit, circuit_for
-
-            c = circuit() if self.layout is None else circuit_for(self.layout)
-            check_vector(self.pvec, c.layout)
-            n = self.time_s.size
-            table = np.empty((n, len(COLUMNS)))
-            dy = np.empty((n, L.N_STATES))
-            breaks = np.asarray(self.experiment.breakpoints_s(), dtype=float)
-            c.signal_table(self.time_s, np.ascontiguousarray(self.states), self.pvec, breaks, table, dy)
-            self._table, self._dy = table, dy
+            self._signal_pass(with_derivatives=False)
         return self._table
 
     def derivatives(self) -> np.ndarray:
-        """State derivatives dy/dt at the samples (n x 7)."""
-        self._derived()
+        """State derivatives dy/dt at the samples (n x 7; computed on first request)."""
+        if self._dy is None:
+            self._signal_pass(with_derivatives=True)
         return self._dy
 
     def __getitem__(self, name: str) -> np.ndarray:

@@ -329,7 +329,8 @@ class Circuit:
     signal_table : numba dispatcher
         ``signal_table(t_eval, states, p, breaks, table, out_dy)``: the same in one
         pass into the rows of ``table`` (n x (1 + 7 + derived)): time, states, derived
-        signals (:attr:`hafo_id.circuit.result.SimulationResult.frame`'s block).
+        signals (:attr:`hafo_id.circuit.result.SimulationResult.frame`'s block); the
+        state derivatives into ``out_dy`` unless it has no rows.
     """
 
     layout: ModelLayout
@@ -623,12 +624,14 @@ def make_circuit(layout: ModelLayout) -> Circuit:
 
     def signal_table(t_eval, states, p, breaks, table, out_dy):
         """Time, states and derived signals into the rows of ``table``; state
-        derivatives into ``out_dy``.  One pass: each row is written once."""
+        derivatives into ``out_dy`` unless it has no rows.  One pass: each row is
+        written once."""
         n = states.shape[1]
         y = np.empty(n)
         dy = np.empty(n)
         aux = np.empty(table.shape[1] - 1 - n)
         nb = breaks.shape[0]
+        with_dy = out_dy.shape[0] > 0
         for k in range(t_eval.shape[0]):
             t = t_eval[k]
             t_region = t
@@ -642,8 +645,9 @@ def make_circuit(layout: ModelLayout) -> Circuit:
             evaluate(t, t_region, y, p, dy, None, aux)
             for c in range(aux.shape[0]):
                 table[k, 1 + n + c] = aux[c]
-            for c in range(n):
-                out_dy[k, c] = dy[c]
+            if with_dy:
+                for c in range(n):
+                    out_dy[k, c] = dy[c]
 
     evaluate = closure_kernel(evaluate)
 
