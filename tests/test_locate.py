@@ -125,3 +125,18 @@ def test_units_and_errors():
     lib = build_library([s])
     with pytest.raises(ValueError, match="not finite"):
         sparse_regression(lib, np.full(lib.theta.shape[0], np.nan), np.ones(lib.theta.shape[0]))
+
+
+def test_a_delayed_reading_reads_as_a_lag_in_ms():
+    """p_m = p + a (p(t - 100 ms) - p(t)) with a = 0.3 ~ p - 30 ms dp/dt: located as the
+    100 ms copy or as dp/dt, and said as a lag of about 30 ms either way."""
+    rng = np.random.default_rng(11)
+    bd = _disturbance(rng, {"p_delay_100ms": 0.3}, noise_sd=300.0)
+    bd.balance, bd.unit = "pressure_measurement", "Pa"
+    entry, reg, lib = locate(bd)
+    assert reg.support, entry["terms"]
+    lead = entry["terms"][0]
+    assert lead["key"] in ("p_delay_100ms", "dp_dt"), entry["terms"]
+    lag_ms = 100 * lead["coefficient"] if lead["key"] == "p_delay_100ms" else -1e3 * lead["coefficient"]
+    assert lag_ms == pytest.approx(30.0, rel=0.2)
+    assert "lag" in entry["words"] and " ms" in entry["words"]

@@ -520,8 +520,11 @@ def _term_sentence(balance: str, term: Term, coef: float, ci, unit: str) -> str:
     if balance == "pressure_measurement" and term.key == "dp_dt" and coef < 0:
         return (f"the reading lags the pressure by about {_fmt(-coef * 1e3)} ms (coefficient {rng}): "
                 "a transducer or amplifier time constant")
-    if balance == "pressure_measurement" and term.key.startswith("p_delay_"):
-        return f"the reading follows a delayed copy of itself ({term.expression}, coefficient {rng}): a lag"
+    if balance == "pressure_measurement" and term.key.startswith("p_delay_") and coef > 0:
+        lag_ms = float(term.key[len("p_delay_"):-2])  # p_m = p + a (p(t-L) - p(t)) ~ p - a L dp/dt
+        return (f"the reading follows the pressure delayed ({term.expression}, coefficient {rng}): "
+                f"a lag of about {_fmt(coef * lag_ms)} ms (95 % {_fmt(ci[0] * lag_ms)} to "
+                f"{_fmt(ci[1] * lag_ms)} ms), a transducer or amplifier time constant")
     if balance in ("rod_flow", "cap_flow") and term.key == "dp_dt":
         return (f"a flow proportional to the rate of the rod pressure ({term.expression}, coefficient {rng}): "
                 "a compliance the model lacks (gas in the oil), or a lag of the rod-pressure reading "
