@@ -13,7 +13,7 @@ from hafo_id.circuit import layout as L
 COLUMNS = ("time_s", *L.STATE_NAMES, *L.AUX_NAMES)
 _STATE_COL = {n: 1 + k for k, n in enumerate(L.STATE_NAMES)}
 _AUX_COL = {n: 1 + L.N_STATES + k for k, n in enumerate(L.AUX_NAMES)}
-#: the columns as a pandas Index, built once (pandas turns a list of 54 names into an
+#: the columns as a pandas Index, built once (pandas turns a list of 53 names into an
 #: Index on every DataFrame call: 0.1 ms, more than the rest of the conversion)
 _COLUMN_INDEX = None
 
