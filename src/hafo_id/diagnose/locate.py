@@ -198,7 +198,12 @@ def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[i
              Term("omega", "ω", "rad/s", "a term proportional to the motor and pump speed"),
              Term("dp_dt", "dp_rod/dt", "Pa/s", "a term proportional to the rate of the rod pressure (a compliance, or a lag)")]
     if has_T:
-        terms.append(Term("T", "T", "degC", "a term proportional to the oil temperature"))
+        # about the runs' mean: a term in T alone would be a constant in disguise (the
+        # recorded temperature is a run's mean and varies by a few kelvin at most)
+        t_bar = float(np.mean([np.nanmean(np.asarray(s["temperature_degC"], float))
+                               for s in runs_signals]))
+        terms.append(Term("T", f"T - {t_bar:.1f} degC", "degC",
+                          "a term proportional to the oil temperature's departure from its mean"))
         if viscosity is not None and flow:
             terms.append(Term("dp_visc", "Δp/ν(T)", "Pa s/m2",
                               "a laminar flow through a gap: Δp over the oil's viscosity at its temperature"))
@@ -222,7 +227,7 @@ def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[i
              "dp_dt": np.asarray(s["dp_rod_dt_Pa_s"], float)}
         if has_T:
             T = np.asarray(s["temperature_degC"], float) * np.ones_like(t)
-            c["T"] = T
+            c["T"] = T - t_bar
             if viscosity is not None and flow:
                 c["dp_visc"] = dp / np.asarray(viscosity(T), float)
         elif flow:
