@@ -71,6 +71,7 @@ from hafo_id.identify.transient import (
     mean_metric,
     noise_floor,
     prior_residuals,
+    prior_weight_at,
     residual_vector,
     run_metrics,
     simulate_runs,
@@ -495,19 +496,18 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
             progress(msg)
 
     # one penalised objective for every fit the diagnosis compares: the priors weigh
-    # alike in the baseline, every candidate and every fold (the weight is the
-    # baseline's, set at its start); a weight per fit would make their chi-squares,
-    # and so ΔBIC and the held-out comparisons, differ by the weighting alone
+    # alike in the baseline, every candidate and every fold; a weight per fit would
+    # make their chi-squares, and so ΔBIC and the held-out comparisons, differ by the
+    # weighting alone.  The weight is the data's noise level at the baseline's
+    # optimum (``prior_weight_at``), not at its start, where the residuals are the
+    # prototype's misfit and would make the priors rule the data.
     prior_weight: list[float | None] = [None]
 
     def refit(spec: ModelSpec, on: list[RunData] | None = None, max_nfev: int | None = None):
         nonlocal n_fits
         n_fits += 1
-        res = fit(spec.with_priors(priors), train if on is None else on, max_nfev or s.max_nfev, s.n_jobs,
-                  simulations=counter, prior_weight=prior_weight[0])
-        if prior_weight[0] is None and res.prior_weight > 0:
-            prior_weight[0] = res.prior_weight
-        return res
+        return fit(spec.with_priors(priors), train if on is None else on, max_nfev or s.max_nfev, s.n_jobs,
+                   simulations=counter, prior_weight=prior_weight[0])
 
     def cv(res) -> dict:
         return cross_validate(res, folds, train, s.n_jobs, counter, s.fold_max_nfev, refit)
@@ -528,6 +528,9 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     say(f"baseline fit on {len(train)} selection runs ({len(folds)} folds: {plan.selection_words}); "
         + (f"test: {', '.join(r.name for r in test)}" if test else f"no test run: {plan.test_reason}"))
     current = refit(base_spec)
+    if current.prior_weight > 0:  # the baseline again, now with the weight of its optimum
+        prior_weight[0] = prior_weight_at(current, train)
+        current = refit(current.spec)
     baseline_fit = current
     base_summary = held_out(current)
     selected: list[str] = []

@@ -478,6 +478,15 @@ def _prior_weight(r0: np.ndarray, runs: list[RunData]) -> float:
     return math.sqrt(max(float(r0 @ r0) / r0.size, 1e-30) * pooled_tau(r0, runs))
 
 
+def prior_weight_at(result: FitResult, runs: list[RunData]) -> float:
+    """``_prior_weight`` at a fit's optimum: ``sqrt(s^2 tau)`` of its data residuals,
+    ``s^2`` over the informative rows (a censored row is 0 and carries nothing)."""
+    n_rows = sum(r.n_residuals for r in runs)
+    r = np.asarray(result.residuals[:n_rows], dtype=float)
+    n = max(sum(r_.n_informative for r_ in runs), 1)
+    return math.sqrt(max(float(r @ r) / n, 1e-30) * pooled_tau(r, runs))
+
+
 def prior_residuals(spec: ModelSpec, u: np.ndarray, weight: float) -> np.ndarray:
     """Penalty residuals ``w (x - mu) / sd`` of the free parameters that carry a prior."""
     out = [weight * (fp.from_u(float(x)) - fp.hint.prior[0]) / fp.hint.prior[1]
