@@ -42,36 +42,42 @@ def _support(raw: Path) -> None:
 
 
 @case("yaml_does_not_parse", "pump-example",
-      "dataset pump-example, file dataset.yaml, line 6: the YAML does not parse at column 6: expected ',' or '}', but got ':' (parsing a flow mapping that starts on line 5)")
+      "dataset pump-example, file dataset.yaml, line 6: the YAML does not parse at column 6: expected ',' or '}', but "
+      "got ':' (parsing a flow mapping that starts on line 5)")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
     _edit(d / "dataset.yaml", 'displacement_cc_rev: 0.40}', 'displacement_cc_rev: 0.40')
 
 
 @case("missing_required_keys", "pump-example",
-      "dataset pump-example, file dataset.yaml, line 1: dataset.yaml has no description (every dataset needs id, kind, description, date and runs)",
-      "dataset pump-example, file dataset.yaml, line 1: dataset.yaml has no date (every dataset needs id, kind, description, date and runs)")
+      "dataset pump-example, file dataset.yaml, line 1: dataset.yaml has no description (every dataset needs id, kind, "
+      "description, date and runs)",
+      "dataset pump-example, file dataset.yaml, line 1: dataset.yaml has no date (every dataset needs id, kind, "
+      "description, date and runs)")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
     _edit(d / "dataset.yaml", "description: small example pump-stand record\ndate: 2012-05-14\n", "")
 
 
 @case("id_not_folder_name", "pump-example",
-      "dataset pump-example, file dataset.yaml, line 1: the id 'pump-tfh040' is not the folder name 'pump-example'; they must be equal")
+      "dataset pump-example, file dataset.yaml, line 1: the id 'pump-tfh040' is not the folder name 'pump-example'; "
+      "they must be equal")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
     _edit(d / "dataset.yaml", "id: pump-example", "id: pump-tfh040")
 
 
 @case("unknown_kind", "pump-example",
-      "dataset pump-example, file dataset.yaml, line 2: the kind 'pump_test' is unknown; it must be one of dynamometer, pump_stand, lift_test, gait")
+      "dataset pump-example, file dataset.yaml, line 2: the kind 'pump_test' is unknown; it must be one of "
+      "dynamometer, pump_stand, lift_test, gait")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
     _edit(d / "dataset.yaml", "kind: pump_stand", "kind: pump_test")
 
 
 @case("missing_csv", "pump-example",
-      "dataset pump-example, file speed_0804.csv: the run file speed_0804.csv listed in dataset.yaml is missing from the folder")
+      "dataset pump-example, file speed_0804.csv: the run file speed_0804.csv listed in dataset.yaml is missing from "
+      "the folder")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
     (d / "dataset.yaml").write_text((d / "dataset.yaml").read_text()
@@ -79,23 +85,28 @@ def _(raw):
 
 
 @case("unknown_unit", "pump-example",
-      "dataset pump-example, file speed_0459.csv, column speed_rps: the unit 'rps' of column speed_rps is not in the contract's vocabulary (speed: rpm, rad_s)",
-      "dataset pump-example, file speed_0459.csv: the required column speed_<unit> (e.g. speed_rpm) is missing; the header is: time_s, speed_rps, torque_Nm, flow_cc_min, pressure_psi, temperature_degC")
+      "dataset pump-example, file speed_0459.csv, column speed_rps: the unit 'rps' of column speed_rps is not in the "
+      "contract's vocabulary (speed: rpm, rad_s)",
+      "dataset pump-example, file speed_0459.csv: the required column speed_<unit> (e.g. speed_rpm) is missing; the "
+      "header is: time_s, speed_rps, torque_Nm, flow_cc_min, pressure_psi, temperature_degC")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
     _edit(d / "speed_0459.csv", "speed_rpm", "speed_rps")
 
 
 @case("wrong_unit_for_quantity", "pump-example",
-      "dataset pump-example, file speed_0459.csv, column torque_psi: column torque_psi: psi is a unit of pressure, but torque in a pump_stand record is measured in torque",
-      "dataset pump-example, file speed_0459.csv: the required column torque_<unit> (e.g. torque_Nm) is missing; the header is: time_s, speed_rpm, torque_psi, flow_cc_min, pressure_psi, temperature_degC")
+      "dataset pump-example, file speed_0459.csv, column torque_psi: column torque_psi: psi is a unit of pressure, but "
+      "torque in a pump_stand record is measured in torque",
+      "dataset pump-example, file speed_0459.csv: the required column torque_<unit> (e.g. torque_Nm) is missing; the "
+      "header is: time_s, speed_rpm, torque_psi, flow_cc_min, pressure_psi, temperature_degC")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
     _edit(d / "speed_0459.csv", "torque_Nm", "torque_psi")
 
 
 @case("missing_column", "dyno-example",
-      "dataset dyno-example, file cw_0900.csv: the required column current_<unit> (e.g. current_A) is missing; the header is: time_s, speed_rpm, torque_ozin, voltage_V")
+      "dataset dyno-example, file cw_0900.csv: the required column current_<unit> (e.g. current_A) is missing; the "
+      "header is: time_s, speed_rpm, torque_ozin, voltage_V")
 def _(raw):
     d = write_dataset(raw, "dynamometer")
     lines = (d / "cw_0900.csv").read_text().splitlines()
@@ -114,7 +125,8 @@ def _(raw):
 
 
 @case("nan_and_infinite", "pump-example",
-      "dataset pump-example, file speed_0459.csv, line 3, column torque_Nm: the value is NaN (not a number): a gap in the record?",
+      "dataset pump-example, file speed_0459.csv, line 3, column torque_Nm: the value is NaN (not a number): a gap in "
+      "the record?",
       "dataset pump-example, file speed_0459.csv, line 4, column pressure_psi: the value is infinite")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
@@ -143,7 +155,8 @@ def _(raw):
 
 
 @case("truncated_last_line", "lift-example",
-      "dataset lift-example, file s0800_l105.csv, line 301: the last line is cut short (2 of 3 values): the file looks truncated, perhaps it was copied before the recording ended")
+      "dataset lift-example, file s0800_l105.csv, line 301: the last line is cut short (2 of 3 values): the file looks "
+      "truncated, perhaps it was copied before the recording ended")
 def _(raw):
     _support(raw)
     d = write_dataset(raw, "lift_test")
@@ -165,7 +178,8 @@ def _(raw):
 
 
 @case("time_repeats", "lift-example",
-      "dataset lift-example, file s0800_l105.csv, line 53, column time_s: time_s repeats 0.5 s (the line before has the same time)")
+      "dataset lift-example, file s0800_l105.csv, line 53, column time_s: time_s repeats 0.5 s (the line before has "
+      "the same time)")
 def _(raw):
     _support(raw)
     d = write_dataset(raw, "lift_test")
@@ -175,14 +189,16 @@ def _(raw):
 
 
 @case("sample_rate_contradicted", "lift-example",
-      "dataset lift-example, file s0800_l105.csv, column time_s: the timestamps say 100 Hz (median step 10 ms) but dataset.yaml declares sample_rate_Hz: 200")
+      "dataset lift-example, file s0800_l105.csv, column time_s: the timestamps say 100 Hz (median step 10 ms) but "
+      "dataset.yaml declares sample_rate_Hz: 200")
 def _(raw):
     _support(raw)
     write_dataset(raw, "lift_test", rate=200)
 
 
 @case("pressure_below_vacuum", "pump-example",
-      "dataset pump-example, file speed_0459.csv, line 22, column pressure_psi: gauge pressure -20 psi is below -1 atm, which is physically impossible (a transducer fault or a wrong unit?)")
+      "dataset pump-example, file speed_0459.csv, line 22, column pressure_psi: gauge pressure -20 psi is below -1 "
+      "atm, which is physically impossible (a transducer fault or a wrong unit?)")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
     lines = (d / "speed_0459.csv").read_text().splitlines()
@@ -193,8 +209,11 @@ def _(raw):
 
 
 @case("transducer_voltage_out_of_range", "lift-example",
-      "dataset lift-example, file s0800_l105.csv, line 202, column position_V: potentiometer voltage 7.5 V is outside its calibrated range (-0.25 to 5.25 V covers the 50.8 mm stroke): check the calibration or the wiring",
-      "dataset lift-example, file s0800_l105.csv, line 203, column pressure_V: pressure-transducer voltage 0.1 V gives -50.0 psi gauge, below -1 atm: outside the transducer's calibrated range (volts_at_zero 0.5 V); check the calibration")
+      "dataset lift-example, file s0800_l105.csv, line 202, column position_V: potentiometer voltage 7.5 V is outside "
+      "its calibrated range (-0.25 to 5.25 V covers the 50.8 mm stroke): check the calibration or the wiring",
+      "dataset lift-example, file s0800_l105.csv, line 203, column pressure_V: pressure-transducer voltage 0.1 V gives "
+      "-50.0 psi gauge, below -1 atm: outside the transducer's calibrated range (volts_at_zero 0.5 V); check the "
+      "calibration")
 def _(raw):
     _support(raw)
     d = write_dataset(raw, "lift_test")
@@ -209,36 +228,42 @@ def _(raw):
 
 
 @case("non_positive_area", "lift-example",
-      "dataset lift-example, file dataset.yaml, line 9: dataset.yaml key cylinder.area_cap_m2: 0 is not physically possible (it must be positive)",
-      "dataset lift-example, file dataset.yaml, line 8: cylinder: the rod-side area must be smaller than the cap area (the rod takes up part of the piston)")
+      "dataset lift-example, file dataset.yaml, line 9: dataset.yaml key cylinder.area_cap_m2: 0 is not physically "
+      "possible (it must be positive)",
+      "dataset lift-example, file dataset.yaml, line 8: cylinder: the rod-side area must be smaller than the cap area "
+      "(the rod takes up part of the piston)")
 def _(raw):
     _support(raw)
     write_dataset(raw, "lift_test", area_cap=0)
 
 
 @case("non_positive_displacement", "pump-example",
-      "dataset pump-example, file dataset.yaml, line 5: dataset.yaml key pump.displacement_cc_rev: -0.4 is not physically possible (it must be positive)")
+      "dataset pump-example, file dataset.yaml, line 5: dataset.yaml key pump.displacement_cc_rev: -0.4 is not "
+      "physically possible (it must be positive)")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
     _edit(d / "dataset.yaml", "displacement_cc_rev: 0.40", "displacement_cc_rev: -0.40")
 
 
 @case("missing_calibration", "lift-example",
-      "dataset lift-example, file dataset.yaml, line 1: dataset.yaml has no calibration: the potentiometer and pressure-transducer voltages cannot be turned into position and pressure without it")
+      "dataset lift-example, file dataset.yaml, line 1: dataset.yaml has no calibration: the potentiometer and "
+      "pressure-transducer voltages cannot be turned into position and pressure without it")
 def _(raw):
     _support(raw)
     write_dataset(raw, "lift_test", calibration="")
 
 
 @case("characterization_names_missing_dataset", "lift-example",
-      "dataset lift-example, file dataset.yaml, line 7: characterization.pump names the dataset 'pump-tfh040-2012-05', which is not in the raw directory (there are: dyno-example, pump-example)")
+      "dataset lift-example, file dataset.yaml, line 7: characterization.pump names the dataset 'pump-tfh040-2012-05', "
+      "which is not in the raw directory (there are: dyno-example, pump-example)")
 def _(raw):
     _support(raw)
     write_dataset(raw, "lift_test", characterization=("dyno-example", "pump-tfh040-2012-05"))
 
 
 @case("characterization_ambiguous", "lift-example",
-      "dataset lift-example, file dataset.yaml, line 1: characterization.pump is left out, so it must be the only pump_stand dataset in the raw directory, but there are 2 (pump-example, pump-second): name one")
+      "dataset lift-example, file dataset.yaml, line 1: characterization.pump is left out, so it must be the only "
+      "pump_stand dataset in the raw directory, but there are 2 (pump-example, pump-second): name one")
 def _(raw):
     _support(raw)
     write_dataset(raw, "pump_stand", "pump-second")
@@ -246,9 +271,11 @@ def _(raw):
 
 
 @case("several_problems_at_once", "dyno-example",
-      "dataset dyno-example, file dataset.yaml, line 11: runs[0] (cw_0900.csv) direction must be cw or ccw, not 'clockwise'",
+      "dataset dyno-example, file dataset.yaml, line 11: runs[0] (cw_0900.csv) direction must be cw or ccw, not "
+      "'clockwise'",
       "dataset dyno-example, file cw_0900.csv, line 7, column torque_ozin: 'n/a' is not a number",
-      "dataset dyno-example, file cw_0900.csv, line 9, column time_s: time_s repeats 0.06 s (the line before has the same time)")
+      "dataset dyno-example, file cw_0900.csv, line 9, column time_s: time_s repeats 0.06 s (the line before has the "
+      "same time)")
 def _(raw):
     d = write_dataset(raw, "dynamometer")
     _edit(d / "dataset.yaml", "direction: cw", "direction: clockwise")
@@ -261,9 +288,12 @@ def _(raw):
 
 
 @case("unknown_keys", "lift-example",
-      "dataset lift-example, file dataset.yaml, line 13: dataset.yaml key dead_volume_ml is not in the raw-data contract; did you mean dead_volume_mL?",
-      "dataset lift-example, file dataset.yaml, line 14: dataset.yaml key pipe.lenght_m is not in the raw-data contract; did you mean length_m?",
-      "dataset lift-example, file dataset.yaml, line 15: dataset.yaml key check_valve.rod_cracking_ps is not in the raw-data contract; did you mean rod_cracking_psi?")
+      "dataset lift-example, file dataset.yaml, line 13: dataset.yaml key dead_volume_ml is not in the raw-data "
+      "contract; did you mean dead_volume_mL?",
+      "dataset lift-example, file dataset.yaml, line 14: dataset.yaml key pipe.lenght_m is not in the raw-data "
+      "contract; did you mean length_m?",
+      "dataset lift-example, file dataset.yaml, line 15: dataset.yaml key check_valve.rod_cracking_ps is not in the "
+      "raw-data contract; did you mean rod_cracking_psi?")
 def _(raw):
     _support(raw)
     d = write_dataset(raw, "lift_test")
@@ -273,8 +303,11 @@ def _(raw):
 
 
 @case("unknown_key_and_unit", "dyno-example",
-      "dataset dyno-example, file dataset.yaml, line 5: dataset.yaml key operator is not in the raw-data contract; the top-level keys in a dynamometer dataset are id, kind, description, date, source, generator, motor, supply_voltage_<V>, torque_program_<Nm|mNm|ozin|lbfin>, dwell_<s>, sample_rate_<Hz>, runs",
-      "dataset dyno-example, file dataset.yaml, line 7: dataset.yaml key supply_voltage_A: A is not a unit of supply_voltage (it takes V)")
+      "dataset dyno-example, file dataset.yaml, line 5: dataset.yaml key operator is not in the raw-data contract; the "
+      "top-level keys in a dynamometer dataset are id, kind, description, date, source, generator, motor, "
+      "supply_voltage_<V>, torque_program_<Nm|mNm|ozin|lbfin>, dwell_<s>, sample_rate_<Hz>, runs",
+      "dataset dyno-example, file dataset.yaml, line 7: dataset.yaml key supply_voltage_A: A is not a unit of "
+      "supply_voltage (it takes V)")
 def _(raw):
     d = write_dataset(raw, "dynamometer")
     _edit(d / "dataset.yaml", "date: 2012-06-01\n", "date: 2012-06-01\noperator: J. Smith\n")
@@ -282,10 +315,14 @@ def _(raw):
 
 
 @case("physically_impossible_values", "lift-example",
-      "dataset lift-example, file dataset.yaml, line 13: dataset.yaml key dead_volume_mL: -100 is not physically possible (it must be positive)",
-      "dataset lift-example, file dataset.yaml, line 23: dataset.yaml key runs[0].speed_command_rpm: -800 is not physically possible (it must be positive)",
-      "dataset lift-example, file dataset.yaml, line 24: dataset.yaml key runs[0].load_lbf: 0 is not physically possible (it must be positive)",
-      "dataset lift-example, file dataset.yaml, line 25: runs[0] (s0800_l105.csv) command_start_s: 5 s is at or after the end of the record (2.99 s), so the motor is never commanded in it")
+      "dataset lift-example, file dataset.yaml, line 13: dataset.yaml key dead_volume_mL: -100 is not physically "
+      "possible (it must be positive)",
+      "dataset lift-example, file dataset.yaml, line 23: dataset.yaml key runs[0].speed_command_rpm: -800 is not "
+      "physically possible (it must be positive)",
+      "dataset lift-example, file dataset.yaml, line 24: dataset.yaml key runs[0].load_lbf: 0 is not physically "
+      "possible (it must be positive)",
+      "dataset lift-example, file dataset.yaml, line 25: runs[0] (s0800_l105.csv) command_start_s: 5 s is at or after "
+      "the end of the record (2.99 s), so the motor is never commanded in it")
 def _(raw):
     _support(raw)
     d = write_dataset(raw, "lift_test")
@@ -296,7 +333,9 @@ def _(raw):
 
 
 @case("stroke_shorter_than_travel", "lift-example",
-      "dataset lift-example, file s0800_l105.csv, column position_V: the piston travels 34.4 mm in this record (position 0.0 to 34.4 mm after calibration), more than the cylinder's stroke of 33.5 mm (cylinder.stroke_mm in dataset.yaml): the stroke or the position calibration is wrong")
+      "dataset lift-example, file s0800_l105.csv, column position_V: the piston travels 34.4 mm in this record "
+      "(position 0.0 to 34.4 mm after calibration), more than the cylinder's stroke of 33.5 mm (cylinder.stroke_mm in "
+      "dataset.yaml): the stroke or the position calibration is wrong")
 def _(raw):
     _support(raw)
     d = write_dataset(raw, "lift_test")
@@ -304,7 +343,9 @@ def _(raw):
 
 
 @case("cap_pressure_without_calibration", "lift-example",
-      "dataset lift-example, file s0800_l105.csv, column pressure_cap_V: the file has a cap-side pressure column pressure_cap_V but dataset.yaml has no calibration.pressure_cap (volts_at_zero and psi_per_volt) to turn its voltage into pressure")
+      "dataset lift-example, file s0800_l105.csv, column pressure_cap_V: the file has a cap-side pressure column "
+      "pressure_cap_V but dataset.yaml has no calibration.pressure_cap (volts_at_zero and psi_per_volt) to turn its "
+      "voltage into pressure")
 def _(raw):
     _support(raw)
     d = write_dataset(raw, "lift_test")
@@ -314,10 +355,18 @@ def _(raw):
 
 
 @case("optional_values_out_of_range", "lift-example",
-      "dataset lift-example, file dataset.yaml, line 18: dataset.yaml key calibration.position.accuracy_rel: 0.7 is not possible: the relative accuracy (one standard deviation) of the position calibration (potentiometer) must satisfy 0 < accuracy_rel < 0.5",
-      "dataset lift-example, file dataset.yaml, line 15: dataset.yaml key check_valve.cracking_tolerance_rel: 1.5 is not possible: the relative tolerance (one standard deviation) of the stated cracking pressures must satisfy 0 <= cracking_tolerance_rel < 1",
-      "dataset lift-example, file dataset.yaml, line 16: dataset.yaml key fluid.reference_temperature_degC: 200 is not possible: the temperature T_ref at which the stated viscosity holds must satisfy -40 <= reference_temperature_degC <= 150",
-      "dataset lift-example, file dataset.yaml, line 16: dataset.yaml key fluid.viscosity_temperature_coeff_per_K: -0.01 is not possible: the coefficient c of nu(T) = nu_ref exp(-c (T - T_ref)) must satisfy 0 <= viscosity_temperature_coeff_per_K < 0.2")
+      "dataset lift-example, file dataset.yaml, line 18: dataset.yaml key calibration.position.accuracy_rel: 0.7 is "
+      "not possible: the relative accuracy (one standard deviation) of the position calibration (potentiometer) must "
+      "satisfy 0 < accuracy_rel < 0.5",
+      "dataset lift-example, file dataset.yaml, line 15: dataset.yaml key check_valve.cracking_tolerance_rel: 1.5 is "
+      "not possible: the relative tolerance (one standard deviation) of the stated cracking pressures must satisfy 0 "
+      "<= cracking_tolerance_rel < 1",
+      "dataset lift-example, file dataset.yaml, line 16: dataset.yaml key fluid.reference_temperature_degC: 200 is not "
+      "possible: the temperature T_ref at which the stated viscosity holds must satisfy -40 <= "
+      "reference_temperature_degC <= 150",
+      "dataset lift-example, file dataset.yaml, line 16: dataset.yaml key fluid.viscosity_temperature_coeff_per_K: "
+      "-0.01 is not possible: the coefficient c of nu(T) = nu_ref exp(-c (T - T_ref)) must satisfy 0 <= "
+      "viscosity_temperature_coeff_per_K < 0.2")
 def _(raw):
     _support(raw)
     d = write_dataset(raw, "lift_test")
@@ -330,7 +379,8 @@ def _(raw):
 
 @case("generator_malformed", "pump-example",
       "dataset pump-example, file dataset.yaml, line 5: generator.version must be text, not 0.3 (put it in quotes)",
-      "dataset pump-example, file dataset.yaml, line 5: generator.source_sha256 'abc123' is not a SHA-256 (64 lowercase hexadecimal digits)")
+      "dataset pump-example, file dataset.yaml, line 5: generator.source_sha256 'abc123' is not a SHA-256 (64 "
+      "lowercase hexadecimal digits)")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
     _edit(d / "dataset.yaml", "date: 2012-05-14\n",
@@ -343,7 +393,9 @@ def _spreadsheet(text: str) -> str:
 
 
 @case("spreadsheet_ambiguous_decimal_mark", "pump-example",
-      "dataset pump-example, file speed_0459.csv, line 2: the file uses ';' as separator and both ',' (line 2) and '.' (line 5) in its numbers, so its decimal mark is ambiguous (a spreadsheet export that groups thousands?); re-export it with ',' separators and '.' decimals")
+      "dataset pump-example, file speed_0459.csv, line 2: the file uses ';' as separator and both ',' (line 2) and '.' "
+      "(line 5) in its numbers, so its decimal mark is ambiguous (a spreadsheet export that groups thousands?); "
+      "re-export it with ',' separators and '.' decimals")
 def _(raw):
     d = write_dataset(raw, "pump_stand")
     lines = _spreadsheet((d / "speed_0459.csv").read_text()).splitlines()
@@ -353,7 +405,9 @@ def _(raw):
 
 
 @case("spreadsheet_decimal_comma", "dyno-example",
-      "dataset dyno-example, file cw_0900.csv, line 1: no data line has as many values as the header has columns (5; line 2 has 6): if the numbers use ',' as decimal mark (a spreadsheet export in a European locale), re-export the file with '.' as decimal mark")
+      "dataset dyno-example, file cw_0900.csv, line 1: no data line has as many values as the header has columns (5; "
+      "line 2 has 6): if the numbers use ',' as decimal mark (a spreadsheet export in a European locale), re-export "
+      "the file with '.' as decimal mark")
 def _(raw):
     d = write_dataset(raw, "dynamometer")
     text = (d / "cw_0900.csv").read_text().splitlines()
