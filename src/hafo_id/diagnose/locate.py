@@ -25,7 +25,8 @@ The regression (a documented equivalent of PySINDy's STLSQ, see ``docs/locating.
    covariance, maxlags = min(ceil(5 τ_max), N_r - 1); a term whose 95 % interval contains zero is
    dropped (the weakest first) and the rest refitted.  The intervals are those of
    the final refit; each coefficient's variance is at least that of the disturbance
-   estimate's own error (its sd, correlated over ``P/q``: :func:`error_time`).  A term that alone explains less than ``MIN_SHARE`` (5 %) of the
+   estimate's own error (its sd, correlated over ``P/q``: :func:`error_time`, the
+   sandwich :func:`_error_cov`).  A term that alone explains less than ``MIN_SHARE`` (5 %) of the
    weighted disturbance (not whitened: whitening hides a constant level) is dropped too
    (the smallest first): with thousands of
    samples many small terms are significant, and none of them is what is missing.
@@ -360,8 +361,32 @@ def prais_winsten(a: np.ndarray, run_index: np.ndarray, phi: dict) -> np.ndarray
     return out
 
 
+def _error_cov(X: np.ndarray, w: np.ndarray, sd: np.ndarray, run_index: np.ndarray,
+               t_s: np.ndarray, ell: np.ndarray) -> np.ndarray:
+    """Covariance of weighted least-squares coefficients from an error with
+    ``Cov e_ij = sd_i sd_j exp(-|t_i - t_j| / l)`` within a run (independent between
+    runs): ``B⁻¹ (Σ_r Z_rᵀ C_r Z_r) B⁻¹`` with ``B = Xᵀ W X``, ``Z = W sd X``; ``C Z`` by
+    a forward and a backward first-order recursion (O(N K), irregular times allowed)."""
+    B = X.T @ (X * w[:, None])
+    M = np.zeros_like(B)
+    for r in np.unique(run_index):
+        m = np.flatnonzero(run_index == r)
+        z = X[m] * (w[m] * sd[m])[:, None]
+        l_r = max(float(np.median(ell[m])), 1e-300)
+        a = np.exp(-np.diff(t_s[m]) / l_r)
+        f = z.copy()
+        for i in range(1, m.size):
+            f[i] += a[i - 1] * f[i - 1]
+        g = np.zeros_like(z)
+        for i in range(m.size - 2, -1, -1):
+            g[i] = a[i] * (z[i + 1] + g[i + 1])
+        M += z.T @ (f + g)
+    Bi = np.linalg.pinv(B)
+    return Bi @ M @ Bi
+
+
 def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray,
-                      tau_e: np.ndarray | float = 1.0) -> Regression:
+                      tau_e: np.ndarray | float = 1.0, t_s: np.ndarray | None = None) -> Regression:
     """Sparse weighted regression of a disturbance on the library (module docstring, steps 1-4).
 
     Parameters
@@ -371,11 +396,13 @@ def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray,
     d, sd : ndarray
         The stacked disturbance and its standard deviation (same grid as ``lib.theta``).
     tau_e : float or ndarray
-        Correlation time [samples] of the estimate's own error (per sample or one for
-        all): the coefficients' variance from that error is the diagonal of
-        ``tau_e (Θᵀ W Θ)⁻¹`` (W = 1/sd²); each coefficient's variance is the larger of
-        it and the residual's HAC variance (the residual shows the estimate's error
+        Correlation time of the estimate's own error (per sample or one for all), in the
+        unit of ``t_s``: the error is taken as ``Cov e_ij = sd_i sd_j exp(-|t_i - t_j|/tau_e)``
+        within a run (:func:`_error_cov`); each coefficient's variance is the larger of
+        that and the residual's HAC variance (the residual shows the estimate's error
         where the smoother did not shrink it away; their sum would count it twice).
+    t_s : ndarray, optional
+        The samples' times (stacked like ``d``); default: their indices.
 
     Returns
     -------
@@ -393,9 +420,9 @@ def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray,
     from scipy.stats import norm
 
     w_abs = 1.0 / sd**2
-    # Cov of the coefficients from the estimate's error: (Θᵀ diag(w_abs/tau_e) Θ)⁻¹ (each
-    # correlated stretch of tau_e samples counts once); te = 1/tau_e
-    te = 1.0 / np.maximum(np.broadcast_to(np.asarray(tau_e, float), d.shape), 1.0)
+    # the estimate's error's correlation time [s] per sample, and the samples' times
+    ell = np.broadcast_to(np.asarray(tau_e, float), d.shape)
+    t_s = np.arange(d.size, dtype=float) if t_s is None else np.asarray(t_s, float)
     w = w_abs / w_abs.mean()
     sw = np.sqrt(w)
     scale = np.sqrt((w[:, None] * lib.theta**2).sum(0) / w.sum())
@@ -467,12 +494,12 @@ def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray,
         fit = sm.OLS(y, X).fit(cov_type="hac-panel",
                                cov_kwds={"groups": lib.run_index, "maxlags": maxlags})
         coef = np.asarray(fit.params) / sc
-        # the estimate's own error (d^ = d - e, Cov e ~ sd² with correlation time tau_e)
-        Xe = lib.theta[:, support] / sc * np.sqrt(w_abs * te)[:, None]
-        # the residual shows that error where the smoother did not shrink it away: the
-        # larger of the two variances, not their sum (which would count it twice)
+        # the estimate's own error (d^ = d - e): Cov e_ij = sd_i sd_j exp(-|t_i - t_j|/l), its
+        # sandwich over the weighted fit; the residual shows that error where the smoother
+        # did not shrink it away: the larger of the two variances, not their sum
         var = np.maximum(np.diag(np.asarray(fit.cov_params())),
-                         np.diag(np.linalg.pinv(Xe.T @ Xe))) / sc**2
+                         np.diag(_error_cov(lib.theta[:, support] / sc, w_abs, sd, lib.run_index,
+                                            t_s, ell))) / sc**2
         se = np.sqrt(np.maximum(var, 0.0))
         ci = np.column_stack([coef - Z95 * se, coef + Z95 * se])
         p = 2.0 * norm.sf(np.abs(coef) / np.maximum(se, 1e-300))
@@ -624,7 +651,8 @@ def locate(bd, *, viscosity=None, doc: dict | None = None,
     lib = build_library(sigs, viscosity=viscosity, run_order=run_order, balance=bd.balance)
     d = np.concatenate([np.asarray(r.value, float) for r in bd.runs])
     sd = np.concatenate([np.asarray(r.sd, float) for r in bd.runs])
-    te = np.concatenate([error_time(r, bd.q) for r in bd.runs])
+    te = np.concatenate([error_time(r, bd.q) for r in bd.runs])  # [s]
+    ts = np.concatenate([np.asarray(r.t_s, float) for r in bd.runs])
     use = usable_samples(bd, lib) & (sd > 0) & np.isfinite(sd) & np.isfinite(d)
     if bd.q <= 0 or not use.any():  # no disturbance (q = 0: d = 0 exactly), nothing to describe
         reg = Regression([], np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros_like(d), 0.0,
@@ -633,7 +661,7 @@ def locate(bd, *, viscosity=None, doc: dict | None = None,
     if use.sum() < max(10, 2 * len(lib.terms)):
         raise ValueError(f"locate {bd.balance}: {int(use.sum())} usable samples of {use.size}")
     sub = Library(lib.terms, lib.theta[use], lib.run_index[use], lib.notes)
-    reg = sparse_regression(sub, d[use], sd[use], te[use])
+    reg = sparse_regression(sub, d[use], sd[use], te[use], ts[use])
     with np.errstate(invalid="ignore"):  # a masked sample's NaN term gives NaN: not fitted there
         reg.fitted = (lib.theta[:, reg.support] @ reg.coefficients if reg.support
                       else np.zeros_like(d))
@@ -666,15 +694,16 @@ def usable_samples(bd, lib: Library) -> np.ndarray:
 
 
 def error_time(run, q: float) -> np.ndarray:
-    """Correlation time [samples] of a smoothed random-walk disturbance's error: the
-    time ``P/q`` in which the walk (intensity q) diffuses by its posterior variance P
-    (sd²), over the sample interval; the whole run when q = 0."""
+    """Correlation time [s] of a smoothed random-walk disturbance's error: the time
+    ``P/q`` in which the walk (intensity q) diffuses by its posterior variance P (sd²);
+    the whole run when q = 0."""
     t = np.asarray(run.t_s, float)
     n = t.size
+    span = float(t[-1] - t[0]) if n > 1 else 1.0
     if q <= 0 or n < 2:
-        return np.full(n, float(n))
+        return np.full(n, max(span, 1e-9))
     dt = float(np.median(np.diff(t)))
-    return np.clip(np.asarray(run.sd, float) ** 2 / (q * dt), 1.0, float(n))
+    return np.clip(np.asarray(run.sd, float) ** 2 / q, dt, max(span, dt))
 
 
 def disturbance_traces(bd, reg: Regression | None, lib: Library | None) -> list[dict]:
