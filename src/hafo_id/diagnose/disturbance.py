@@ -883,9 +883,10 @@ def locate_sequentially(result, runs, *, n_jobs: int = 2, counter=None, balances
     Returns
     -------
     list of BalanceDisturbance
-        In the order located; each estimated with the earlier ones carried (its
+        The located ones, each estimated again with all the others carried (its
         ``loglik_gain``, ``p_value`` and ``explained_fraction`` are over the model with
-        them); empty: nothing located.  ``.steps``: every step's full ranking;
+        them, ``given`` names them), largest gain first; empty: nothing located.
+        ``.steps``: every forward step's full ranking;
         ``.skipped``, ``.elapsed_s`` as for :func:`estimate_disturbances`.
     """
     import time
@@ -904,6 +905,15 @@ def locate_sequentially(result, runs, *, n_jobs: int = 2, counter=None, balances
         if best is None:
             break
         located.append(best)
+    if len(located) > 1:
+        # each located disturbance estimated again with all the others carried (one
+        # backward pass): its gain is then what it adds to the others, and the list is
+        # ordered by that (the forward order need not be the order of importance)
+        again = []
+        for i, f in enumerate(located):
+            others = tuple(located[:i] + located[i + 1:])
+            again.append(_estimate(prep, [f.balance], others, n_jobs)[0])
+        located = sorted(again, key=lambda f: -f.loglik_gain)
     out = _Found(located)
     out.steps = steps
     out.skipped = steps[0].skipped if steps else []
