@@ -9,7 +9,8 @@
 or '@file.json'; for the lift test the plant's parts ``motor`` (MotorTruth), ``pump``
 (PumpTruth), ``rig`` (LiftRigTruth) and ``protocol`` (LiftProtocol), e.g.
 '{"rig": {"friction_preload_N": 40}, "protocol": {"channels": ["position", "pressure_rod"]},
-"characterization": {"motor": "dyno-bench", "pump": "pump-bench"}}'); ``--no-effect NAME`` switches an effect off (noise, drift, ...).
+"characterization": {"motor": "dyno-bench", "pump": "pump-bench"}}'); ``--no-effect NAME``
+switches an effect off (noise, drift, ...).
 Benches register in ``BENCHES`` (name -> recorder), so a ``lift_test`` bench is
 added by one entry.
 """
@@ -92,7 +93,8 @@ def add_arguments(parser: argparse.ArgumentParser) -> None:
         p.add_argument("--id", default=default_id, help=f"dataset id (default {default_id})")
         p.add_argument("--truth", default=None, help="truth overrides: a JSON object or @file.json")
         p.add_argument("--truth-out", default=None, help="write the truth document here (JSON)")
-        p.add_argument("--no-effect", action="append", default=[], choices=effect_names, help="switch an effect off (repeatable)")
+        p.add_argument("--no-effect", action="append", default=[], choices=effect_names,
+                       help="switch an effect off (repeatable)")
         p.add_argument("--force", action="store_true",
                        help="overwrite the dataset folder OUT/ID if it exists")
     r = sub.add_parser("reference", help="write the bundled reference datasets and their truth")

@@ -37,13 +37,20 @@ from hafo_id.bench.writer import BenchRecord, BenchRun
 from hafo_id.io.units import OZIN_NM, RPM_RAD_S
 
 MECHANISMS = {
-    "motor": "DC-equivalent brushless motor: k_t i = T_load + T_c + b w (SI k_e = k_t); winding u = k_e w + R i with R = R_motor + R_drive.",
-    "speed_controller": "PI speed loop commanding current; anti-windup by conditional integration; one quadrant (i >= 0).",
-    "current_limit": "proportional current-limit clamp i <= I_lim + g (w_cmd - w): above the limit the speed sags until the speed error buys the missing torque, giving a steady but lower speed (the drive can no longer hold speed at the 20 oz in step).",
-    "voltage_limit": "effective maximum output voltage u_max = m_dir V_terminal; the Hall-sensor timing offset makes commutation late in cw and early in ccw, lumped as a lower effective modulation in cw: max speed about 4500 rpm cw versus about 5000 rpm ccw at 24 V.",
+    "motor": "DC-equivalent brushless motor: k_t i = T_load + T_c + b w (SI k_e = k_t); "
+             "winding u = k_e w + R i with R = R_motor + R_drive.",
+    "speed_controller": "PI speed loop commanding current; anti-windup by conditional integration; "
+                        "one quadrant (i >= 0).",
+    "current_limit": "proportional current-limit clamp i <= I_lim + g (w_cmd - w): above the limit the speed sags "
+                     "until the speed error buys the missing torque, giving a steady but lower speed (the drive can no "
+                     "longer hold speed at the 20 oz in step).",
+    "voltage_limit": "effective maximum output voltage u_max = m_dir V_terminal; the Hall-sensor timing offset makes "
+                     "commutation late in cw and early in ccw, lumped as a lower effective modulation in cw: max speed "
+                     "about 4500 rpm cw versus about 5000 rpm ccw at 24 V.",
     "electronics": "quiescent supply current I_q of the integrated electronics; supply power V I_s = V I_q + u i.",
     "supply": "bench supply with series resistance: terminal voltage sags with current.",
-    "dynamometer": "hysteresis brake torque follows the programmed staircase through a smooth ramp and a first-order torque loop; residual drag at zero excitation.",
+    "dynamometer": "hysteresis brake torque follows the programmed staircase through a smooth ramp and a first-order "
+                   "torque loop; residual drag at zero excitation.",
 }
 
 
@@ -63,7 +70,8 @@ class DynoProtocol:
 
 
 def _brake_command(t: np.ndarray, protocol: DynoProtocol, truth: MotorTruth) -> np.ndarray:
-    torques = [truth.brake_residual_torque] + [max(v * OZIN_NM, truth.brake_residual_torque) for v in protocol.torques_ozin]
+    torques = [truth.brake_residual_torque] + [max(v * OZIN_NM, truth.brake_residual_torque)
+                                               for v in protocol.torques_ozin]
     cmd = np.full_like(t, torques[0])
     step = truth.brake_ramp_s + protocol.dwell_s
     for k in range(1, len(torques)):
@@ -122,7 +130,8 @@ except ImportError:  # pragma: no cover
     _integrate = _integrate_py
 
 
-def simulate_run(truth: MotorTruth, protocol: DynoProtocol, speed_cmd_rpm: float, direction: str) -> dict[str, np.ndarray]:
+def simulate_run(truth: MotorTruth, protocol: DynoProtocol, speed_cmd_rpm: float,
+                 direction: str) -> dict[str, np.ndarray]:
     """Noise-free fine-grid simulation of one run: time (from the start of recording),
     speed, brake torque, terminal voltage and supply current, all SI."""
     dt = 1.0 / protocol.sim_rate_hz
@@ -151,7 +160,8 @@ def simulate_run(truth: MotorTruth, protocol: DynoProtocol, speed_cmd_rpm: float
         truth.friction_viscous,
     )
     keep = t >= 0.0
-    return {"time_s": t[keep], "speed_rad_s": w_out[keep], "torque_Nm": tb_out[keep], "voltage_V": v_out[keep], "current_A": is_out[keep]}
+    return {"time_s": t[keep], "speed_rad_s": w_out[keep], "torque_Nm": tb_out[keep], "voltage_V": v_out[keep],
+            "current_A": is_out[keep]}
 
 
 def record_dynamometer(
@@ -183,20 +193,25 @@ def record_dynamometer(
 
         cols = {
             "time_s": ts,
-            ch["speed"].column: measure(ts, at("speed_rad_s") / RPM_RAD_S, ch["speed"], rng, effects, gains["speed"], nonnegative=True),
+            ch["speed"].column: measure(ts, at("speed_rad_s") / RPM_RAD_S, ch["speed"], rng, effects, gains["speed"],
+                                        nonnegative=True),
             ch["torque"].column: measure(ts, at("torque_Nm") / OZIN_NM, ch["torque"], rng, effects, gains["torque"]),
             ch["voltage"].column: measure(ts, at("voltage_V"), ch["voltage"], rng, effects, gains["voltage"]),
-            ch["current"].column: measure(ts, at("current_A"), ch["current"], rng, effects, gains["current"], nonnegative=True),
+            ch["current"].column: measure(ts, at("current_A"), ch["current"], rng, effects, gains["current"],
+                                          nonnegative=True),
         }
         decimals = {"time_s": 4} | {c.column: c.decimals for c in ch.values()}
         name = f"{direction}_{int(round(speed)):04d}"
-        meta = {"file": f"{name}.csv", "direction": direction, "speed_command_rpm": float(speed) if speed % 1 else int(speed)}
+        meta = {"file": f"{name}.csv", "direction": direction,
+                "speed_command_rpm": float(speed) if speed % 1 else int(speed)}
         runs.append(BenchRun(name=name, meta=meta, columns=cols, decimals=decimals))
     metadata = {
-        "description": "Virtual dynamometer record (hafo-id bench): maxon EC 45 flat 50 W with integrated 1-Q speed controller "
+        "description": "Virtual dynamometer record (hafo-id bench): maxon EC 45 flat 50 W "
+        "with integrated 1-Q speed controller "
         "at five commanded speeds through a staircase of brake torques, both directions (thesis section 2.4.1).",
         "date": datetime.date.fromisoformat(protocol.date),
-        "source": f"hafo_id.bench.dynamometer, seed {int(seed)}; emulated Magtrol HD-710 dynamometer, 24 V bench supply",
+        "source": f"hafo_id.bench.dynamometer, seed {int(seed)}; "
+                  "emulated Magtrol HD-710 dynamometer, 24 V bench supply",
         "motor": {"model": "maxon EC 45 flat 50 W, 370426", "nominal_voltage_V": 24},
         "supply_voltage_V": truth.supply_voltage if truth.supply_voltage % 1 else int(truth.supply_voltage),
         "torque_program_ozin": [float(v) if v % 1 else int(v) for v in protocol.torques_ozin],
@@ -216,9 +231,12 @@ def motor_derived(truth: MotorTruth) -> dict[str, dict]:
     w_ref = 3000 * RPM_RAD_S
     knee = k * truth.current_limit - truth.friction_coulomb - truth.friction_viscous * w_ref
     out = {
-        "resistance": {"value": truth.resistance, "unit": "ohm", "description": "R_motor + R_drive (what the fit sees)"},
-        "u_max_cw_24V": {"value": truth.modulation_max_cw * 24.0, "unit": "V", "description": "effective maximum motor voltage cw at 24 V"},
-        "u_max_ccw_24V": {"value": truth.modulation_max_ccw * 24.0, "unit": "V", "description": "effective maximum motor voltage ccw at 24 V"},
+        "resistance": {"value": truth.resistance, "unit": "ohm",
+                       "description": "R_motor + R_drive (what the fit sees)"},
+        "u_max_cw_24V": {"value": truth.modulation_max_cw * 24.0, "unit": "V",
+                         "description": "effective maximum motor voltage cw at 24 V"},
+        "u_max_ccw_24V": {"value": truth.modulation_max_ccw * 24.0, "unit": "V",
+                          "description": "effective maximum motor voltage ccw at 24 V"},
         "max_continuous_torque": {"value": knee, "unit": "N m", "description": "k_t I_lim - T_c - b w at 3000 rpm"},
     }
     for d, mm in (("cw", truth.modulation_max_cw), ("ccw", truth.modulation_max_ccw)):
@@ -226,5 +244,6 @@ def motor_derived(truth: MotorTruth) -> dict[str, dict]:
         i = (t_load + truth.friction_coulomb) / k
         # voltage-limited speed at the 5 oz in step, ignoring supply sag
         w = (mm * 24.0 - truth.resistance * i) / (k + truth.resistance * truth.friction_viscous / k)
-        out[f"max_speed_{d}_5ozin"] = {"value": w / RPM_RAD_S, "unit": "rpm", "description": "voltage-limited speed at 5 oz in (about, without supply sag)"}
+        out[f"max_speed_{d}_5ozin"] = {"value": w / RPM_RAD_S, "unit": "rpm",
+                                       "description": "voltage-limited speed at 5 oz in (about, without supply sag)"}
     return out

@@ -46,7 +46,8 @@ def _steady(doc: dict) -> list[dict[str, float]]:
 
 def _viscosity(doc: dict, temperature_degC: float) -> float:
     nu_ref = _hw(doc, "pump", "viscosity_ref")
-    return nu_ref * math.exp(-_hw(doc, "pump", "viscosity_temp_coeff") * (temperature_degC - _hw(doc, "pump", "temperature_ref")))
+    return nu_ref * math.exp(-_hw(doc, "pump", "viscosity_temp_coeff")
+                             * (temperature_degC - _hw(doc, "pump", "temperature_ref")))
 
 
 def _mean_load_N(doc: dict) -> float:
@@ -116,7 +117,8 @@ def motor_current_limit_A(doc: dict) -> float:
 
 def film_conductance_per_speed(doc: dict) -> float:
     """Film leakage / (v dp), mean over the runs' steady points (the registry's k_v)."""
-    vals = [s["flow_leak_film_m3_s"] / (max(s["velocity_m_s"], 1e-6) * max(s["pressure_rod_Pa"] - s["pressure_cap_Pa"], 1.0))
+    vals = [s["flow_leak_film_m3_s"]
+            / (max(s["velocity_m_s"], 1e-6) * max(s["pressure_rod_Pa"] - s["pressure_cap_Pa"], 1.0))
             for s in _steady(doc)]
     return sum(vals) / len(vals)
 

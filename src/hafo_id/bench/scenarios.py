@@ -180,7 +180,8 @@ def draw_scenario(scenario_id: str) -> Scenario:
             # a limit below what the start transient asks at the heaviest load
             t_steady = disp_cc * 1e-6 / (2 * math.pi) * (loads_lbf[-1] * LBF_N / a_r) / 0.7
             i_steady = t_steady / motor.torque_constant
-            motor = dataclasses.replace(motor, current_limit=float(np.clip(i_steady * rng.uniform(1.15, 1.6), 0.6, 3.8)))
+            motor = dataclasses.replace(
+                motor, current_limit=float(np.clip(i_steady * rng.uniform(1.15, 1.6), 0.6, 3.8)))
         elif mech == "pressure_transducer_lag":
             protocol = dataclasses.replace(protocol, pressure_lag_s=floors[mech] * _log_uniform(rng, 1.3, 5.0))
         elif mech == "oil_warming":
