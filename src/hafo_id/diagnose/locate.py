@@ -259,14 +259,15 @@ def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[i
 
 
 def _wls(theta: np.ndarray, d: np.ndarray, w: np.ndarray, ridge: float = 0.0) -> np.ndarray:
+    """Weighted (ridge) least squares by the normal equations (the columns are scaled to
+    unit weighted RMS by the callers; a K x K solve instead of an N x K one)."""
     sw = np.sqrt(w)
     A, b = theta * sw[:, None], d * sw
+    G = A.T @ A
     if ridge > 0:
         k = A.shape[1]
-        lam = ridge * np.trace(A.T @ A) / max(k, 1)
-        A = np.vstack([A, math.sqrt(lam) * np.eye(k)])
-        b = np.concatenate([b, np.zeros(k)])
-    return np.linalg.lstsq(A, b, rcond=None)[0]
+        G = G + ridge * np.trace(G) / max(k, 1) * np.eye(k)
+    return np.linalg.lstsq(G, A.T @ b, rcond=None)[0]
 
 
 def stlsq_path(theta_s: np.ndarray, d: np.ndarray, w: np.ndarray,
@@ -456,11 +457,13 @@ def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray,
         xi = _wls(ts_w[:, list(S)], d_w, one)
         return float(np.sum((d_w - ts_w[:, list(S)] @ xi) ** 2))
 
+    gram = ts_w.T @ ts_w
+    norm_ = np.sqrt(np.maximum(np.diag(gram), 1e-300))
+    corr = gram / np.outer(norm_, norm_)
+
     def cond(S):
-        B = ts_w[:, list(S)]
-        B = B / np.maximum(np.linalg.norm(B, axis=0), 1e-300)
-        sv = np.linalg.svd(B, compute_uv=False)
-        return float(sv[0] / sv[-1]) if sv[-1] > 0 else math.inf
+        ev = np.linalg.eigvalsh(corr[np.ix_(list(S), list(S))])
+        return float(math.sqrt(ev[-1] / ev[0])) if ev[0] > 0 else math.inf
 
     def admissible(S):
         """Near-collinear terms (p_rod, p_cap and Δp together; T and the constant when the
