@@ -64,7 +64,8 @@ PHYSICAL_RANGE = {
     "efficiency_max": "pump_total_efficiency",
 }
 
-POINT_COLUMNS = ["dataset", "run", "direction", "speed_command_rpm", "speed_rpm", "torque_Nm", "voltage_V", "current_A", "power_out_W", "efficiency"]
+POINT_COLUMNS = ["dataset", "run", "direction", "speed_command_rpm", "speed_rpm", "torque_Nm", "voltage_V", "current_A",
+                 "power_out_W", "efficiency"]
 
 
 def motor_points(datasets: list[Dataset], min_plateaus: int = 3, **plateau_kw: Any) -> pd.DataFrame:
@@ -73,16 +74,19 @@ def motor_points(datasets: list[Dataset], min_plateaus: int = 3, **plateau_kw: A
     rows = []
     for ds in datasets:
         if ds.kind != "dynamometer":
-            raise IdentificationError(f"dataset {ds.id} is of kind {ds.kind!r}; the motor stage needs 'dynamometer' records")
+            raise IdentificationError(f"dataset {ds.id} is of kind {ds.kind!r}; the motor stage needs 'dynamometer' "
+                                      "records")
         hint = ds.metadata_si.get("torque_program_Nm")
         for run in ds.runs:
             f = run.frame
-            missing = [c for c in ("time_s", "speed_rad_s", "torque_Nm", "voltage_V", "current_A") if c not in f.columns]
+            missing = [c for c in ("time_s", "speed_rad_s", "torque_Nm", "voltage_V", "current_A")
+                       if c not in f.columns]
             if missing:
                 raise IdentificationError(f"dataset {ds.id} run {run.name}: missing columns {missing}")
             direction = str(run.meta.get("direction", "")).lower()
             if direction not in ("cw", "ccw"):
-                raise IdentificationError(f"dataset {ds.id} run {run.name}: direction must be cw or ccw, got {direction!r}")
+                raise IdentificationError(f"dataset {ds.id} run {run.name}: direction must be cw or ccw, got "
+                                          f"{direction!r}")
             cmd = run.meta_si.get("speed_command_rad_s")
             if cmd is None:
                 raise IdentificationError(f"dataset {ds.id} run {run.name}: no speed_command_rpm in the metadata")
@@ -115,7 +119,8 @@ def motor_points(datasets: list[Dataset], min_plateaus: int = 3, **plateau_kw: A
                 )
     pts = pd.DataFrame(rows)
     if len(pts) < min_plateaus:
-        raise IdentificationError(f"motor stage: found {len(pts)} steady torque plateaus in {[d.id for d in datasets]}, need at least {min_plateaus}")
+        raise IdentificationError(f"motor stage: found {len(pts)} steady torque plateaus in "
+                                  f"{[d.id for d in datasets]}, need at least {min_plateaus}")
     return pts
 
 
@@ -159,7 +164,8 @@ def _initial(pts: pd.DataFrame, k: float) -> lmfit.Parameters:
         y = V * cur - w * T
         try:
             c = np.linalg.lstsq(A, y, rcond=None)[0]
-            Iq0, Tc0, R0 = float(np.clip(c[0], 0.0, 0.5)), float(np.clip(c[1], 1e-4, 0.03)), float(np.clip(c[2], 0.1, 3.0))
+            Iq0, Tc0, R0 = (float(np.clip(c[0], 0.0, 0.5)), float(np.clip(c[1], 1e-4, 0.03)),
+                            float(np.clip(c[2], 0.1, 3.0)))
         except np.linalg.LinAlgError:
             pass
     p.add("torque_constant", value=k, vary=False)
@@ -256,7 +262,8 @@ def _calibration_sources(a: dict[str, np.ndarray], cal: dict[str, float]) -> dic
          "current_offset": ("I", "current_offset_A")})
 
 
-def _weighted_residual(pv: dict[str, float], a: dict[str, np.ndarray], sig: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
+def _weighted_residual(pv: dict[str, float], a: dict[str, np.ndarray],
+                       sig: tuple[np.ndarray, np.ndarray]) -> np.ndarray:
     i_model, w_model = _residual_parts(pv, a)
     lim = a["lim"]
     parts = [(a["I"] - i_model) / sig[0], (a["w"][lim] - w_model) / sig[1]]
@@ -268,7 +275,8 @@ def _weighted_residual(pv: dict[str, float], a: dict[str, np.ndarray], sig: tupl
 
 def _minimize(a: dict[str, np.ndarray], start: lmfit.Parameters, sig: tuple[np.ndarray, np.ndarray]):
     return lmfit.minimize(
-        lambda p: _weighted_residual(p.valuesdict(), a, sig), start, method="least_squares", scale_covar=True, x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12
+        lambda p: _weighted_residual(p.valuesdict(), a, sig), start, method="least_squares", scale_covar=True,
+        x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12
     )
 
 
@@ -331,15 +339,18 @@ def motor_envelope(pts: pd.DataFrame, loaded_fraction: float = 0.5) -> dict[str,
                 "voltage_limited": bool(len(gl) and not gl.held.iloc[0]),
             }
         held_all = sub[sub.held]
-        bracket_lo = [r["max_held_torque_Nm"] for r in runs.values() if r["max_held_torque_Nm"] is not None and r["min_not_held_torque_Nm"] is not None]
-        bracket_hi = [r["min_not_held_torque_Nm"] for r in runs.values() if r["max_held_torque_Nm"] is not None and r["min_not_held_torque_Nm"] is not None]
+        bracket_lo = [r["max_held_torque_Nm"] for r in runs.values() if r["max_held_torque_Nm"] is not None
+                      and r["min_not_held_torque_Nm"] is not None]
+        bracket_hi = [r["min_not_held_torque_Nm"] for r in runs.values() if r["max_held_torque_Nm"] is not None
+                      and r["min_not_held_torque_Nm"] is not None]
         out[d] = {
             "max_speed_rpm": float(sub.speed_rpm.loc[j]),
             "max_speed_sem_rpm": float(sub.speed_sem_rad_s.loc[j] / RPM_RAD_S),
             "max_speed_all_plateaus_rpm": float(allsub.speed_rpm.max()),
             "max_torque_Nm": float(sub.torque_Nm.max()),
             "max_held_torque_Nm": float(held_all.torque_Nm.max()) if len(held_all) else None,
-            "continuous_torque_bracket_Nm": [float(np.median(bracket_lo)), float(np.median(bracket_hi))] if bracket_lo else None,
+            "continuous_torque_bracket_Nm": ([float(np.median(bracket_lo)), float(np.median(bracket_hi))]
+                                             if bracket_lo else None),
             "runs": runs,
         }
     return out
@@ -362,10 +373,12 @@ def identify_motor(
     pts = motor_points(datasets, **plateau_kw)
     n_dir = {d: int((pts.direction == d).sum()) for d in ("cw", "ccw")}
     if int(pts.held.sum()) < 4:
-        raise IdentificationError(f"motor stage: only {int(pts.held.sum())} plateaus at the commanded speed; need at least 4 to fit resistance, friction and quiescent current")
+        raise IdentificationError(f"motor stage: only {int(pts.held.sum())} plateaus at the commanded speed; need at "
+                                  "least 4 to fit resistance, friction and quiescent current")
     lim = pts[~pts.held]
     if lim.empty:
-        raise IdentificationError("motor stage: no plateau where the controller loses speed; the current and voltage limits cannot be identified")
+        raise IdentificationError("motor stage: no plateau where the controller loses speed; the current and voltage "
+                                  "limits cannot be identified")
     result, limited, cov_stat, cov = fit_motor(pts, torque_constant, calibration)
     pv = result.params.valuesdict()
     names = list(result.var_names)
@@ -394,7 +407,8 @@ def identify_motor(
             params[name] = param_entry(p.value, None, unit)
         else:
             j = names.index(name)
-            params[name] = param_entry(p.value, math.sqrt(cov[j, j]), unit, stderr_statistical=math.sqrt(cov_stat[j, j]))
+            params[name] = param_entry(p.value, math.sqrt(cov[j, j]), unit,
+                                       stderr_statistical=math.sqrt(cov_stat[j, j]))
 
     def derived(fun, unit: str) -> dict:
         return delta_method_entry(fun, pv, names, cov, unit, min_step=1e-12)
@@ -402,11 +416,13 @@ def identify_motor(
     params["u_max_cw_24V"] = derived(lambda q: q["modulation_max_cw"] * 24.0, "V")
     params["u_max_ccw_24V"] = derived(lambda q: q["modulation_max_ccw"] * 24.0, "V")
     params["max_continuous_torque"] = derived(lambda q: float(max_continuous_torque(q, 3000 * RPM_RAD_S)), "N m")
-    params["max_continuous_torque"]["description"] = "k I_lim - T_c - b w at 3000 rpm (model knee: beyond it the drive loses speed)"
+    params["max_continuous_torque"]["description"] = (
+        "k I_lim - T_c - b w at 3000 rpm (model knee: beyond it the drive loses speed)")
     for d in ("cw", "ccw"):
         if d in env:
             e = env[d]
-            params[f"max_speed_{d}"] = param_entry(e["max_speed_rpm"] * RPM_RAD_S, e["max_speed_sem_rpm"] * RPM_RAD_S, "rad/s")
+            params[f"max_speed_{d}"] = param_entry(e["max_speed_rpm"] * RPM_RAD_S, e["max_speed_sem_rpm"] * RPM_RAD_S,
+                                                   "rad/s")
             params[f"max_speed_{d}_rpm"] = param_entry(e["max_speed_rpm"], e["max_speed_sem_rpm"], "rpm")
     params["efficiency_max"] = param_entry(float(pts.efficiency.max()), None, "1")
     # estimates outside their physical range: clipped and flagged when noise explains it
@@ -422,19 +438,24 @@ def identify_motor(
                        dataset=", ".join(d.id for d in datasets), flags=flags, allowance=allowance,
                        allowance_note=f"speed, torque, voltage and current gain accuracy ±{100 * eff_acc:.2g} %"
                        if allowance else "", check=checks[name])
-    knees = {f"{int(round(c))}rpm": float(max_continuous_torque(pv, c * RPM_RAD_S)) for c in sorted(pts.speed_command_rpm.unique())}
+    knees = {f"{int(round(c))}rpm": float(max_continuous_torque(pv, c * RPM_RAD_S))
+             for c in sorted(pts.speed_command_rpm.unique())}
     doc = {
         "stage": "motor",
         "datasets": [d.id for d in datasets],
         "parameters": params,
-        "fit": fit_entry(result, "lmfit least_squares (trust region), weighted by autocorrelation-corrected plateau standard errors propagated to effective variances; covariance scaled by reduced chi-square plus calibration systematics (one-at-a-time refits)"),
+        "fit": fit_entry(result, "lmfit least_squares (trust region), weighted by autocorrelation-corrected plateau "
+                                 "standard errors propagated to effective variances; covariance scaled by reduced "
+                                 "chi-square plus calibration systematics (one-at-a-time refits)"),
         "calibration_uncertainty": dict(DEFAULT_CALIBRATION if calibration is None else calibration),
         "envelope": env,
         "max_continuous_torque_by_speed_Nm": knees,
         "model": {
             "current": "I_s = I_q + u i / V; u = k w + R i; i = (T + T_c + b w) / k",
-            "speed": "w = min(w_cmd, (k (I_lim + g w_cmd) - T - T_c) / (k g + b), (m_dir V - R (T + T_c) / k) / (k + R b / k))",
-            "note": "k fixed to the datasheet: (k, R, m, I_lim, g) are identifiable only up to a common scaling from supply-side data",
+            "speed": "w = min(w_cmd, (k (I_lim + g w_cmd) - T - T_c) / (k g + b), "
+                     "(m_dir V - R (T + T_c) / k) / (k + R b / k))",
+            "note": "k fixed to the datasheet: (k, R, m, I_lim, g) are identifiable only up to a common scaling from "
+                    "supply-side data",
         },
         "n_plateaus": int(len(pts)),
         "n_speed_limited": int(limited.sum()),

@@ -136,7 +136,8 @@ def stationary_mask(
     return mask
 
 
-def _refine(x: np.ndarray, t: np.ndarray, a: int, b: int, sigma: float, z: float, rel_tol: float, min_dwell_s: float, min_piece: int) -> list[tuple[int, int]]:
+def _refine(x: np.ndarray, t: np.ndarray, a: int, b: int, sigma: float, z: float, rel_tol: float, min_dwell_s: float,
+            min_piece: int) -> list[tuple[int, int]]:
     """Binary segmentation of a steady stretch: split where the means of the two
     sides differ significantly (slow ramps and small steps the local test missed)."""
     if t[b - 1] - t[a] < min_dwell_s:
@@ -154,7 +155,8 @@ def _refine(x: np.ndarray, t: np.ndarray, a: int, b: int, sigma: float, z: float
     if diff[j] <= thr[j]:
         return [(a, b)]
     s = a + int(k[j])
-    return _refine(x, t, a, s, sigma, z, rel_tol, min_dwell_s, min_piece) + _refine(x, t, s, b, sigma, z, rel_tol, min_dwell_s, min_piece)
+    return (_refine(x, t, a, s, sigma, z, rel_tol, min_dwell_s, min_piece)
+            + _refine(x, t, s, b, sigma, z, rel_tol, min_dwell_s, min_piece))
 
 
 def find_plateaus(
@@ -210,7 +212,8 @@ def find_plateaus(
         inner = ~mask[a:b]
         if inner.any():
             filled[a:b][inner] = np.median(kx[a:b][~inner])
-        pieces.extend(_refine(filled, t, a, b, noise[0], z=z, rel_tol=split_rel_tol, min_dwell_s=min_dwell_s, min_piece=min_piece))
+        pieces.extend(_refine(filled, t, a, b, noise[0], z=z, rel_tol=split_rel_tol, min_dwell_s=min_dwell_s,
+                              min_piece=min_piece))
     out: list[Plateau] = []
     numeric = [c for c in frame.columns if c != "time_s" and pd.api.types.is_numeric_dtype(frame[c])]
     for a, b in pieces:

@@ -47,7 +47,8 @@ from hafo_id.io.dataset import Dataset
 from hafo_id.io.units import INCH_M, LBF_N, PSI_PA, RPM_RAD_S
 from hafo_id.parameters.spec import spec_like
 
-POINT_COLUMNS = ["dataset", "run", "speed_rpm", "pressure_Pa", "flow_m3_s", "torque_Nm", "power_out_W", "eta_vol", "eta_mech", "eta_total"]
+POINT_COLUMNS = ["dataset", "run", "speed_rpm", "pressure_Pa", "flow_m3_s", "torque_Nm", "power_out_W", "eta_vol",
+                 "eta_mech", "eta_total"]
 
 NOMINAL_SPEED_RPM = 2000.0
 NOMINAL_PRESSURE_PSI = 2000.0
@@ -125,7 +126,8 @@ def _displacement(ds: Dataset) -> float:
     pump = ds.metadata_si.get("pump") or {}
     d = pump.get("displacement_m3_rev")
     if d is None:
-        raise IdentificationError(f"dataset {ds.id}: pump.displacement_cc_rev missing from dataset.yaml; the pump stage needs the displacement")
+        raise IdentificationError(f"dataset {ds.id}: pump.displacement_cc_rev missing from dataset.yaml; the pump "
+                                  "stage needs the displacement")
     return float(d)
 
 
@@ -135,7 +137,8 @@ def pump_points(datasets: list[Dataset], **plateau_kw: Any) -> pd.DataFrame:
     rows = []
     for ds in datasets:
         if ds.kind != "pump_stand":
-            raise IdentificationError(f"dataset {ds.id} is of kind {ds.kind!r}; the pump stage needs 'pump_stand' records")
+            raise IdentificationError(f"dataset {ds.id} is of kind {ds.kind!r}; the pump stage needs 'pump_stand' "
+                                      "records")
         D = _displacement(ds) / (2.0 * math.pi)
         hint = ds.metadata_si.get("pressure_program_Pa")
         for run in ds.runs:
@@ -185,7 +188,8 @@ def model_flow(pv: dict[str, float], w, p, D: float):
 
 
 def pressure_friction(pv: dict[str, float], w):
-    return pv["friction_pressure_inf"] + pv["friction_pressure_stribeck"] * np.exp(-np.asarray(w) / pv["friction_stribeck_speed"])
+    return pv["friction_pressure_inf"] + pv["friction_pressure_stribeck"] * np.exp(
+        -np.asarray(w) / pv["friction_stribeck_speed"])
 
 
 def model_torque(pv: dict[str, float], w, p, D: float):
@@ -281,7 +285,8 @@ def thesis_analysis(pts: pd.DataFrame) -> dict[str, Any]:
         "per_speed": per_speed,
         "per_pressure": per_pressure,
         "eta_vol": float(np.mean(ev)) if ev else None,
-        "eta_vol_stderr": float(math.sqrt(sum(e**2 for e in ev_se if e is not None)) / len(ev)) if ev and all(e is not None for e in ev_se) else None,
+        "eta_vol_stderr": (float(math.sqrt(sum(e**2 for e in ev_se if e is not None)) / len(ev))
+                           if ev and all(e is not None for e in ev_se) else None),
         "eta_mech_min": float(min(em)) if em else None,
         "eta_mech_max": float(max(em)) if em else None,
         "eta_total_above_75W": mean_se(hi.eta_total),
@@ -322,7 +327,8 @@ def _sigmas(pv: dict[str, float], a: dict[str, np.ndarray]) -> tuple[np.ndarray,
 
 
 def _resid(pv: dict[str, float], a: dict[str, np.ndarray], sig) -> np.ndarray:
-    return np.concatenate([(a["T"] - model_torque(pv, a["w"], a["p"], a["D"])) / sig[0], (a["Q"] - model_flow(pv, a["w"], a["p"], a["D"])) / sig[1]])
+    return np.concatenate([(a["T"] - model_torque(pv, a["w"], a["p"], a["D"])) / sig[0],
+                           (a["Q"] - model_flow(pv, a["w"], a["p"], a["D"])) / sig[1]])
 
 
 def _initial(pts: pd.DataFrame) -> lmfit.Parameters:
@@ -381,7 +387,8 @@ def _fluid(ds: Dataset) -> tuple[float | None, float | None]:
     return fl.get("viscosity_m2_s"), fl.get("density_kg_m3")
 
 
-def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None = None, **plateau_kw: Any) -> tuple[dict, pd.DataFrame]:
+def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None = None,
+                  **plateau_kw: Any) -> tuple[dict, pd.DataFrame]:
     """Identify the pump from pump-stand datasets (all of the same pump).
 
     Returns ``(document, pump_points)``: the ``identified/pump.json`` document in
@@ -391,16 +398,19 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
         raise IdentificationError("pump stage: no pump_stand dataset given")
     for d in datasets:
         if d.kind != "pump_stand":
-            raise IdentificationError(f"dataset {d.id} is of kind {d.kind!r}; the pump stage needs 'pump_stand' records")
+            raise IdentificationError(f"dataset {d.id} is of kind {d.kind!r}; the pump stage needs 'pump_stand' "
+                                      "records")
     disps = {round(_displacement(d), 12) for d in datasets}
     if len(disps) > 1:
-        raise IdentificationError(f"pump stage: datasets {[d.id for d in datasets]} have different displacements {sorted(disps)}; identify one pump at a time")
+        raise IdentificationError(f"pump stage: datasets {[d.id for d in datasets]} have different displacements "
+                                  f"{sorted(disps)}; identify one pump at a time")
     pts = pump_points(datasets, **plateau_kw)
     per_run = pts.groupby("run").size() if len(pts) else pd.Series(dtype=int)
     good = per_run[per_run >= 3]
     if len(good) < 2:
         raise IdentificationError(
-            f"pump stage: need at least two speeds (runs) with at least three steady pressure plateaus each; found {dict(per_run)} in {[d.id for d in datasets]}"
+            "pump stage: need at least two speeds (runs) with at least three steady pressure plateaus each; found "
+            f"{dict(per_run)} in {[d.id for d in datasets]}"
         )
     D = float(pts.displacement_m3_rad.iloc[0])
     th = thesis_analysis(pts)
@@ -416,7 +426,8 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
         if cov is None:
             return param_entry(p.value, None, PARAM_UNITS[name])
         j = names.index(name)
-        return param_entry(p.value, math.sqrt(cov[j, j]), PARAM_UNITS[name], stderr_statistical=math.sqrt(cov_stat[j, j]))
+        return param_entry(p.value, math.sqrt(cov[j, j]), PARAM_UNITS[name],
+                           stderr_statistical=math.sqrt(cov_stat[j, j]))
 
     def derived(fun, unit: str, **extra) -> dict:
         return delta_method_entry(fun, pv, names, cov, unit, min_step=1e-18, **extra)
@@ -425,23 +436,29 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
     nu, rho = _fluid(datasets[0])
     params: dict[str, Any] = {}
     # thesis-method numbers
-    params["eta_vol"] = param_entry(th["eta_vol"], th["eta_vol_stderr"], "1", method="mean over pressures of flow-speed slope / D (eq 2.13 simplified)")
-    nominal_run = min(th["per_speed"], key=lambda r: abs(r["speed_rpm"] - NOMINAL_SPEED_RPM)) if th["per_speed"] else None
+    params["eta_vol"] = param_entry(th["eta_vol"], th["eta_vol_stderr"], "1",
+                                    method="mean over pressures of flow-speed slope / D (eq 2.13 simplified)")
+    nominal_run = min(th["per_speed"],
+                      key=lambda r: abs(r["speed_rpm"] - NOMINAL_SPEED_RPM)) if th["per_speed"] else None
     params["eta_mech"] = param_entry(
         nominal_run["eta_mech"] if nominal_run else None,
         nominal_run["eta_mech_stderr"] if nominal_run else None,
         "1",
-        method=f"D / torque-pressure slope (eq 2.16) at the speed nearest {NOMINAL_SPEED_RPM:.0f} rpm ({nominal_run['speed_rpm']:.0f} rpm)" if nominal_run else "",
+        method=f"D / torque-pressure slope (eq 2.16) at the speed nearest {NOMINAL_SPEED_RPM:.0f} rpm "
+               f"({nominal_run['speed_rpm']:.0f} rpm)" if nominal_run else "",
     )
     params["eta_mech_min"] = param_entry(th["eta_mech_min"], None, "1")
     params["eta_mech_max"] = param_entry(th["eta_mech_max"], None, "1")
     m75, s75 = th["eta_total_above_75W"]
     m50, s50 = th["eta_total_30_70W"]
     params["eta_total_above_75W"] = param_entry(m75, s75, "1", n=th["n_above_75W"])
-    params["eta_total_at_50W"] = param_entry(m50, s50, "1", method="mean of the plateaus with 30 W <= p Q <= 70 W", n=th["n_30_70W"])
+    params["eta_total_at_50W"] = param_entry(m50, s50, "1", method="mean of the plateaus with 30 W <= p Q <= 70 W",
+                                             n=th["n_30_70W"])
     # model-based numbers
-    params["eta_vol_nominal"] = derived(lambda q: model_flow(q, w_nom, p_nom, D) / (D * w_nom), "1", description="Q / (D w) at 2000 rpm, 2000 psi (joint model)")
-    params["eta_mech_nominal"] = derived(lambda q: model_eta_mech(q, w_nom), "1", description="1 / (1 + f(w)) at 2000 rpm (joint model)")
+    params["eta_vol_nominal"] = derived(lambda q: model_flow(q, w_nom, p_nom, D) / (D * w_nom), "1",
+                                        description="Q / (D w) at 2000 rpm, 2000 psi (joint model)")
+    params["eta_mech_nominal"] = derived(lambda q: model_eta_mech(q, w_nom), "1",
+                                         description="1 / (1 + f(w)) at 2000 rpm (joint model)")
     cal = DEFAULT_CALIBRATION if calibration is None else calibration
     where = ", ".join(d.id for d in datasets)
 
@@ -460,7 +477,8 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
                  "eta_total_at_50W", "eta_vol_nominal", "eta_mech_nominal"):
         judge(name)
     params["eta_total_nominal"] = param_entry(
-        (params["eta_vol_nominal"]["value"] or float("nan")) * (params["eta_mech_nominal"]["value"] or float("nan")), None, "1", description="eta_vol_nominal * eta_mech_nominal (thesis: the simulation's nominal total efficiency)"
+        (params["eta_vol_nominal"]["value"] or float("nan")) * (params["eta_mech_nominal"]["value"] or float("nan")),
+        None, "1", description="eta_vol_nominal * eta_mech_nominal (thesis: the simulation's nominal total efficiency)"
     )
     if nu is not None and rho is not None:
         params["k_HP"] = derived(
@@ -468,7 +486,8 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
             "m3",
             description="eq 2.15 with eta_vol at 2000 rpm, 2000 psi and the metadata's nominal viscosity and density",
         )
-        params["k_HP_laminar"] = derived(lambda q: q["leak_coefficient"] * nu * rho, "m3", description="laminar part only: k_leak nu rho")
+        params["k_HP_laminar"] = derived(lambda q: q["leak_coefficient"] * nu * rho, "m3",
+                                         description="laminar part only: k_leak nu rho")
         # a flow gain error moves eta_vol by its accuracy, k_HP by D w nu rho / p as much
         k_acc = D * w_nom * nu * rho / p_nom * accuracy_rel(cal, "eta_vol")
         judge("k_HP", k_acc)
@@ -496,12 +515,15 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
         "stage": "pump",
         "datasets": [d.id for d in datasets],
         "parameters": params,
-        "fit": fit_entry(result, "lmfit least_squares (trust region), weighted by autocorrelation-corrected plateau standard errors propagated to effective variances; covariance scaled by reduced chi-square plus calibration systematics"),
+        "fit": fit_entry(result, "lmfit least_squares (trust region), weighted by autocorrelation-corrected plateau "
+                                 "standard errors propagated to effective variances; covariance scaled by reduced "
+                                 "chi-square plus calibration systematics"),
         "calibration_uncertainty": dict(DEFAULT_CALIBRATION if calibration is None else calibration),
         "thesis_method": {k: v for k, v in th.items() if k in ("per_speed", "per_pressure")},
         "model": {
             "flow": "Q = D w (1 - speed_loss - compression_loss p) - leak_coefficient p",
-            "torque": "T = torque_coulomb + torque_viscous w + D p (1 + friction_pressure_inf + friction_pressure_stribeck exp(-w / friction_stribeck_speed))",
+            "torque": "T = torque_coulomb + torque_viscous w + D p (1 + friction_pressure_inf + "
+                      "friction_pressure_stribeck exp(-w / friction_stribeck_speed))",
             "displacement_m3_rad": D,
         },
         "efficiency_curve_nominal": curve,
