@@ -42,7 +42,8 @@ def confusion(doc: dict) -> tuple[list[str], list[str], np.ndarray, np.ndarray]:
         if not sc:
             continue
         for j, c in enumerate(cols):
-            hit = (lambda e: not e["selected_effects"]) if c == "(none)" else (lambda e, c=c: c in e["selected_effects"])
+            hit = ((lambda e: not e["selected_effects"]) if c == "(none)"
+                   else (lambda e, c=c: c in e["selected_effects"]))
             frac[i, j] = sum(1 for e in sc if hit(e)) / len(sc)
     labels = []
     recall = doc["summary"]["recall"]

@@ -57,7 +57,8 @@ def pump_torque_pressure(doc: dict, points: pd.DataFrame, out: str | Path) -> li
     groups = list(points.groupby(["dataset", "run"], sort=True))
     for color, (_key, g) in zip(style.series_colors(len(groups)), groups, strict=True):
         w = float(g.speed_rpm.mean()) * RPM_RAD_S
-        ax.plot(g.pressure_Pa / 1e6, g.torque_Nm, style.MARKER_DATA, color=color, label=f"{g.speed_rpm.mean():.0f} rpm (data)", ls="none")
+        ax.plot(g.pressure_Pa / 1e6, g.torque_Nm, style.MARKER_DATA, color=color,
+                label=f"{g.speed_rpm.mean():.0f} rpm (data)", ls="none")
         p = np.linspace(0.0, float(g.pressure_Pa.max()) * 1.05, 50)
         ax.plot(p / 1e6, model_torque(pv, w, p, D), style.LINESTYLE_MODEL_AFTER, color=color, lw=1.0)
     ax.plot([], [], style.LINESTYLE_MODEL_AFTER, color=style.DATA, label="identified model")
@@ -80,7 +81,8 @@ def pump_flow_speed(doc: dict, points: pd.DataFrame, out: str | Path) -> list[Pa
         g = points[labels == lab]
         p = float(g.pressure_Pa.mean())
         w = g.speed_rpm.to_numpy() * RPM_RAD_S
-        ax.plot(g.speed_rpm, g.flow_m3_s * 6e4, style.MARKER_DATA, color=color, ls="none", label=f"{p / PSI_PA:.0f} psi (data)")
+        ax.plot(g.speed_rpm, g.flow_m3_s * 6e4, style.MARKER_DATA, color=color, ls="none",
+                label=f"{p / PSI_PA:.0f} psi (data)")
         ax2.plot(g.speed_rpm, g.flow_m3_s / (D * w), style.MARKER_DATA, color=color, ls="none")
         q = model_flow(pv, n * RPM_RAD_S, p, D)
         ax.plot(n, q * 6e4, style.LINESTYLE_MODEL_AFTER, color=color, lw=1.0)
@@ -100,17 +102,20 @@ def pump_efficiency_power(doc: dict, points: pd.DataFrame, out: str | Path) -> l
     """Total efficiency versus output power (Fig 3.13): data and the identified model
     at the nominal speed."""
     fig, ax = style.figure()
-    ax.plot(points.power_out_W, points.eta_total, style.MARKER_DATA, color=style.DATA, ls="none", label="plateaus (data)")
+    ax.plot(points.power_out_W, points.eta_total, style.MARKER_DATA, color=style.DATA, ls="none",
+            label="plateaus (data)")
     curve = doc.get("efficiency_curve_nominal")
     if curve:
-        ax.plot(curve["power_out_W"], curve["eta_total"], style.LINESTYLE_MODEL_AFTER, color=style.MODEL_AFTER, label=f"identified model at {curve['speed_rpm']:.0f} rpm")
+        ax.plot(curve["power_out_W"], curve["eta_total"], style.LINESTYLE_MODEL_AFTER, color=style.MODEL_AFTER,
+                label=f"identified model at {curve['speed_rpm']:.0f} rpm")
     par = doc["parameters"]
     for key, x, txt in (("eta_total_above_75W", None, "mean above 75 W"), ("eta_total_at_50W", 50.0, "mean 30-70 W")):
         v = par.get(key, {}).get("value")
         if v is None:
             continue
         if x is None:
-            ax.hlines(v, 75.0, float(points.power_out_W.max()), colors=style.HIGHLIGHT, linestyles=":", label=f"{txt}: {v:.2f}")
+            ax.hlines(v, 75.0, float(points.power_out_W.max()), colors=style.HIGHLIGHT, linestyles=":",
+                      label=f"{txt}: {v:.2f}")
         else:
             ax.plot([x], [v], "D", color=style.HIGHLIGHT, label=f"{txt}: {v:.2f}")
     ax.set_xlabel("output power p Q [W]")
@@ -186,7 +191,8 @@ def _finish_motor_figure(fig, axes, ylabel: str, out: str | Path) -> list[Path]:
     return _save(fig, out)
 
 
-def all_component_figures(motor: tuple[dict, pd.DataFrame] | None, pump: tuple[dict, pd.DataFrame] | None, out_dir: str | Path) -> list[Path]:
+def all_component_figures(motor: tuple[dict, pd.DataFrame] | None, pump: tuple[dict, pd.DataFrame] | None,
+                          out_dir: str | Path) -> list[Path]:
     """Every component figure into ``out_dir`` (names fig_pump_*, fig_motor_*)."""
     out_dir = Path(out_dir)
     paths: list[Path] = []

@@ -517,7 +517,8 @@ def selection_bars(diagnosis: dict) -> list[dict]:
     for st in steps:
         if st.get("added"):
             added.append(st["added"])
-            bars.append({"label": f"step {st.get('step')}: + " + st["added"].replace("_", " "), "metrics": st.get("after") or {},
+            bars.append({"label": f"step {st.get('step')}: + " + st["added"].replace("_", " "),
+                         "metrics": st.get("after") or {},
                          "kind": "accepted", "step": st.get("step")})
     if steps and not steps[-1].get("added"):
         rejected = [c for c in steps[-1].get("candidates", []) if c.get("metrics")
