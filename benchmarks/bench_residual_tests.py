@@ -125,7 +125,8 @@ def main() -> int:
             flags.append(b["structure_remains"])
             blocks.append(b)
         out["whiteness_rejection_rate_true_structure"] = rate(flags)["rate"]
-        out["size_true_parameters"] = {**rate(flags), "tests_per_family": float(np.mean([b["n_tests"] for b in blocks])),
+        out["size_true_parameters"] = {**rate(flags),
+                                       "tests_per_family": float(np.mean([b["n_tests"] for b in blocks])),
                                        "per_test": _test_rates(blocks)}
         print(f"size (true parameters): {out['size_true_parameters']['rejected']}/{args.size}", flush=True)
         # ------------------------------------------------ size, exact structure fitted

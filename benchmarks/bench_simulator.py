@@ -145,7 +145,8 @@ def main() -> int:
         batch[f"{jobs}_threads"] = {"simulations_per_s": args.batch / dt, "ms_per_simulation": 1e3 * dt / args.batch}
 
     res = {
-        "commit": code_commit(), "experiment": EXPERIMENT, "rtol": RTOL, "samples": int(n_samples), "repeats": args.repeats,
+        "commit": code_commit(), "experiment": EXPERIMENT, "rtol": RTOL, "samples": int(n_samples),
+        "repeats": args.repeats,
         "machine": {"python": platform.python_version(), "processor": platform.processor() or platform.machine(),
                     "cpu_count": os.cpu_count(), "load_average_1min_before": load_before[0],
                     "load_average_1min_after": os.getloadavg()[0]},
@@ -171,8 +172,10 @@ def main() -> int:
             ("  + full DataFrame of outputs", res["rodas4"]["median_ms_with_dataframe"], r.stats["steps"]),
             ("  .frame of a fresh result alone", res["rodas4"]["frame_median_ms"], r.stats["steps"]),
             ("scipy Radau, plain-Python RHS", res["scipy_radau_plain_python"]["median_ms"], plain["steps"]),
-            ("scipy Radau, numba RHS + Jacobian", res["scipy_radau_numba_rhs_jac"]["median_ms"], r_radau.stats["steps"]),
-            ("scipy LSODA, numba RHS + Jacobian", res["scipy_lsoda_numba_rhs_jac"]["median_ms"], r_lsoda.stats["steps"])]
+            ("scipy Radau, numba RHS + Jacobian", res["scipy_radau_numba_rhs_jac"]["median_ms"],
+             r_radau.stats["steps"]),
+            ("scipy LSODA, numba RHS + Jacobian", res["scipy_lsoda_numba_rhs_jac"]["median_ms"],
+             r_lsoda.stats["steps"])]
     print(f"lift test 2000 rpm, 467 N, 5 s, rtol {RTOL:g}, {n_samples} samples")
     print(f"{'solver':40s} {'median ms':>10s} {'steps':>7s}")
     for name, ms, steps in rows:
