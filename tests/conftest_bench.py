@@ -24,12 +24,14 @@ CLEAN = {k: False for k in ("noise", "quantisation", "offsets", "calibration_gai
 
 @lru_cache(maxsize=64)
 def _dyno(seed: int, truth_items: tuple, effects_items: tuple):
-    return record_dynamometer(MotorTruth(**dict(truth_items)), seed=seed, dataset_id=f"dyno-seed-{seed}", effects=Effects(**dict(effects_items)))
+    return record_dynamometer(MotorTruth(**dict(truth_items)), seed=seed, dataset_id=f"dyno-seed-{seed}",
+                              effects=Effects(**dict(effects_items)))
 
 
 @lru_cache(maxsize=64)
 def _pump(seed: int, truth_items: tuple, effects_items: tuple):
-    return record_pump_stand(PumpTruth(**dict(truth_items)), seed=seed, dataset_id=f"pump-seed-{seed}", effects=Effects(**dict(effects_items)))
+    return record_pump_stand(PumpTruth(**dict(truth_items)), seed=seed, dataset_id=f"pump-seed-{seed}",
+                             effects=Effects(**dict(effects_items)))
 
 
 def bench_record(kind: str, seed: int = 0, truth: dict | None = None, effects: dict | None = None):

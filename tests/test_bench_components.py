@@ -108,7 +108,8 @@ def test_in_memory_dataset_equals_what_a_reader_gets(tmp_path):
         assert r1.meta == r2.meta
     assert set(mem.runs[0].frame.columns) == {"time_s", "speed_rad_s", "torque_Nm", "voltage_V", "current_A"}
     pump = bench_record("pump_stand", seed=2).to_dataset()
-    assert set(pump.runs[0].frame.columns) == {"time_s", "speed_rad_s", "torque_Nm", "flow_m3_s", "pressure_Pa", "temperature_degC"}
+    assert set(pump.runs[0].frame.columns) == {"time_s", "speed_rad_s", "torque_Nm", "flow_m3_s", "pressure_Pa",
+                                               "temperature_degC"}
     assert pump.metadata_si["pump"]["displacement_m3_rev"] == pytest.approx(0.4e-6)
 
 
@@ -160,7 +161,9 @@ def test_dyno_physics_matches_the_protocol():
 
 
 def test_pump_truth_and_protocol_are_parameters():
-    small = record_pump_stand(PumpTruth(displacement_cc_rev=0.21), PumpProtocol(speeds_rpm=(600, 1500), model="cartridge pump 0.21"), seed=1, dataset_id="cart")
+    small = record_pump_stand(PumpTruth(displacement_cc_rev=0.21),
+                              PumpProtocol(speeds_rpm=(600, 1500), model="cartridge pump 0.21"), seed=1,
+                              dataset_id="cart")
     meta = yaml.safe_load(small.yaml_text())
     assert meta["pump"]["displacement_cc_rev"] == pytest.approx(0.21)
     assert [r["file"] for r in meta["runs"]] == ["speed_0600.csv", "speed_1500.csv"]
@@ -171,11 +174,13 @@ def test_pump_truth_and_protocol_are_parameters():
 
 
 def test_cli(tmp_path):
-    assert main(["bench", "dynamometer", "--out", str(tmp_path), "--seed", "4", "--id", "dyno-x", "--truth-out", str(tmp_path / "t.json"), "--no-effect", "drift"]) == 0
+    assert main(["bench", "dynamometer", "--out", str(tmp_path), "--seed", "4", "--id", "dyno-x", "--truth-out",
+                 str(tmp_path / "t.json"), "--no-effect", "drift"]) == 0
     assert (tmp_path / "dyno-x" / "dataset.yaml").exists()
     doc = json.loads((tmp_path / "t.json").read_text())
     assert doc["seed"] == 4 and doc["effects"]["drift"] is False
-    assert main(["bench", "pump_stand", "--out", str(tmp_path), "--id", "pump-x", "--truth", '{"torque_coulomb": 0.02}']) == 0
+    assert main(["bench", "pump_stand", "--out", str(tmp_path), "--id", "pump-x", "--truth",
+                 '{"torque_coulomb": 0.02}']) == 0
     assert (tmp_path / "pump-x" / "speed_2012.csv").exists()
     assert main(["bench", "reference", "--out", str(tmp_path / "raw"), "--truth-dir", str(tmp_path / "truth")]) == 0
     for ident in (DYNO_ID, PUMP_ID):

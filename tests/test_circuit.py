@@ -66,7 +66,8 @@ def test_section_3_2_dynamic_equations_agree_with_component_model():
     def pressures(tt, p):
         vv, xx = np.interp(tt, t, v), np.interp(tt, t, x)
         return [e / (P.cylinder_dead_volume_rod_m3 + AR * xx) * (np.interp(tt, t, q_r) - AR * vv),
-                e / (P.cylinder_dead_volume_cap_m3 + AC * (P.cylinder_stroke_m - xx)) * (np.interp(tt, t, q_c) + AC * vv)]
+                e / (P.cylinder_dead_volume_cap_m3 + AC * (P.cylinder_stroke_m - xx))
+                * (np.interp(tt, t, q_c) + AC * vv)]
 
     sol = solve_ivp(pressures, (0, t[-1]), [0.0, 0.0], t_eval=t, rtol=1e-9, atol=1.0, max_step=1e-4)
     scale = r["pressure_rod_Pa"].max()
@@ -103,7 +104,8 @@ def test_mass_and_energy_balance(lift):
         total = _trapz(np.abs(r["pump_flow_m3_s"]), t)
         assert abs(lhs - displaced - compressed) < 1e-6 * total
     # energy: electrical in = stored + dissipated + lifted
-    stored = (0.5 * P.motor_inductance_H * r["motor_current_A"] ** 2 + 0.5 * P.motor_inertia_kg_m2 * r["motor_speed_rad_s"] ** 2
+    stored = (0.5 * P.motor_inductance_H * r["motor_current_A"] ** 2
+              + 0.5 * P.motor_inertia_kg_m2 * r["motor_speed_rad_s"] ** 2
               + 0.5 * P.piston_mass_kg * r["velocity_m_s"] ** 2)
     losses = sum(r[k] for k in ("power_motor_copper_W", "power_motor_conversion_W", "power_motor_friction_W",
                                 "power_pump_loss_W", "power_pipe_loss_W", "power_leak_loss_W",
@@ -119,7 +121,8 @@ def test_mass_and_energy_balance(lift):
     assert np.allclose(inst, r["power_electrical_W"], rtol=1e-9, atol=1e-9 * np.abs(r["power_electrical_W"]).max())
     mech = (r["power_piston_kinetic_W"] + r["power_load_W"] + r["power_damping_W"] + r["power_friction_W"]
             + r["power_end_stop_W"])
-    hyd = r["power_cylinder_input_W"] - r["power_leak_loss_W"] - r["power_compression_W"] - r["power_check_valve_loss_W"] - r["power_tank_W"]
+    hyd = (r["power_cylinder_input_W"] - r["power_leak_loss_W"] - r["power_compression_W"]
+           - r["power_check_valve_loss_W"] - r["power_tank_W"])
     assert np.allclose(hyd, mech, rtol=1e-8, atol=1e-8 * np.abs(mech).max())
 
 

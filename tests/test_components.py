@@ -103,7 +103,8 @@ def test_motor_steady_state_and_saturation():
     kb = 1 / P.motor_speed_constant_rad_s_V
     w, v = 200.0, 12.0
     i_ss = (v - kb * w) / P.motor_resistance_ohm
-    assert motor.current_rate_A_s(v, w, i_ss, P.motor_resistance_ohm, P.motor_inductance_H, kb) == pytest.approx(0, abs=1e-9)
+    assert (motor.current_rate_A_s(v, w, i_ss, P.motor_resistance_ohm, P.motor_inductance_H, kb)
+            == pytest.approx(0, abs=1e-9))
     vv, dv, dvi = motor.drive_voltage_V(10.0, 1.0, 23.0, 0.1, 0.0, 3.8, 50.0, 0.05)
     assert (vv, dv, dvi) == (10.0, 1.0, 0.0)
     assert motor.drive_voltage_V(40.0, 1.0, 23.0, 0.1, 0.0, 3.8, 50.0, 0.05)[0] == 23.0
@@ -113,7 +114,8 @@ def test_motor_steady_state_and_saturation():
 
 
 def test_smooth_helpers_are_c1():
-    for f, x in ((lambda u: smoothing.soft_ramp(u, 1.0), 0.3), (lambda u: smoothing.soft_saturation(u, -1, 1, 0.2), 0.95),
+    for f, x in ((lambda u: smoothing.soft_ramp(u, 1.0), 0.3),
+                 (lambda u: smoothing.soft_saturation(u, -1, 1, 0.2), 0.95),
                  (lambda u: smoothing.smoothstep(u), 0.4), (lambda u: smoothing.signed_sqrt(u, 2.0), 0.7)):
         assert f(x)[1] == pytest.approx(fd(lambda u, f=f: f(u)[0], x, 1e-6), rel=1e-6)
     assert smoothing.soft_ramp(-1e-3, 1.0) == (0.0, 0.0)

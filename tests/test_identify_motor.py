@@ -15,7 +15,8 @@ from hafo_id.identify.motor import POINT_COLUMNS, identify_motor
 from hafo_id.io.dataset import Dataset, Run
 from hafo_id.io.units import RPM_RAD_S
 
-FITTED = ["resistance", "friction_coulomb", "friction_viscous", "quiescent_current", "modulation_max_cw", "modulation_max_ccw", "current_limit", "current_limit_droop"]
+FITTED = ["resistance", "friction_coulomb", "friction_viscous", "quiescent_current", "modulation_max_cw",
+          "modulation_max_ccw", "current_limit", "current_limit_droop"]
 
 
 @pytest.fixture(scope="module")
@@ -67,7 +68,8 @@ def test_fitted_parameters_recover_the_truth(bundled):
         p = doc["parameters"][name]
         assert p["stderr"] is not None and p["stderr"] > 0, name
         assert abs(p["value"] - truth_value(truth, name)) < 3 * p["stderr"], name
-    assert abs(doc["parameters"]["max_continuous_torque"]["value"] - truth_value(truth, "max_continuous_torque")) < 3 * doc["parameters"]["max_continuous_torque"]["stderr"]
+    assert (abs(doc["parameters"]["max_continuous_torque"]["value"] - truth_value(truth, "max_continuous_torque"))
+            < 3 * doc["parameters"]["max_continuous_torque"]["stderr"])
 
 
 def test_directions_and_other_seeds():
@@ -80,10 +82,13 @@ def test_directions_and_other_seeds():
 
 def test_too_few_plateaus_is_a_clear_error():
     ds, _ = bench_dataset("dynamometer", seed=0)
-    short = Dataset(ds.id, ds.kind, ds.metadata, [Run(r.name, r.file, r.meta, r.frame[r.frame.time_s < 1.2]) for r in ds.runs[:1]])
+    short = Dataset(ds.id, ds.kind, ds.metadata,
+                    [Run(r.name, r.file, r.meta, r.frame[r.frame.time_s < 1.2]) for r in ds.runs[:1]])
     with pytest.raises(IdentificationError, match="plateau"):
         identify_motor([short])
-    held_only = Dataset(ds.id, ds.kind, ds.metadata, [Run(r.name, r.file, r.meta, r.frame[r.frame.time_s < 7.5]) for r in ds.runs if r.meta["speed_command_rpm"] < 4000])
+    held_only = Dataset(ds.id, ds.kind, ds.metadata,
+                        [Run(r.name, r.file, r.meta, r.frame[r.frame.time_s < 7.5]) for r in ds.runs
+                         if r.meta["speed_command_rpm"] < 4000])
     with pytest.raises(IdentificationError, match="limits cannot be identified"):
         identify_motor([held_only])
     pump, _ = bench_dataset("pump_stand", seed=0)

@@ -57,7 +57,8 @@ def test_thesis_calculations_give_the_published_numbers(bundled):
     assert min(eta_mech) == pytest.approx(0.62, abs=0.015)
     assert max(eta_mech) == pytest.approx(0.76, abs=0.015)
     assert all(0.6 <= e <= 0.78 for e in eta_mech)
-    assert np.all(np.diff([eta_mech[i] for i in np.argsort(pts.groupby("run").speed_rpm.mean().to_numpy())]) > 0)  # depends on speed/flow
+    # depends on speed/flow
+    assert np.all(np.diff([eta_mech[i] for i in np.argsort(pts.groupby("run").speed_rpm.mean().to_numpy())]) > 0)
     # simplified eq 2.13 per pressure (the five programmed levels)
     eta_vol = []
     for target in (100, 500, 1000, 1500, 2000):
@@ -93,13 +94,15 @@ def test_fitted_parameters_recover_the_truth(bundled):
         p = doc["parameters"][name]
         t = truth_value(truth, name)
         assert abs(p["value"] - t) < 3 * p["stderr"] + 0.1 * abs(t), name
-    assert doc["parameters"]["eta_vol_nominal"]["value"] == pytest.approx(truth_value(truth, "eta_vol_nominal"), abs=3e-3)
+    assert doc["parameters"]["eta_vol_nominal"]["value"] == pytest.approx(truth_value(truth, "eta_vol_nominal"),
+                                                                          abs=3e-3)
 
 
 def test_second_pump_without_code_changes():
     """A 0.21 cc/rev cartridge pump at other speeds: displacement from the metadata."""
     truth = PumpTruth(displacement_cc_rev=0.21, torque_coulomb=0.006, friction_pressure_inf=0.20, leak_hp=0.8e-16)
-    proto = PumpProtocol(speeds_rpm=(600, 1200, 1800, 2400, 3000), pressures_psi=(200, 800, 1500, 2200), model="cartridge pump 0.21", torque_column="torque_Nm")
+    proto = PumpProtocol(speeds_rpm=(600, 1200, 1800, 2400, 3000), pressures_psi=(200, 800, 1500, 2200),
+                         model="cartridge pump 0.21", torque_column="torque_Nm")
     rec = record_pump_stand(truth, proto, seed=9, dataset_id="pump-cartridge-021")
     doc, pts = identify_pump([rec.to_dataset()])
     assert doc["parameters"]["displacement"]["value"] == pytest.approx(0.21e-6)
@@ -123,7 +126,8 @@ def test_mixing_pumps_and_missing_data_are_clear_errors():
     one = Dataset(ds.id, ds.kind, ds.metadata, ds.runs[:1])
     with pytest.raises(IdentificationError, match="at least two speeds"):
         identify_pump([one])
-    few = Dataset(ds.id, ds.kind, ds.metadata, [Run(r.name, r.file, r.meta, r.frame[r.frame.time_s < 4.0]) for r in ds.runs])
+    few = Dataset(ds.id, ds.kind, ds.metadata,
+                  [Run(r.name, r.file, r.meta, r.frame[r.frame.time_s < 4.0]) for r in ds.runs])
     with pytest.raises(IdentificationError, match="three steady pressure plateaus"):
         identify_pump([few])
     meta = {k: v for k, v in ds.metadata.items() if k != "pump"}

@@ -246,9 +246,9 @@ def test_reports_show_clipped_values(tmp_path):
     pump["flags"] = [msg]
     (ident / "pump.json").write_text(json.dumps(pump))
     tr = json.loads((ident / "transient.json").read_text())
-    tr["inputs"] = {"pump_volumetric_efficiency": {"value": 1.0, "unit": "1", "clipped": True,
-                                                   "source": "the pump stage (dataset pump-example)",
-                                                   "flags": [f"pump_volumetric_efficiency (from the pump stage): {msg}"]}}
+    tr["inputs"] = {"pump_volumetric_efficiency": {
+        "value": 1.0, "unit": "1", "clipped": True, "source": "the pump stage (dataset pump-example)",
+        "flags": [f"pump_volumetric_efficiency (from the pump stage): {msg}"]}}
     (ident / "transient.json").write_text(json.dumps(tr))
 
     def text(pdf: Path) -> str:
