@@ -197,7 +197,8 @@ def build_library(runs_signals: list[dict], *, viscosity=None, run_order: list[i
              Term("p_cap", "p_cap", "Pa", "a term proportional to the cap-side pressure"),
              Term("dp", "Δp = p_cap - p_rod", "Pa", "a term proportional to the pressure difference across the piston"),
              Term("omega", "ω", "rad/s", "a term proportional to the motor and pump speed"),
-             Term("dp_dt", "dp_rod/dt", "Pa/s", "a term proportional to the rate of the rod pressure (a compliance, or a lag)")]
+             Term("dp_dt", "dp_rod/dt", "Pa/s",
+                  "a term proportional to the rate of the rod pressure (a compliance, or a lag)")]
     if has_T:
         # about the runs' mean: a term in T alone would be a constant in disguise (the
         # recorded temperature is a run's mean and varies by a few kelvin at most)
@@ -567,6 +568,25 @@ def _term_sentence(balance: str, term: Term, coef: float, ci, unit: str) -> str:
     return f"{term.words} ({term.expression}, coefficient {rng})"
 
 
+_LAG_KEYS = ("dp_dt", *(f"p_delay_{L * 1e3:g}ms" for L in DELAYS_S))
+
+
+def reading_lag_s(balance: str, terms: list[dict]) -> float | None:
+    """The lag of the rod-pressure reading [s] the located terms of the pressure
+    measurement add up to, to first order in the delay: p_read = p - c dp/dt + Σ a_L
+    (p(t - L) - p(t)) ~ p - (c' + Σ a_L L) dp/dt, so lag = -c (dp/dt) + Σ a_L L; None
+    for another balance or without such a term."""
+    if balance != "pressure_measurement":
+        return None
+    lag, hit = 0.0, False
+    for t in terms:
+        if t["key"] == "dp_dt":
+            lag, hit = lag - t["coefficient"], True
+        elif t["key"].startswith("p_delay_"):
+            lag, hit = lag + t["coefficient"] * float(t["key"][len("p_delay_"):-2]) * 1e-3, True
+    return lag if hit else None
+
+
 def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
     """The ``unexplained.located`` entry of one balance (outputs.md) plus the words,
     the registry match and the test figures."""
@@ -587,6 +607,7 @@ def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
         terms.append(entry)
     frac_res = (float(bd.explained_fraction) * reg.explained_fraction
                 if bd.explained_fraction is not None else None)
+    lag = reading_lag_s(bd.balance, terms)
     where = BALANCE_WORDS.get(bd.balance, bd.balance)
     if terms:
         parts = [_term_sentence(bd.balance, lib.terms[k], reg.coefficients[j], reg.interval95[j],
@@ -597,6 +618,9 @@ def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
         if frac_res is not None:
             words += f" (about {100 * frac_res:.0f} % of the residual)"
         words += "."
+        if lag is not None and sum(1 for t in terms if t["key"] in _LAG_KEYS) > 1:
+            words += (f" Together the lag terms read as a lag of the rod-pressure reading of about "
+                      f"{_fmt(lag * 1e3)} ms (to first order: p_read = p - lag dp/dt).")
     else:
         words = (f"Something is missing in {where} (its disturbance explains "
                  f"{100 * (bd.explained_fraction or 0):.0f} % of the residual), but no term of the library "
@@ -619,6 +643,7 @@ def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
             "unit": bd.unit,
             "words": words,
             "matches_registry_effect": sorted(seen),
+            "reading_lag_s": lag,
             "p_value": bd.p_value, "delta_bic": bd.delta_bic, "loglik_gain": bd.loglik_gain,
             "q": bd.q,
             "regression": {"n_eff": reg.n_eff, "tau_samples": reg.tau, "n_used": reg.n_used,
