@@ -51,6 +51,13 @@ log = logging.getLogger(__name__)
 
 #: start of the fitted window relative to the command (s); the rig is at rest before.
 PRE_COMMAND_S = 0.1
+#: the model's output grid is this many times finer than the record's: the simulated
+#: signals are interpolated (linearly) to the record's own, jittered instants, and at
+#: the record's 100 Hz that is wrong by up to ~90 kPa in a 2000 rpm pressure rise for a
+#: 3 ms offset (tens of noise deviations for the plant's 0.3 ms jitter); ten times finer
+#: the error is a hundredth of that, for a negligible cost (the solver's steps do not
+#: depend on the output grid)
+MODEL_OUTPUT_OVERSAMPLING = 10
 #: pseudo-effect name of the transducers' calibration parameters (not simulated)
 SENSOR = "sensor"
 
@@ -218,7 +225,8 @@ def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25,
             dt = float(np.median(np.diff(t)))
             exp = LiftExperiment(speed_command_rad_s=float(m["speed_command_rad_s"]),
                                  load_N=float(m["load_N"]), command_start_s=start,
-                                 duration_s=float(t[-1]) + dt, sample_rate_Hz=1.0 / dt,
+                                 duration_s=float(t[-1]) + dt,
+                                 sample_rate_Hz=MODEL_OUTPUT_OVERSAMPLING / dt,
                                  fluid_viscosity_m2_s=run_viscosity_m2_s(ds, run))
             if speed_input and "motor_speed_rad_s" in f:
                 from hafo_id.identify.speed_input import smoothed_speed_input
