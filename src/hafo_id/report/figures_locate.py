@@ -61,8 +61,8 @@ def plot_located(traces: pd.DataFrame, diagnosis: dict):
         t = r["time_s"].to_numpy(float)
         d = r["disturbance"].to_numpy(float)
         sd = r["disturbance_sd"].to_numpy(float)
-        used = (r["disturbance_used"].fillna(False).to_numpy(bool) if "disturbance_used" in r
-                else np.ones(t.size, bool))
+        used = (np.array([u is True or u is np.True_ for u in r["disturbance_used"]], bool)
+                if "disturbance_used" in r else np.ones(t.size, bool))
         shown = np.where(used, d, np.nan)
         ax.fill_between(t, shown - 1.96 * sd, shown + 1.96 * sd, color=c_d, alpha=0.2, lw=0,
                         label="95 % band")
