@@ -14,8 +14,8 @@ warming with nothing else above its floor and no temperature record (mc-154,
 14.9 K over the session, the thesis's two channels: temperature is no input);
 a control with no mechanism above its floor (mc-068, every channel).
 A test the method fails is marked ``xfail(strict=True)`` with the measured figures
-(measured with diagnose.disturbance at 57f895e, committed 01:34 UTC 2026-12-15: its
-ranking decides which balance comes first).
+(measured at bb6f72b + fc7c07e's model output grid, 01:55 UTC 2026-12-15; the
+ranking of diagnose.disturbance decides which balance comes first).
 """
 
 from __future__ import annotations
@@ -83,10 +83,10 @@ def test_seal_friction_left_out_is_located_in_the_piston_force(diagnosed):
 
 @pytest.mark.xfail(strict=True, reason=(
     "measured on mc-062 (seal_friction forced out, check_valve_cracking selected): the "
-    "piston-force disturbance is described by p_rod (-1.44e-4 N/Pa, 95 % -1.52e-4 to -1.35e-4), "
-    "p_cap (1.65e-4 N/Pa), T - 26 degC (-62 N/degC) and a constant of +118 N (95 % 103 to 133), "
-    "93 % of it: the force on the steady lift is a pressure-proportional part (the plant's "
-    "seals have one) plus a level, and the constant alone is not the 34 N steady friction"))
+    "piston-force disturbance is described by Δp = p_cap - p_rod alone (2.91e-5 N/Pa, 95 % "
+    "2.83e-5 to 2.99e-5, 69 % of it; at a 1-2 MPa rod pressure a force of 30-60 N opposing "
+    "the lift), no constant or sign(v) term (before fc7c07e: p_rod, p_cap, T and +118 N): "
+    "the plant's seal friction has pressure-proportional parts"))
 def test_seal_friction_left_out_is_a_constant_or_sign_term_near_the_truth(diagnosed):
     """The located piston-force term is a constant or sign(v) of the plant's steady
     friction's size (opposing the lift: negative), within 50 %."""
