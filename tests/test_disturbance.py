@@ -275,8 +275,9 @@ def _chain(tmp_path, scenario_id: str, **diagnosis):
 
 @pytest.mark.slow
 @pytest.mark.workflow
-@pytest.mark.xfail(raises=AssertionError, strict=False,
-                   reason="measured 2026-12-15: passes when the diagnosis's final model of mc-001 is the "
+@pytest.mark.xfail(raises=AssertionError, strict=True,
+                   reason="measured 2026-12-15 (fails at 5373062, strict so that a change shows): "
+                          "passes when the diagnosis's final model of mc-001 is the "
                           "thesis's (then rod_flow, pressure_measurement, cap_flow are located); with "
                           "speed_proportional_flow_loss selected (the diagnosis of the working tree at "
                           "01:30 UTC) piston_force, rod_flow, motor_torque are, and the lag is not among "
