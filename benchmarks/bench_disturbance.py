@@ -31,7 +31,6 @@ import json
 import math
 import sys
 import time
-import types
 from pathlib import Path
 
 
@@ -48,36 +47,11 @@ def _wilson(k: int, n: int) -> list[float] | None:
 
 def final_fit(scenario_dir: Path):
     """(fit-result-like, selection runs, diagnosis doc, truth doc) of one scenario."""
-    from hafo_id.diagnose.jobs import baseline_spec, lift_parameters
-    from hafo_id.diagnose.selection import _extend
-    from hafo_id.identify.transient import CurrentOutput, prepare_runs
-    from hafo_id.io.dataset import load_processed
+    from hafo_id.diagnose.benchmark_chain import final_fit_of_chain
 
     truth = json.loads((scenario_dir / "truth.json").read_text())
-    diag = json.loads(Path(glob.glob(str(scenario_dir / "reports" / "diagnosis" / "*.json"))[0]).read_text())
-    ds = load_processed(scenario_dir / "processed" / truth["lift_dataset"])
-
-    def doc(stage):
-        found = glob.glob(str(scenario_dir / "processed" / "identified" / stage / "*.json"))
-        return json.loads(Path(found[0]).read_text()) if found else None
-
-    pump, motor, leak = doc("pump"), doc("motor"), doc("leakage")
-    params = lift_parameters(ds.metadata_si, pump, motor)
-    current = CurrentOutput.from_stages(pump, motor)
-    runs = prepare_runs([ds], 0.25, current_output=current, speed_input=True)
-    driven = [r for r in runs if r.experiment.speed_input is not None]
-    if driven and len(driven) < len(runs):  # as the stage: one model for all runs
-        runs = prepare_runs([ds], 0.25, current_output=current)
-        driven = []
-    spec = baseline_spec(params, leak, speed_input=bool(driven))
-    for effect in diag["final"]["effects"]:
-        if not (driven and effect == "motor_torque_limit"):
-            spec = _extend(spec, effect, {}, runs)
-    spec = spec.with_values({k: v["value"] for k, v in diag["final"]["parameters"].items()
-                             if v.get("value") is not None})
-    selection = set(diag["split"]["selection_runs"])
-    return (types.SimpleNamespace(spec=spec, u=spec.u0()), [r for r in runs if r.name in selection], diag,
-            truth)
+    diagnosis = glob.glob(str(scenario_dir / "reports" / "diagnosis" / "*.json"))[0]
+    return (*final_fit_of_chain(scenario_dir, truth["lift_dataset"], diagnosis), truth)
 
 
 def one(scenario_dir: Path) -> dict:

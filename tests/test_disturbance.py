@@ -14,7 +14,6 @@ With the exact model nothing is located, at about the nominal rate.  The plant c
 from __future__ import annotations
 
 import dataclasses
-import json
 import math
 import types
 
@@ -223,37 +222,11 @@ def test_best_balance_holm_over_the_balances_tried():
 
 # ------------------------------------------------------------------ the plant (slow)
 def _final_fit_from_chain(rec: dict):
-    """The final fit of a chain's diagnosis, rebuilt from its documents: the baseline
-    spec of the stage, the selected effects (the drive's limit left out when the speed
-    is the input: it is judged on the drive alone) and the final values; and the
-    selection runs it was fitted on."""
-    from pathlib import Path
+    """The final fit of a chain's diagnosis, rebuilt from its documents, and the
+    selection runs it was fitted on (``benchmark_chain.final_fit_of_chain``)."""
+    from hafo_id.diagnose.benchmark_chain import final_fit_of_chain
 
-    from hafo_id.diagnose.jobs import baseline_spec, lift_parameters
-    from hafo_id.diagnose.selection import _extend
-    from hafo_id.identify.transient import CurrentOutput, prepare_runs
-    from hafo_id.io.dataset import load_processed
-
-    work = Path(rec["work_dir"])
-    diag = json.loads(Path(rec["diagnosis_json"]).read_text())
-    lift = rec["datasets"]["lift"]
-    ds = load_processed(work / "processed" / lift)
-
-    def doc(stage, dataset):
-        return json.loads((work / "processed" / "identified" / stage / f"{dataset}.json").read_text())
-
-    pump, motor = doc("pump", rec["datasets"]["pump"]), doc("motor", rec["datasets"]["motor"])
-    params = lift_parameters(ds.metadata_si, pump, motor)
-    runs = prepare_runs([ds], 0.25, current_output=CurrentOutput.from_stages(pump, motor), speed_input=True)
-    driven = all(r.experiment.speed_input is not None for r in runs)
-    spec = baseline_spec(params, doc("leakage", lift), speed_input=driven)
-    for effect in diag["final"]["effects"]:
-        if not (driven and effect == "motor_torque_limit"):
-            spec = _extend(spec, effect, {}, runs)
-    spec = spec.with_values({k: v["value"] for k, v in diag["final"]["parameters"].items()
-                             if v.get("value") is not None})
-    selection = set(diag["split"]["selection_runs"])
-    return types.SimpleNamespace(spec=spec, u=spec.u0()), [r for r in runs if r.name in selection], diag
+    return final_fit_of_chain(rec["work_dir"], rec["datasets"]["lift"], rec["diagnosis_json"])
 
 
 def _chain(tmp_path, scenario_id: str, **diagnosis):

@@ -150,6 +150,47 @@ def run_chain(raw_dir: str | Path, work_dir: str | Path, out_json: str | Path,
     return record
 
 
+def final_fit_of_chain(work_dir: str | Path, lift_dataset: str, diagnosis_json: str | Path):
+    """The final model a chain's diagnosis selected, rebuilt from its records (the
+    analyses that come after the diagnosis, e.g. :mod:`hafo_id.diagnose.disturbance`,
+    run on it without refitting): ``(fit, selection runs, diagnosis doc)``, ``fit``
+    holding ``spec`` (the baseline with the selected effects and the final values)
+    and ``u``.  The runs are prepared as the stage prepares them (the recorded speed
+    as input when every run has it; the drive's limit is then judged on the drive
+    alone and is not part of the hydraulic model)."""
+    import types
+
+    from hafo_id.diagnose.jobs import baseline_spec, lift_parameters
+    from hafo_id.diagnose.selection import _extend
+    from hafo_id.identify.transient import CurrentOutput, prepare_runs
+    from hafo_id.io.dataset import load_processed
+
+    work = Path(work_dir)
+    diag = json.loads(Path(diagnosis_json).read_text())
+    ds = load_processed(work / "processed" / lift_dataset)
+
+    def doc(stage):
+        found = sorted((work / "processed" / "identified" / stage).glob("*.json"))
+        return json.loads(found[0].read_text()) if found else None
+
+    pump, motor, leak = doc("pump"), doc("motor"), doc("leakage")
+    params = lift_parameters(ds.metadata_si, pump, motor)
+    current = CurrentOutput.from_stages(pump, motor)
+    runs = prepare_runs([ds], 0.25, current_output=current, speed_input=True)
+    driven = [r for r in runs if r.experiment.speed_input is not None]
+    if driven and len(driven) < len(runs):  # as the stage: one model for all runs
+        runs = prepare_runs([ds], 0.25, current_output=current)
+        driven = []
+    spec = baseline_spec(params, leak, speed_input=bool(driven))
+    for effect in diag["final"]["effects"]:
+        if not (driven and effect == "motor_torque_limit"):
+            spec = _extend(spec, effect, {}, runs)
+    spec = spec.with_values({k: v["value"] for k, v in diag["final"]["parameters"].items()
+                             if v.get("value") is not None})
+    selection = set(diag["split"]["selection_runs"])
+    return types.SimpleNamespace(spec=spec, u=spec.u0()), [r for r in runs if r.name in selection], diag
+
+
 def record_scenario(scenario_id: str, raw_dir: str | Path, truth_json: str | Path,
                     timing_json: str | Path) -> dict[str, Any]:
     """Draw scenario ``scenario_id`` and record its three datasets into ``raw_dir``
