@@ -29,7 +29,7 @@ derivative, fills the Jacobian on request and the derived signals (flows, forces
 powers) on request.  ``lift_rhs`` and ``lift_jacobian`` are its two faces in the
 integrator's protocol (:func:`hafo_id.solvers.make_rodas4`).  :func:`circuit`
 returns the circuit of the registry's current effects (built once per set of term
-effects); the module-level :func:`evaluate` and :func:`derived_signals` call it.
+effects); the module-level :func:`evaluate` calls it.
 """
 
 from __future__ import annotations
@@ -323,12 +323,9 @@ class Circuit:
     lift_rhs, lift_jacobian : numba dispatchers
         ``evaluate`` in the integrator's protocol (``fun``, ``jac`` of
         :func:`hafo_id.solvers.make_rodas4`).
-    derived_signals : numba dispatcher
-        ``derived_signals(t_eval, states, p, breaks, out_aux, out_dy)``: derived
-        signals and state derivatives at the samples.
     signal_table : numba dispatcher
-        ``signal_table(t_eval, states, p, breaks, table, out_dy)``: the same in one
-        pass into the rows of ``table`` (n x (1 + 7 + derived)): time, states, derived
+        ``signal_table(t_eval, states, p, breaks, table, out_dy)``: derived signals
+        and state derivatives at the samples, in one pass into the rows of ``table`` (n x (1 + 7 + derived)): time, states, derived
         signals (:attr:`hafo_id.circuit.result.SimulationResult.frame`'s block); the
         state derivatives into ``out_dy`` unless it has no rows.
     """
@@ -337,7 +334,6 @@ class Circuit:
     evaluate: object
     lift_rhs: object
     lift_jacobian: object
-    derived_signals: object
     signal_table: object
 
 
@@ -599,29 +595,6 @@ def make_circuit(layout: ModelLayout) -> Circuit:
         dfdt[1] = dfw
         dfdt[2] = dfz
 
-    def derived_signals(t_eval, states, p, breaks, out_aux, out_dy):
-        """Derived signals (flows, forces, powers) and state derivatives at the samples."""
-        n = states.shape[1]
-        y = np.empty(n)
-        dy = np.empty(n)
-        aux = np.empty(out_aux.shape[1])
-        nb = breaks.shape[0]
-        for k in range(t_eval.shape[0]):
-            t = t_eval[k]
-            # the region a sample belongs to: samples on a corner take the later branch
-            t_region = t
-            for j in range(nb):
-                if abs(t - breaks[j]) <= 1e-12 * max(1.0, t):
-                    t_region = breaks[j] + 1e-9
-            # a copy, not the row view states[k] (a view per sample is reference counted)
-            for c in range(n):
-                y[c] = states[k, c]
-            evaluate(t, t_region, y, p, dy, None, aux)
-            for c in range(aux.shape[0]):
-                out_aux[k, c] = aux[c]
-            for c in range(n):
-                out_dy[k, c] = dy[c]
-
     def signal_table(t_eval, states, p, breaks, table, out_dy):
         """Time, states and derived signals into the rows of ``table``; state
         derivatives into ``out_dy`` unless it has no rows.  One pass: each row is
@@ -652,7 +625,7 @@ def make_circuit(layout: ModelLayout) -> Circuit:
     evaluate = closure_kernel(evaluate)
 
     return Circuit(layout, evaluate, closure_kernel(lift_rhs), closure_kernel(lift_jacobian),
-                   closure_kernel(derived_signals), closure_kernel(signal_table))
+                   closure_kernel(signal_table))
 
 
 @lru_cache(maxsize=16)
@@ -683,11 +656,3 @@ def evaluate(t, t_region, y, p, dy, jac=None, aux=None):
     check_vector(p, c.layout)
     return c.evaluate(t, t_region, y, p, dy, jac, aux)
 
-
-def derived_signals(t_eval, states, p, breaks, out_aux, out_dy) -> None:
-    """The current circuit's ``derived_signals`` (see :class:`Circuit`)."""
-    c = circuit()
-    from hafo_id.circuit.packing import check_vector
-
-    check_vector(p, c.layout)
-    c.derived_signals(t_eval, states, p, breaks, out_aux, out_dy)
