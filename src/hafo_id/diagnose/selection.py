@@ -501,13 +501,13 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     # weighting alone.  The weight is the data's noise level at the baseline's
     # optimum (``prior_weight_at``), not at its start, where the residuals are the
     # prototype's misfit and would make the priors rule the data.
-    prior_weight: list[float | None] = [None]
+    prior_weight: float | None = None
 
     def refit(spec: ModelSpec, on: list[RunData] | None = None, max_nfev: int | None = None):
         nonlocal n_fits
         n_fits += 1
         return fit(spec.with_priors(priors), train if on is None else on, max_nfev or s.max_nfev, s.n_jobs,
-                   simulations=counter, prior_weight=prior_weight[0])
+                   simulations=counter, prior_weight=prior_weight)
 
     def cv(res) -> dict:
         return cross_validate(res, folds, train, s.n_jobs, counter, s.fold_max_nfev, refit)
@@ -529,7 +529,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         + (f"test: {', '.join(r.name for r in test)}" if test else f"no test run: {plan.test_reason}"))
     current = refit(base_spec)
     if current.prior_weight > 0:  # the baseline again, now with the weight of its optimum
-        prior_weight[0] = prior_weight_at(current, train)
+        prior_weight = prior_weight_at(current, train)
         current = refit(current.spec)
     baseline_fit = current
     base_summary = held_out(current)

@@ -482,17 +482,17 @@ def _prior_weight(r0: np.ndarray, runs: list[RunData]) -> float:
     ``sqrt(s^2 tau)``, the data residuals' variance per sample times their integrated
     autocorrelation time (``N / tau`` of them are independent), at the fit's start.
     A penalty ``w (x - mu) / sd`` then weighs the prior as one Gaussian observation
-    against the data's Gaussian likelihood (MAP)."""
-    return math.sqrt(max(float(r0 @ r0) / r0.size, 1e-30) * pooled_tau(r0, runs))
+    against the data's Gaussian likelihood (MAP).  The variance is over the
+    informative rows: a sample censored by a DAQ rail is a 0 row and carries nothing."""
+    n = max(sum(r.n_informative for r in runs), 1)
+    return math.sqrt(max(float(r0 @ r0) / n, 1e-30) * pooled_tau(r0, runs))
 
 
 def prior_weight_at(result: FitResult, runs: list[RunData]) -> float:
     """``_prior_weight`` at a fit's optimum: ``sqrt(s^2 tau)`` of its data residuals,
     ``s^2`` over the informative rows (a censored row is 0 and carries nothing)."""
     n_rows = sum(r.n_residuals for r in runs)
-    r = np.asarray(result.residuals[:n_rows], dtype=float)
-    n = max(sum(r_.n_informative for r_ in runs), 1)
-    return math.sqrt(max(float(r @ r) / n, 1e-30) * pooled_tau(r, runs))
+    return _prior_weight(np.asarray(result.residuals[:n_rows], dtype=float), runs)
 
 
 def prior_residuals(spec: ModelSpec, u: np.ndarray, weight: float) -> np.ndarray:
