@@ -62,7 +62,8 @@ def test_censored_outputs_of_a_run_frame():
     t, v = _lift_volts(np.random.default_rng(3))
     frame = pd.DataFrame({"time_s": t, "position_V": v, "pressure_V": np.full(t.size, 2.5)})
     keep = t >= 0.4
-    valid = censored_outputs(frame, keep, 0.25, ("velocity", "pressure_rod"))
+    valid, onset = censored_outputs(frame, keep, 0.25, ("velocity", "pressure_rod"))
+    assert onset is None  # no rod pressure here: no end stop to find
     assert set(valid) == {"velocity"}  # the pressure is never on a rail here
     assert valid["velocity"].size == keep.sum()
     assert valid["velocity"][:20].all() and not valid["velocity"][-20:].any()
@@ -98,7 +99,7 @@ def _railed_runs(seed: int, rail_m: float, mask: bool):
                       pr[keep], float(rpm), exp.load_N, WINDOW_S, 2e-6, t)
         if mask:
             frame = pd.DataFrame({"time_s": t, "position_V": volts})
-            run.valid = censored_outputs(frame, keep, WINDOW_S, run.outputs)
+            run.valid, _ = censored_outputs(frame, keep, WINDOW_S, run.outputs)
         out.append(run)
     return out
 
@@ -141,3 +142,57 @@ def test_a_rail_left_out_of_the_fit_leaves_it_unbiased_and_fitted_as_readings_it
     bad = fit(_spec(), naive, max_nfev=40)
     worst = max(abs(bad.values[k] - t) / max(bad.stderr[k] or 0.0, 1e-300) for k, t in TRUTH.items())
     assert worst > 3.0, bad.values
+
+
+# ----------------------------------------------------------------------------- end stop
+def _lift_pressure(rng, stop_s=None, drift_rel=0.0, n=300, noise_Pa=2e3):
+    """A rod pressure: rest, a rise with an overshoot that rings down, a plateau with
+    a slow drift, and (at ``stop_s``) the jump of a piston on its end stop."""
+    t = np.arange(n) * 0.01
+    rise = np.clip((t - 0.5) / 0.1, 0.0, 1.0)
+    ring = np.where(t > 0.6, 0.25 * np.exp(-(t - 0.6) / 0.05) * np.cos(2 * np.pi * 20 * (t - 0.6)), 0.0)
+    p = 12e5 * (rise + ring) * (1.0 + drift_rel * np.clip(t - 0.6, 0, None) / t[-1])
+    if stop_s is not None:
+        p = p + np.where(t >= stop_s, 30e5 * np.clip((t - stop_s) / 0.02 + 0.5, 0, 1), 0.0)
+    return t, p + rng.normal(0, noise_Pa, n)
+
+
+def test_an_end_stop_is_found_where_the_pressure_jumps_and_stays():
+    from hafo_id.io.censoring import end_stop_onset_s
+
+    for stop in (2.0, 2.5, 2.95):
+        t, p = _lift_pressure(np.random.default_rng(4), stop_s=stop)
+        assert end_stop_onset_s(t, p, 0.5) == pytest.approx(stop, abs=0.011), stop
+    # the documented limit: a stop that holds more than half of the record after the
+    # start transient sets the plateau's median, and is not found
+    t, p = _lift_pressure(np.random.default_rng(4), stop_s=1.5)
+    assert end_stop_onset_s(t, p, 0.5) is None
+
+
+@pytest.mark.parametrize("drift", [0.0, 0.05, -0.05])
+def test_no_end_stop_in_a_lift_that_overshoots_rings_and_drifts(drift):
+    from hafo_id.io.censoring import end_stop_onset_s
+
+    t, p = _lift_pressure(np.random.default_rng(5), drift_rel=drift)
+    assert end_stop_onset_s(t, p, 0.5) is None
+
+
+def test_every_output_is_censored_from_the_margin_before_an_end_stop():
+    from hafo_id.identify.transient import censored_outputs
+    from hafo_id.io.censoring import END_STOP_MARGIN_S
+
+    t, p = _lift_pressure(np.random.default_rng(6), stop_s=2.5)
+    x = np.clip(0.02 * (t - 0.5), 0.0, 0.04)
+    frame = pd.DataFrame({"time_s": t, "position_V": x / 0.01016, "pressure_V": 0.5 + p / 862e3,
+                          "pressure_rod_Pa": p, "pressure_cap_V": np.full(t.size, 1.0)})
+    keep = t >= 0.25
+    outputs = ("velocity", "pressure_rod", "current", "pressure_cap")
+    valid, onset = censored_outputs(frame, keep, 0.25, outputs, command_start_s=0.5)
+    assert onset == pytest.approx(2.5, abs=0.011)
+    tk = t[keep]
+    cut = tk >= onset - END_STOP_MARGIN_S
+    for o in ("pressure_rod", "current", "pressure_cap"):
+        assert np.array_equal(valid[o], ~cut), o
+    # the velocity's window reaches the censored positions half a window earlier
+    assert not valid["velocity"][cut].any() and valid["velocity"][tk < onset - END_STOP_MARGIN_S - 0.14].all()
+    assert (~valid["velocity"]).sum() > cut.sum()

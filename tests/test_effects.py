@@ -54,7 +54,20 @@ def test_seal_friction_raises_the_plateau_by_coulomb_over_area(base):
     r = simulate(P, EXP, {"seal_friction": {"F_coulomb_N": 30.0}})
     dp = steady(r, "pressure_rod_Pa") - steady(base, "pressure_rod_Pa")
     assert dp == pytest.approx(30.0 / AR, rel=0.02)
-    assert steady(r, "friction_force_N") == pytest.approx(30.0, rel=1e-3)
+    # the friction force holds the Coulomb level and the viscous part, which by default
+    # is the damping D it replaces
+    v = steady(r, "velocity_m_s")
+    assert steady(r, "friction_force_N") == pytest.approx(30.0 + P.cylinder_damping_N_s_m * v, rel=1e-3)
+
+
+def test_seal_friction_viscous_part_replaces_the_damping_of_eq_2_9(base):
+    """While seal_friction is on, its viscous part b is the piston's whole viscous drag:
+    b = D reproduces the thesis's model, b = 0 removes D v from the force balance."""
+    same = simulate(P, EXP, {"seal_friction": {"F_coulomb_N": 0.0, "viscous_N_s_m": P.cylinder_damping_N_s_m}})
+    assert steady(same, "pressure_rod_Pa") == pytest.approx(steady(base, "pressure_rod_Pa"), rel=1e-6)
+    none = simulate(P, EXP, {"seal_friction": {"F_coulomb_N": 0.0, "viscous_N_s_m": 0.0}})
+    drop = steady(base, "pressure_rod_Pa") - steady(none, "pressure_rod_Pa")
+    assert drop == pytest.approx(P.cylinder_damping_N_s_m * steady(base, "velocity_m_s") / AR, rel=0.02)
 
 
 def test_entrained_air_slows_the_pressure_rise(base):
@@ -144,8 +157,14 @@ def test_every_effect_at_its_declared_off_values_is_the_thesis_model():
         off = {p.name: p.off for p in eff.parameters if p.off is not None}
         if not off:
             continue
+        # a parameter that takes over a base parameter's role is "off" at the base's value:
+        # the same model, its term computed in another order (equal within the solver's tolerance)
+        off |= {prm: getattr(P, key) for prm, key in eff.takes_over}
         r = simulate(P, exp, {name: off})
-        assert np.array_equal(r.states, base.states), name
+        if eff.takes_over:
+            np.testing.assert_allclose(r.states, base.states, rtol=1e-5, atol=1e-9, err_msg=name)
+        else:
+            assert np.array_equal(r.states, base.states), name
         checked.append(name)
     assert {"seal_friction", "entrained_air", "laminar_leakage", "speed_proportional_flow_loss"} <= set(checked)
 
@@ -188,7 +207,7 @@ def test_a_reparameterising_effect_writes_only_the_slots_it_declares():
         eff.switch_on(s, eff.resolve({}))
         changed = {k for k in s if s[k] != base.get(k)}
         assert s.keys() == base.keys(), name
-        if eff.is_term:
-            assert changed <= {slot for slot, _ in eff.block()}, name
+        if eff.is_term:  # its own block, and the base slots its apply declares
+            assert changed <= {slot for slot, _ in eff.block()} | set(eff.sets), name
         else:
             assert changed <= set(eff.sets) and set(eff.sets) <= set(L.SLOTS) | {"load_mass_fraction"}, name

@@ -25,6 +25,7 @@ P = load_parameters()
 EXP = LiftExperiment.from_test_point(1400, 80)
 #: every effect on (entrained_air_by_load excludes entrained_air: both set the gas content)
 ALL_ON = {name: {} for name in EFFECTS if name != "entrained_air_by_load"}
+ALL_ON["seal_friction"] = {"pressure_coefficient_m2": 2e-6}  # the sealed-pressure term's derivatives too
 STATES = [np.array([3.0, 150.0, 5.0, 1.5e6, 0.8e6, 0.05, 0.01]),
           np.array([-1.0, 20.0, -2.0, 2e4, -5e3, -2e-6, -1e-3]),       # on the end stop, suction below tank
           np.array([30.0, 10.0, 30.0, 9e5, 8.7e5, 0.2032 + 3e-7, 0.02]),  # saturated drive, top stop

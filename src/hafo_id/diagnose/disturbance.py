@@ -416,12 +416,16 @@ def _uncensored(run, name: str, column: str) -> np.ndarray:
     """Readings of a channel (at every instant of the record) not on a DAQ rail: the
     full-scale rail (:func:`hafo_id.io.censoring.rail_mask`) and, for a transducer whose
     record reads 0 V, the floor (a potentiometer at rest with a zero offset reads its
-    noise clipped at 0 V)."""
-    from hafo_id.io.censoring import rail_mask
+    noise clipped at 0 V); nor after the piston reached its end stop
+    (``RunData.end_stop_s``), where the linearised circuit does not hold."""
+    from hafo_id.io.censoring import after_end_stop, rail_mask
 
     rail = _CHANNELS[name][1]
     y = np.asarray(run.measured[column], float)
     ok = np.isfinite(y)
+    tf = np.asarray(run.t_full_s if run.t_full_s is not None else run.t_s, float)
+    if tf.size == y.size:
+        ok &= ~after_end_stop(tf, getattr(run, "end_stop_s", None))
     if rail is not None and rail in run.measured:
         volts = np.asarray(run.measured[rail], float)
         ok &= ~rail_mask(volts) & (volts > 0.0)

@@ -316,11 +316,19 @@ def run_phases(run) -> dict[str, tuple[float, float]]:
     at which the measured position has left its rest value by six noise standard
     deviations; *rise*: from there until both the measured velocity and the rod
     pressure have first reached ``PLATEAU_FRACTION`` of their change from rest to
-    steady (the mean of the last 0.5 s); *plateau*: the rest of the record.
+    steady (the mean of the last 0.5 s of its uncensored samples, ``RunData.valid``);
+    *plateau*: the rest of the record.
     """
     t = np.asarray(run.t_s, float)
     t_cmd = float(run.experiment.command_start_s)
-    tail = t >= t[-1] - 0.5
+    valid = getattr(run, "valid", None) or {}
+
+    def tail_of(output: str) -> np.ndarray:
+        m = valid.get(output)
+        m = np.ones(t.size, bool) if m is None or not np.any(m) else np.asarray(m, bool)
+        return m & (t >= t[m][-1] - 0.5)
+
+    tail = tail_of("velocity")
     after = t >= t_cmd
     v, p = np.asarray(run.velocity_m_s, float), np.asarray(run.pressure_Pa, float)
     x = run.measured.get("position_m") if getattr(run, "measured", None) else None
@@ -336,9 +344,9 @@ def run_phases(run) -> dict[str, tuple[float, float]]:
         moved = np.flatnonzero(after & (np.abs(v) > 0.1 * abs(v_ss)))
         t_move = float(t[moved[0]]) if moved.size else float(t[-1])
     t_plat = t_move
-    for y in (v, p):
+    for y, output in ((v, "velocity"), (p, "pressure_rod")):
         rest = float(np.mean(y[~after])) if (~after).any() else float(y[0])
-        change = float(np.mean(y[tail])) - rest
+        change = float(np.mean(y[tail_of(output)])) - rest
         reached = np.flatnonzero((t >= t_move) & ((y - rest) * np.sign(change) >= PLATEAU_FRACTION * abs(change)))
         if reached.size:
             t_plat = max(t_plat, float(t[reached[0]]))
@@ -410,15 +418,17 @@ def _whitened_input(name: str, run, tf: np.ndarray, lo: int, hi: int) -> np.ndar
 
 def _censored(run, column: str) -> np.ndarray:
     """Samples of a voltage channel that carry no noise to model: on a DAQ rail
-    (:func:`hafo_id.io.censoring.rail_mask`) or at the 0 V floor, which clips the noise."""
-    from hafo_id.io.censoring import rail_mask
+    (:func:`hafo_id.io.censoring.rail_mask`), at the 0 V floor, which clips the noise,
+    or after the piston reached its end stop (``RunData.end_stop_s``)."""
+    from hafo_id.io.censoring import after_end_stop, rail_mask
 
+    tf = np.asarray(run.t_full_s if run.t_full_s is not None else run.t_s, float)
+    stop = after_end_stop(tf, getattr(run, "end_stop_s", None))
     x = run.measured.get(column)
-    n = np.asarray(run.t_full_s if run.t_full_s is not None else run.t_s).size
     if x is None:
-        return np.zeros(n, bool)
+        return stop
     x = np.asarray(x, float)
-    return (x <= 0.0) | rail_mask(x)
+    return (x <= 0.0) | rail_mask(x) | stop
 
 
 def noise_models(runs) -> dict[tuple[str, str], NoiseModel | str]:

@@ -43,6 +43,7 @@
 
 from __future__ import annotations
 
+import dataclasses
 import logging
 import math
 import time
@@ -57,6 +58,7 @@ from hafo_id.diagnose.candidates import (
     excluded_by,
     fixed_parameters,
 )
+from hafo_id.diagnose.error_model import weighted_runs
 from hafo_id.diagnose.prediction import prediction_bands, trace_columns
 from hafo_id.diagnose.residual_tests import residual_block
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
@@ -67,6 +69,7 @@ from hafo_id.identify.transient import (
     ModelSpec,
     RunData,
     SimulationCounter,
+    _prior_weight,
     fit,
     mean_metric,
     noise_floor,
@@ -115,6 +118,9 @@ class Settings:
     #: fold refits: 0 = one Gauss-Newton step from the full fit (``cross_validate``);
     #: n > 0 = a warm-started least-squares fit with a budget of n residual evaluations
     fold_max_nfev: int = 0
+    #: the residuals' error model: "phase" (a variance per run, output and phase, set
+    #: at the baseline's optimum; :mod:`hafo_id.diagnose.error_model`) or "none"
+    error_model: str = "phase"
     n_jobs: int = 2
 
     @classmethod
@@ -126,6 +132,8 @@ class Settings:
         out = cls(**{k: v for k, v in cfg.items() if k in known})
         if out.split not in FOLD_FAMILIES:
             raise IdentificationError(f"diagnosis.split is {out.split!r}; one of {sorted(FOLD_FAMILIES)}")
+        if out.error_model not in ("phase", "none"):
+            raise IdentificationError(f"diagnosis.error_model is {out.error_model!r}; one of 'phase', 'none'")
         return out
 
 
@@ -290,7 +298,8 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
     if fold_max_nfev > 0:
         for f in folds:
             fres = refit(spec, f.train, fold_max_nfev)
-            fold_rows.append(_metrics(fres.spec, f.held, n_jobs, counter)[1])
+            fold_rows.append(_held_rows(simulate_runs(fres.spec, [fres.spec.u0()], f.held, n_jobs, counter)[0],
+                                        f.held))
     else:
         lo, hi = np.array([fp.bounds_u() for fp in spec.free]).T
         w = float(getattr(res, "prior_weight", 0.0) or 0.0)
@@ -316,8 +325,7 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
         index = {r.name: k for k, r in enumerate(selection)}
 
         def at_full(held: list[RunData]) -> list[dict]:
-            row = simulate_runs(spec, [u], held, n_jobs, counter)[0]
-            return [run_metrics(sim, r) for sim, r in zip(row, held, strict=True)]
+            return _held_rows(simulate_runs(spec, [u], held, n_jobs, counter)[0], held)
 
         for f in folds:
             rows = np.concatenate([np.arange(offsets[index[r.name]], offsets[index[r.name] + 1])
@@ -337,7 +345,7 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
                 if w:
                     rt = np.concatenate([rt, prior_residuals(spec, x, w)])
                 if all(sim is not None for sim in row) and float(rt @ rt) < cost0:
-                    chosen = [run_metrics(sim, r) for sim, r in zip(row[len(f.train):], f.held, strict=True)]
+                    chosen = _held_rows(row[len(f.train):], f.held)
                     break
             fold_rows.append(chosen if chosen is not None else at_full(f.held))
     per_fold = {f.name: _summary(rows) for f, rows in zip(folds, fold_rows, strict=True)}
@@ -346,10 +354,20 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
         for r, row in zip(f.held, rows, strict=True):
             per_run.setdefault(r.name, []).append(row)
     out = {}
-    for key in ("velocity_nrmse", "pressure_nrmse"):
+    for key in ("velocity_nrmse", "pressure_nrmse", "objective"):
         vals = [m[key] for m in per_fold.values()]
         out[key] = None if any(v is None for v in vals) else float(np.mean(vals))
     return {**out, "folds": per_fold, "per_run": per_run}
+
+
+def _held_rows(sims, held: list[RunData]) -> list[dict]:
+    """Metrics rows of held-out runs, each with its ``objective``: the sum of squares
+    of its data residuals (``residual_vector``: every output, the fit's weights)."""
+    rows = []
+    for sim, r in zip(sims, held, strict=True):
+        e = residual_vector([sim], [r])
+        rows.append({**run_metrics(sim, r), "objective": float(e @ e)})
+    return rows
 
 
 def _mean_rows(rows: list[dict]) -> dict:
@@ -374,11 +392,19 @@ def _metrics(spec: ModelSpec, runs: list[RunData], n_jobs: int, counter: Simulat
 
 
 def _summary(rows: list[dict]) -> dict:
-    return {"velocity_nrmse": mean_metric(rows, "velocity_nrmse"),
-            "pressure_nrmse": mean_metric(rows, "pressure_nrmse")}
+    out = {"velocity_nrmse": mean_metric(rows, "velocity_nrmse"),
+           "pressure_nrmse": mean_metric(rows, "pressure_nrmse")}
+    if rows and all("objective" in r for r in rows):
+        out["objective"] = mean_metric(rows, "objective")
+    return out
 
 
 def _score(summary: dict) -> float:
+    """The held-out error a candidate must lower: the root of the held-out runs'
+    objective (every recorded output, the fit's weights) where the summary has it,
+    else the mean of the velocity and rod-pressure NRMSEs."""
+    if summary.get("objective") is not None:
+        return math.sqrt(summary["objective"])
     v, p = summary["velocity_nrmse"], summary["pressure_nrmse"]
     if v is None or p is None:
         return math.inf
@@ -386,7 +412,13 @@ def _score(summary: dict) -> float:
 
 
 def _extend(spec: ModelSpec, effect: str, values: dict, runs: list[RunData]) -> ModelSpec:
-    free = tuple(spec.with_values(values).free) + candidate_parameters()[effect]
+    """``spec`` with the candidate ``effect`` and its free parameters (at ``values``).
+    A parameter that takes over a base parameter's role (the effect's ``takes_over``)
+    starts at the base's value."""
+    took = {f"{effect}.{name}": getattr(spec.base, base) for name, base in get_effect(effect).takes_over}
+    free = tuple(spec.with_values(values).free) + tuple(
+        dataclasses.replace(fp, value=float(np.clip(took[fp.key], fp.lower, fp.upper))) if fp.key in took else fp
+        for fp in candidate_parameters()[effect])
     effects = {k: dict(v) for k, v in spec.effects.items()}
     fixed = fixed_parameters(effect, runs)
     if fixed:
@@ -528,8 +560,23 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     say(f"baseline fit on {len(train)} selection runs ({len(folds)} folds: {plan.selection_words}); "
         + (f"test: {', '.join(r.name for r in test)}" if test else f"no test run: {plan.test_reason}"))
     current = refit(base_spec)
+    if s.error_model == "phase":
+        # a residual variance per run, output and phase, at the baseline's optimum,
+        # fixed from here on (error_model); the selection runs carry the weights
+        r_base = np.asarray(current.residuals[:sum(r.n_residuals for r in train)], dtype=float)
+        weighted = {r.name: r for r in weighted_runs(r_base, train)}
+        runs = [weighted.get(r.name, r) for r in runs]
+        plan = plan_split(runs, s.split)
+        train, test, folds = plan.selection, plan.test, plan.folds
+        r_base = np.concatenate([r_base[o:o + r.n_residuals] * np.concatenate(
+            [np.broadcast_to(r.weight(out), r.t_s.shape) for out in r.outputs])
+            for o, r in zip(np.cumsum([0] + [r.n_residuals for r in train[:-1]]), train, strict=True)])
+    else:
+        r_base = None
     if current.prior_weight > 0:  # the baseline again, now with the weight of its optimum
-        prior_weight = prior_weight_at(current, train)
+        prior_weight = (prior_weight_at(current, train) if r_base is None else _prior_weight(r_base, train))
+        current = refit(current.spec)
+    elif r_base is not None:
         current = refit(current.spec)
     baseline_fit = current
     base_summary = held_out(current)

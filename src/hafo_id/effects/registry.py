@@ -91,6 +91,10 @@ class Effect:
     set_from_runs: Callable[[list], dict[str, float]] | None = field(default=None, repr=False)
     #: the base slots (or packing inputs) ``apply`` writes (tests/test_effects.py checks it)
     sets: tuple[str, ...] = ()
+    #: ``(parameter, base key)``: the effect's parameter takes over the role of a base
+    #: parameter while it is on (``apply`` zeroes the base); a fit starts it at the
+    #: base's value, so switching the effect on changes nothing at the start
+    takes_over: tuple[tuple[str, str], ...] = ()
 
     def __post_init__(self) -> None:
         if (self.hook is None) != (self.kernel is None):

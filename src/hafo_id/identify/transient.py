@@ -145,15 +145,24 @@ class RunData:
     temperature_degC: float | None = None
     #: white-noise level of the rod pressure [Pa]: the yardstick of the extra outputs' weights
     pressure_noise_Pa: float = 0.0
-    #: per output (``velocity``, ``pressure_rod``, ``pressure_cap``): ``True`` at the
-    #: instants of ``t_s`` whose reading is not censored by a DAQ rail
-    #: (:mod:`hafo_id.io.censoring`); an output without an entry is valid throughout
+    #: per output (``velocity``, ``pressure_rod``, ``pressure_cap``, ``current``): ``True``
+    #: at the instants of ``t_s`` whose reading is not censored by a DAQ rail or the
+    #: piston's end stop (:mod:`hafo_id.io.censoring`); an output without an entry is
+    #: valid throughout
     valid: dict[str, np.ndarray] = field(default_factory=dict)
+    #: when the piston reached its end stop [s] (``censoring.end_stop_onset_s``), or None
+    end_stop_s: float | None = None
+    #: per output, a weight per sample of ``t_s`` that multiplies its residual: the
+    #: diagnosis's error model (:mod:`hafo_id.diagnose.error_model`); none -> 1
+    error_weight: dict[str, np.ndarray] = field(default_factory=dict)
 
     def weight(self, output: str) -> np.ndarray | float:
-        """1 where the output's sample counts, 0 where it is censored (``valid``)."""
-        m = self.valid.get(output)
-        return 1.0 if m is None else m.astype(float)
+        """The weight of the output's residual per sample: 0 where the sample is
+        censored (``valid``), else the error model's weight (1 without one)."""
+        m, w = self.valid.get(output), self.error_weight.get(output)
+        if w is None:
+            return 1.0 if m is None else m.astype(float)
+        return w if m is None else w * m
 
     def n_valid(self, output: str) -> int:
         m = self.valid.get(output)
@@ -187,11 +196,18 @@ class RunData:
 
     @property
     def v_scale(self) -> float:
-        return max(float(np.linalg.norm(self.velocity_m_s - self.velocity_m_s.mean())), 1e-12)
+        """Spread of the uncensored velocity (its norm about its mean)."""
+        return _spread(self.velocity_m_s, self.valid.get("velocity"))
 
     @property
     def p_scale(self) -> float:
-        return max(float(np.linalg.norm(self.pressure_Pa - self.pressure_Pa.mean())), 1e-12)
+        """Spread of the uncensored rod pressure (its norm about its mean)."""
+        return _spread(self.pressure_Pa, self.valid.get("pressure_rod"))
+
+
+def _spread(y: np.ndarray, valid: np.ndarray | None) -> float:
+    y = y if valid is None or not valid.any() else y[valid]
+    return max(float(np.linalg.norm(y - y.mean())), 1e-12)
 
 
 def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25,
@@ -245,7 +261,8 @@ def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25,
                                velocity_window_s, sigma_x, t,
                                {c: f[c].to_numpy(float) for c in MEASURED_CHANNELS if c in f}))
             _optional_channels(out[-1], ds, f, keep, current_output)
-            out[-1].valid = censored_outputs(f, keep, velocity_window_s, out[-1].outputs)
+            out[-1].valid, out[-1].end_stop_s = censored_outputs(f, keep, velocity_window_s, out[-1].outputs,
+                                                                 start)
     if not out:
         raise IdentificationError("no lift runs to fit")
     return out
@@ -379,7 +396,8 @@ def residual_vector(sim_row, runs: list[RunData]) -> np.ndarray:
         parts.append((p - r.pressure_Pa) / r.p_scale * r.weight("pressure_rod"))
         extra = getattr(sim, "extra", {})
         if r.current_A is not None:
-            parts.append((extra["current_A"] - r.current_A) / r.current_sigma_A * r.extra_weight)
+            parts.append((extra["current_A"] - r.current_A) / r.current_sigma_A * r.extra_weight
+                         * r.weight("current"))
         if r.pressure_cap_Pa is not None:
             parts.append((extra["pressure_cap_Pa"] - r.pressure_cap_Pa) / r.pressure_cap_sigma_Pa
                          * r.extra_weight * r.weight("pressure_cap"))
@@ -956,29 +974,35 @@ def _optional_channels(rd: RunData, ds: Dataset, f, keep: np.ndarray,
         rd.current_output = current_output
 
 
-def censored_outputs(frame, keep: np.ndarray, velocity_window_s: float,
-                     outputs: tuple[str, ...]) -> dict[str, np.ndarray]:
-    """``RunData.valid``: per output, the fitted instants whose reading is not on a DAQ
-    rail (:func:`hafo_id.io.censoring.rail_mask` of the channel's raw voltage).  The
-    velocity is the Savitzky-Golay derivative of the whole position record, so a
+def censored_outputs(frame, keep: np.ndarray, velocity_window_s: float, outputs: tuple[str, ...],
+                     command_start_s: float | None = None) -> tuple[dict[str, np.ndarray], float | None]:
+    """``RunData.valid`` and ``RunData.end_stop_s``: per output, the fitted instants
+    whose reading is neither on a DAQ rail (:func:`hafo_id.io.censoring.rail_mask` of
+    the channel's raw voltage) nor after the piston reached its end stop
+    (:func:`hafo_id.io.censoring.end_stop_onset_s` from the rod pressure, given
+    ``command_start_s``; every output from ``END_STOP_MARGIN_S`` before the onset).
+    The velocity is the Savitzky-Golay derivative of the whole position record, so a
     velocity sample whose window holds a censored position is censored too.  Only
     outputs with censored samples get an entry."""
-    from hafo_id.io.censoring import depends_on, rail_mask
+    from hafo_id.io.censoring import after_end_stop, depends_on, end_stop_onset_s, rail_mask
     from hafo_id.io.ingest import derivative_operator
 
     out: dict[str, np.ndarray] = {}
     t = frame["time_s"].to_numpy(float)
-    if "position_V" in frame:
-        cens = rail_mask(frame["position_V"].to_numpy(float))
-        if cens.any():
-            bad = depends_on(derivative_operator(t, velocity_window_s), cens)
-            out["velocity"] = ~bad[keep]
-    for output, column in (("pressure_rod", "pressure_V"), ("pressure_cap", "pressure_cap_V")):
-        if output in outputs and column in frame:
-            cens = rail_mask(frame[column].to_numpy(float))
+    onset = (end_stop_onset_s(t, frame["pressure_rod_Pa"].to_numpy(float), command_start_s)
+             if command_start_s is not None and "pressure_rod_Pa" in frame else None)
+    stop = after_end_stop(t, onset)
+    cens = stop | (rail_mask(frame["position_V"].to_numpy(float)) if "position_V" in frame else False)
+    if cens.any():
+        bad = depends_on(derivative_operator(t, velocity_window_s), cens)
+        out["velocity"] = ~bad[keep]
+    for output, column in (("pressure_rod", "pressure_V"), ("pressure_cap", "pressure_cap_V"),
+                           ("current", None)):
+        if output in outputs:
+            cens = stop | (rail_mask(frame[column].to_numpy(float)) if column in frame else False)
             if cens.any():
                 out[output] = ~cens[keep]
-    return out
+    return out, onset
 
 
 def _white_noise(y: np.ndarray) -> float:
@@ -1049,8 +1073,10 @@ def _extra_metrics(sim, run: RunData) -> dict:
     """NRMSE (and, for the current, the RMS error in A) of the optional outputs."""
     extra, out = getattr(sim, "extra", {}), {}
     if run.current_A is not None and "current_A" in extra:
-        out["current_nrmse"] = nrmse(run.current_A, extra["current_A"])
-        out["current_rms_error_A"] = float(np.sqrt(np.mean((extra["current_A"] - run.current_A) ** 2)))
+        m = run.valid.get("current", np.ones(run.t_s.size, bool))
+        err = extra["current_A"][m] - run.current_A[m]
+        out["current_nrmse"] = nrmse(run.current_A[m], extra["current_A"][m]) if m.any() else None
+        out["current_rms_error_A"] = float(np.sqrt(np.mean(err**2))) if m.any() else None
     if run.pressure_cap_Pa is not None and "pressure_cap_Pa" in extra:
         m = run.valid.get("pressure_cap", np.ones(run.t_s.size, bool))
         out["pressure_cap_nrmse"] = (nrmse(run.pressure_cap_Pa[m], extra["pressure_cap_Pa"][m])

@@ -21,6 +21,20 @@ record's extreme value, that extreme is a standard full scale (within
 long, and a plateau that happens to be the record's maximum is not at a full scale.
 The 0 V floor of a unipolar input is not treated as a rail: a potentiometer at rest
 reads it as the piston's true zero.
+
+The piston on its end stop
+--------------------------
+A lift that outlasts the stroke ends with the piston on its end stop: the pump goes
+on delivering into a chamber that can no longer grow, and the rod pressure jumps
+from the load's plateau to whatever stalls the drive or opens a relief (tens of
+bar within a few milliseconds).  When that happens is the integral of the whole
+lift's flow, so a 1 % flow error moves it by 1 % of the lift's duration; an
+output-error fit then pays for tens of bar over that offset, far more than for
+the whole lift, and the diagnosis "explains" the timing with whatever effect
+shifts the flow a little.  What the stop does is the contact and the drive's stall,
+not what a lift test identifies.  :func:`end_stop_onset_s` finds the instant in the
+record; every output is censored from ``END_STOP_MARGIN_S`` before it to the end
+of the run (the derived velocity from where its window reaches that span).
 """
 
 from __future__ import annotations
@@ -78,6 +92,73 @@ def rail_mask(volts: np.ndarray, min_stretch: int = MIN_STRETCH) -> np.ndarray:
             if stop - start >= min_stretch:
                 out[start:stop] = True
     return out
+
+
+#: the rod pressure must rise this far above its plateau (relative to the plateau's
+#: rise above the pressure at rest) to be a piston on its end stop ...
+END_STOP_RISE_REL = 0.25
+#: ... and at least this far [Pa] ...
+END_STOP_RISE_MIN_PA = 2.0e5
+#: ... and at least this many white-noise deviations
+END_STOP_RISE_NOISE = 10.0
+#: the start transient after the command, not part of the plateau [s]
+END_STOP_SETTLE_S = 0.3
+#: the samples censored before the onset [s]: the approach to the stop (a model's
+#: piston that reaches it a little earlier, a soft end-stop seat)
+END_STOP_MARGIN_S = 0.15
+
+
+def end_stop_onset_s(t_s: np.ndarray, pressure_Pa: np.ndarray, command_start_s: float) -> float | None:
+    """The instant the piston of a lift reaches its end stop, from the rod pressure;
+    ``None`` when the record shows no such event.
+
+    The plateau is the median rod pressure from ``END_STOP_SETTLE_S`` after the
+    command to the end of the record.  The onset is the first instant from which
+    the pressure stays above the plateau by more than the largest of
+    ``END_STOP_RISE_REL`` times the plateau's rise above rest (the median before
+    the command), ``END_STOP_RISE_MIN_PA`` and ``END_STOP_RISE_NOISE`` white-noise
+    deviations, to the end of the record, for at least 3 samples.  The start
+    transient's overshoot decays back to the plateau, and drift of a few per cent
+    stays below the bar; a stop reached before half of the post-command record has
+    passed moves the median to the stop's level and is not detected.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0.0, 3.0, 0.01)
+    >>> p = np.where(t < 0.5, 0.0, 12e5) + np.where(t >= 2.9, 30e5, 0.0)
+    >>> round(end_stop_onset_s(t, p, 0.5), 2)
+    2.9
+    >>> end_stop_onset_s(t, np.where(t < 0.5, 0.0, 12e5), 0.5) is None
+    True
+    """
+    t = np.asarray(t_s, dtype=float)
+    p = np.asarray(pressure_Pa, dtype=float)
+    ok = np.isfinite(p)
+    rest, after = ok & (t < command_start_s), ok & (t >= command_start_s + END_STOP_SETTLE_S)
+    if after.sum() < 20:
+        return None
+    pa, ta = p[after], t[after]
+    plateau = float(np.median(pa))
+    p_rest = float(np.median(p[rest])) if rest.any() else float(np.min(pa))
+    d2 = np.diff(pa, 2)
+    noise = 1.4826 * float(np.median(np.abs(d2 - np.median(d2)))) / np.sqrt(6.0) if d2.size else 0.0
+    bar = plateau + max(END_STOP_RISE_REL * abs(plateau - p_rest), END_STOP_RISE_MIN_PA,
+                        END_STOP_RISE_NOISE * noise)
+    stays = np.minimum.accumulate(pa[::-1])[::-1] > bar
+    if not stays.any():
+        return None
+    k = int(np.argmax(stays))
+    return float(ta[k]) if pa.size - k >= 3 else None
+
+
+def after_end_stop(t_s: np.ndarray, onset_s: float | None) -> np.ndarray:
+    """Samples censored by an end stop reached at ``onset_s`` (``END_STOP_MARGIN_S``
+    before it on)."""
+    t = np.asarray(t_s, dtype=float)
+    if onset_s is None:
+        return np.zeros(t.size, dtype=bool)
+    return t >= onset_s - END_STOP_MARGIN_S
 
 
 def depends_on(operator: np.ndarray, censored: np.ndarray) -> np.ndarray:
