@@ -686,6 +686,11 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         steps[-1]["selected_after"] = list(selected)
         step_models.append((steps[-1], current.spec))
     rivals = [r for r in rivals if r["effects"][0] in selected and r["effects"][1] not in selected]
+    # the selected model, fitted on: a fit that stopped at its budget is not at its
+    # optimum, and its intervals (profiles about that point) would not be intervals
+    polished = refit(current.spec, max_nfev=2 * s.max_nfev)
+    if polished.chisqr < current.chisqr:
+        current, cur_summary = polished, held_out(polished)
     trust = _trust(current)
     for st in steps:
         all_candidates += [dict(c, step=st["step"]) for c in st["candidates"]]

@@ -268,6 +268,13 @@ def profile_intervals(
         ends = {d: _crossing(centre[k], pts, walker.s_ref, unit, threshold) if hit else None
                 for d, (pts, hit) in sides.items()}
         rough = any(hit is None for _, hit in sides.values())
+        if (s_c - walker.s_ref) / unit > threshold:
+            # the point profiled about is not near an optimum (a point lower by more than
+            # the interval's own threshold exists): the profile is not an interval of it
+            notes.append("the fit is not at its optimum (a profile found the objective lower by "
+                         f"{(s_c - walker.s_ref) / unit:.2f} s²τ, more than the threshold "
+                         f"{threshold:.2f}): no interval")
+            rough = True
         pts_all = {(t, s) for pts, _ in sides.values() for t, s in pts}
         pts_all = sorted(pts_all | {(centre[k], s_c)})
         profiles.append(Profile(k, float(centre[k]), ends[-1.0], ends[1.0], pts_all, n_eval, notes,
