@@ -74,11 +74,25 @@ TRUTH = {"cylinder_leak_area_m2": 8e-8, "fluid_bulk_modulus_Pa": 1.2e9}
 WINDOW_S = 0.25
 
 
+def _noisy_run(exp, r, x, rng, rpm, lbf):
+    """A ``RunData`` of a simulated lift ``r``: measured position ``x``, the rod pressure
+    with 3 kPa of noise (its full record in ``measured``), fitted from 0.1 s before the
+    command; returns the run and the fitted window's mask."""
+    from hafo_id.identify.transient import RunData
+
+    t = r.time_s
+    pr = r["pressure_rod_Pa"] + rng.normal(0, 3e3, t.size)
+    keep = t >= exp.command_start_s - 0.1
+    run = RunData("synthetic", f"s{rpm}_l{lbf}", exp, t[keep], differentiate(t, x, WINDOW_S)[keep],
+                  pr[keep], float(rpm), exp.load_N, WINDOW_S, 2e-6, t, {"pressure_rod_Pa": pr})
+    return run, keep
+
+
 def _railed_runs(seed: int, rail_m: float, mask: bool):
     """Model-made lift runs whose potentiometer reads at most ``rail_m`` (a 10 V rail)."""
     from hafo_id.circuit import LiftExperiment
     from hafo_id.circuit.simulation import simulate
-    from hafo_id.identify.transient import RunData, censored_outputs
+    from hafo_id.identify.transient import censored_outputs
     from hafo_id.parameters import load_parameters
 
     p = load_parameters("prototype", {"cylinder_stroke_m": 0.0508, **TRUTH})
@@ -92,11 +106,7 @@ def _railed_runs(seed: int, rail_m: float, mask: bool):
         t = r.time_s
         volts = np.round((r["position_m"] + rng.normal(0, 2e-6, t.size)) / m_per_V / lsb_V) * lsb_V
         volts = np.clip(volts, 0.0, 10.0)
-        x = volts * m_per_V
-        pr = r["pressure_rod_Pa"] + rng.normal(0, 3e3, t.size)
-        keep = t >= exp.command_start_s - 0.1
-        run = RunData("synthetic", f"s{rpm}_l{lbf}", exp, t[keep], differentiate(t, x, WINDOW_S)[keep],
-                      pr[keep], float(rpm), exp.load_N, WINDOW_S, 2e-6, t)
+        run, keep = _noisy_run(exp, r, volts * m_per_V, rng, rpm, lbf)
         if mask:
             frame = pd.DataFrame({"time_s": t, "position_V": volts})
             run.valid, _ = censored_outputs(frame, keep, WINDOW_S, run.outputs)
@@ -196,3 +206,52 @@ def test_every_output_is_censored_from_the_margin_before_an_end_stop():
     # the velocity's window reaches the censored positions half a window earlier
     assert not valid["velocity"][cut].any() and valid["velocity"][tk < onset - END_STOP_MARGIN_S - 0.14].all()
     assert (~valid["velocity"]).sum() > cut.sum()
+
+
+def _stopped_runs(seed: int, stroke_m: float, censor: bool):
+    """Model-made lift runs of a cylinder with stroke ``stroke_m`` whose last ~0.35 s
+    is the piston on its end stop; ``censor``: the end stop left out (as prepared)."""
+    from hafo_id.circuit import LiftExperiment
+    from hafo_id.circuit.simulation import simulate
+    from hafo_id.identify.transient import censored_outputs
+    from hafo_id.parameters import load_parameters
+
+    p = load_parameters("prototype", {"cylinder_stroke_m": stroke_m, **TRUTH})
+    rng = np.random.default_rng(seed)
+    out = []
+    for rpm, lbf in ((1400, 55), (1400, 105), (2000, 80)):  # (800 rpm leaks too much to get there)
+        probe = simulate(p, LiftExperiment.from_test_point(rpm, lbf, duration_s=8.0, sample_rate_Hz=100.0))
+        reached = probe["position_m"] >= stroke_m - 1e-4
+        assert reached.any(), (rpm, lbf)
+        t_stop = float(probe.time_s[np.argmax(reached)])
+        exp = LiftExperiment.from_test_point(rpm, lbf, duration_s=t_stop + 0.35, sample_rate_Hz=100.0)
+        r = simulate(p, exp)
+        t = r.time_s
+        run, keep = _noisy_run(exp, r, r["position_m"] + rng.normal(0, 2e-6, t.size), rng, rpm, lbf)
+        if censor:
+            frame = pd.DataFrame({"time_s": t, "pressure_rod_Pa": run.measured["pressure_rod_Pa"]})
+            run.valid, run.end_stop_s = censored_outputs(frame, keep, WINDOW_S, run.outputs, exp.command_start_s)
+            assert run.end_stop_s == pytest.approx(t_stop, abs=0.03)
+        out.append(run)
+    return out
+
+
+@pytest.mark.slow
+def test_an_end_stop_left_out_of_the_fit_leaves_it_unbiased_when_the_stroke_is_a_little_off():
+    """The lab's stroke is nominal: a model 1.5 mm short of the cylinder's reaches the
+    stop a few tens of ms early.  With the stop censored the fit is unbiased; fitted
+    as readings, the stop's tens of bar over that offset pull the parameters off."""
+    from hafo_id.identify.transient import BASELINE_FREE, ModelSpec, fit
+    from hafo_id.parameters import load_parameters
+
+    true_stroke, model_stroke = 0.0508, 0.0493
+    spec = ModelSpec(load_parameters("prototype", {"cylinder_stroke_m": model_stroke}), {},
+                     tuple(fp for fp in BASELINE_FREE if fp.key in TRUTH))
+    good = fit(spec, _stopped_runs(7, true_stroke, censor=True), max_nfev=40)
+    assert good.success, good.message
+    for key, truth in TRUTH.items():
+        got, sd = good.values[key], good.stderr[key]
+        assert sd is not None and abs(got - truth) <= 3 * sd, (key, got, sd, truth)
+    bad = fit(spec, _stopped_runs(7, true_stroke, censor=False), max_nfev=40)
+    worst = max(abs(bad.values[k] - t) / max(bad.stderr[k] or 0.0, 1e-300) for k, t in TRUTH.items())
+    assert worst > 3.0, bad.values
