@@ -248,19 +248,13 @@ def _chain(tmp_path, scenario_id: str, **diagnosis):
 
 @pytest.mark.slow
 @pytest.mark.workflow
-@pytest.mark.xfail(raises=AssertionError, strict=True,
-                   reason="measured 2026-12-15 (fails at 5373062, strict so that a change shows): "
-                          "passes when the diagnosis's final model of mc-001 is the "
-                          "thesis's (then rod_flow, pressure_measurement, cap_flow are located); with "
-                          "speed_proportional_flow_loss selected (the diagnosis of the working tree at "
-                          "01:30 UTC) piston_force, rod_flow, motor_torque are, and the lag is not among "
-                          "the three: the plant's residuals are hundreds of noise deviations in every "
-                          "channel and the largest model error decides (docs/locating.md)")
 def test_plant_pressure_transducer_lag_is_located_in_the_pressure_measurement(tmp_path):
     """Plant scenario mc-001: a 28 ms lag of the rod-pressure transducer, nothing else
-    above its floor, every channel recorded.  The final model's flow error (about 1 %,
-    integrated by the position into hundreds of noise deviations) takes the first
-    step (rod_flow); with it carried, the pressure reading's disturbance is located."""
+    above its floor, every channel recorded: the pressure reading's disturbance is
+    located among the balances.  A strict xfail until 36dfd42: with the end stop's
+    samples fitted and one variance for every sample, the final model took a flow
+    loss and the largest model error decided (piston_force, rod_flow, motor_torque
+    were located, not the lag)."""
     sc, truth, rec = _chain(tmp_path, "mc-001")
     assert sc.mechanisms == ("pressure_transducer_lag",)
     result, runs, _ = _final_fit_from_chain(rec)

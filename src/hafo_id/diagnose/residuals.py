@@ -97,8 +97,8 @@ def signatures(runs, sims, metrics: list[dict]) -> dict:
         if sim is None:
             continue
         v, p = sim
-        rv.append((run.velocity_m_s - v) / run.v_scale * run.weight("velocity"))  # censored samples: 0
-        rp.append((run.pressure_Pa - p) / run.p_scale * run.weight("pressure_rod"))
+        rv.append((run.velocity_m_s - v) / run.v_scale * run.uncensored("velocity"))  # censored samples: 0
+        rp.append((run.pressure_Pa - p) / run.p_scale * run.uncensored("pressure_rod"))
         vel.append(run.velocity_m_s)
         sgn.append(np.sign(np.round(run.velocity_m_s, 4)))
         pres.append(run.pressure_Pa)

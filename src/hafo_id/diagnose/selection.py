@@ -973,6 +973,8 @@ def _residuals(sims, runs):
     for sim, r in zip(sims, runs, strict=True):
         if sim is None:
             continue
-        out.append((r.pressure_Pa - sim[1]) / r.p_scale * math.sqrt(r.t_s.size) * r.weight("pressure_rod"))
-        out.append((r.velocity_m_s - sim[0]) / r.v_scale * math.sqrt(r.t_s.size) * r.weight("velocity"))
+        # the residuals as recorded (censored samples 0), not the error model's weighting:
+        # the autocorrelation is of the model's misfit (and the figures recompute it so)
+        out.append((r.pressure_Pa - sim[1]) / r.p_scale * math.sqrt(r.t_s.size) * r.uncensored("pressure_rod"))
+        out.append((r.velocity_m_s - sim[0]) / r.v_scale * math.sqrt(r.t_s.size) * r.uncensored("velocity"))
     return [np.asarray(x) for x in out]

@@ -156,13 +156,16 @@ class RunData:
     #: diagnosis's error model (:mod:`hafo_id.diagnose.error_model`); none -> 1
     error_weight: dict[str, np.ndarray] = field(default_factory=dict)
 
+    def uncensored(self, output: str) -> np.ndarray | float:
+        """1 where the output's sample counts, 0 where it is censored (``valid``)."""
+        m = self.valid.get(output)
+        return 1.0 if m is None else m.astype(float)
+
     def weight(self, output: str) -> np.ndarray | float:
-        """The weight of the output's residual per sample: 0 where the sample is
-        censored (``valid``), else the error model's weight (1 without one)."""
-        m, w = self.valid.get(output), self.error_weight.get(output)
-        if w is None:
-            return 1.0 if m is None else m.astype(float)
-        return w if m is None else w * m
+        """The weight of the output's residual per sample in the fit: 0 where the sample
+        is censored (``valid``), else the error model's weight (1 without one)."""
+        w = self.error_weight.get(output)
+        return self.uncensored(output) if w is None else w * self.uncensored(output)
 
     def n_valid(self, output: str) -> int:
         m = self.valid.get(output)
