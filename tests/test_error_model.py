@@ -94,3 +94,16 @@ def test_censored_samples_take_no_part_and_the_rows_must_match():
         a["pressure_rod"][m][0] / a["velocity"][m][0], rel=1e-9)
     with pytest.raises(ValueError, match="residual rows"):
         phase_weights(e[:-1], [run])
+
+
+def test_reweighted_rows_are_the_weighted_runs_residual_vector():
+    from hafo_id.diagnose.error_model import reweighted, weighted_runs
+    from hafo_id.identify.transient import SimulatedRun, residual_vector
+
+    rng = np.random.default_rng(4)
+    runs = [_run(rng, "a"), _run(rng, "b")]
+    sims = [SimulatedRun(r.velocity_m_s + rng.normal(0, 1e-3, r.t_s.size),
+                         r.pressure_Pa + rng.normal(0, 5e3, r.t_s.size), {}) for r in runs]
+    r0 = residual_vector(sims, runs)
+    heavy = weighted_runs(r0, runs)
+    np.testing.assert_allclose(reweighted(r0, heavy), residual_vector(sims, heavy), rtol=1e-12, atol=0)

@@ -102,3 +102,10 @@ def phase_weights(residuals: np.ndarray, runs: list) -> list[dict[str, np.ndarra
 def weighted_runs(residuals: np.ndarray, runs: list) -> list:
     """Copies of ``runs`` that carry the error model's weights (``RunData.error_weight``)."""
     return [replace(run, error_weight=w) for run, w in zip(runs, phase_weights(residuals, runs), strict=True)]
+
+
+def reweighted(residuals: np.ndarray, runs: list) -> np.ndarray:
+    """Data residual rows computed without the error model (``residual_vector`` order),
+    times the weights ``runs`` carry: the rows the weighted runs give at that point."""
+    w = [np.broadcast_to(run.weight(o), run.t_s.shape) for run in runs for o in run.outputs]
+    return np.asarray(residuals, dtype=float) * np.concatenate(w)

@@ -58,7 +58,7 @@ from hafo_id.diagnose.candidates import (
     excluded_by,
     fixed_parameters,
 )
-from hafo_id.diagnose.error_model import weighted_runs
+from hafo_id.diagnose.error_model import reweighted, weighted_runs
 from hafo_id.diagnose.prediction import prediction_bands, trace_columns
 from hafo_id.diagnose.residual_tests import residual_block
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
@@ -568,9 +568,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         runs = [weighted.get(r.name, r) for r in runs]
         plan = plan_split(runs, s.split)
         train, test, folds = plan.selection, plan.test, plan.folds
-        r_base = np.concatenate([r_base[o:o + r.n_residuals] * np.concatenate(
-            [np.broadcast_to(r.weight(out), r.t_s.shape) for out in r.outputs])
-            for o, r in zip(np.cumsum([0] + [r.n_residuals for r in train[:-1]]), train, strict=True)])
+        r_base = reweighted(r_base, train)
     else:
         r_base = None
     if current.prior_weight > 0:  # the baseline again, now with the weight of its optimum
