@@ -208,6 +208,36 @@ def test_every_output_is_censored_from_the_margin_before_an_end_stop():
     assert (~valid["velocity"]).sum() > cut.sum()
 
 
+def test_a_stop_the_model_may_reach_before_the_record_shows_it_is_censored_from_the_position():
+    """The plant's piston reaches the stroke end in the record's last sample (the
+    pressure shows no stop), its potentiometer on the 10 V rail for the last second:
+    the position's extrapolation censors the span a model with 5 % more flow would
+    spend on the stop; a lift 40 % slower is left whole."""
+    from hafo_id.identify.transient import censored_outputs
+    from hafo_id.io.censoring import END_STOP_MARGIN_S, STROKE_FLOW_UNCERTAINTY_REL, end_stop_onset_s
+
+    rng = np.random.default_rng(7)
+    t, p = _lift_pressure(rng, stop_s=None)
+    stroke, v = 0.2032, 0.2032 / 2.49  # at the stroke end at 2.99 s, the last sample
+    x = np.clip(v * (t - 0.5), 0.0, None) + rng.normal(0, 2e-6, t.size)
+    volts = np.minimum(x / 0.01016, 10.0)
+    frame = pd.DataFrame({"time_s": t, "position_V": volts, "position_m": volts * 0.01016,
+                          "pressure_V": 0.5 + p / 862e3, "pressure_rod_Pa": p})
+    keep = t >= 0.25
+    assert end_stop_onset_s(t, p, 0.5) is None
+    valid, onset = censored_outputs(frame, keep, 0.25, ("velocity", "pressure_rod"), 0.5, stroke)
+    expected = 2.99 - STROKE_FLOW_UNCERTAINTY_REL * 2.49
+    assert onset == pytest.approx(expected, abs=0.02)
+    tk = t[keep]
+    assert np.array_equal(valid["pressure_rod"], tk < onset - END_STOP_MARGIN_S)
+    # slower: the stroke end is 1.7 s past the record's end; only the rail is censored
+    x_slow = np.clip(0.6 * v * (t - 0.5), 0.0, None) + rng.normal(0, 2e-6, t.size)
+    volts = np.minimum(x_slow / 0.01016, 10.0)
+    frame = frame.assign(position_V=volts, position_m=volts * 0.01016)
+    valid, onset = censored_outputs(frame, keep, 0.25, ("velocity", "pressure_rod"), 0.5, stroke)
+    assert onset is None and "pressure_rod" not in valid
+
+
 def _stopped_runs(seed: int, stroke_m: float, censor: bool):
     """Model-made lift runs of a cylinder with stroke ``stroke_m`` whose last ~0.35 s
     is the piston on its end stop; ``censor``: the end stop left out (as prepared)."""

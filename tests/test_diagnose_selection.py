@@ -203,3 +203,62 @@ def test_the_gauss_newton_fold_step_agrees_with_refitting_each_fold():
     for name, m in refits["folds"].items():
         for key in ("velocity_nrmse", "pressure_nrmse"):
             assert one_step["folds"][name][key] == pytest.approx(m[key], rel=0.15), (name, key)
+
+
+def _nuisance_fit(values: dict, on_bound: dict | None = None):
+    return SimpleNamespace(values=dict(values), on_bound=dict(on_bound or {}), stderr={})
+
+
+def test_a_nuisance_far_from_the_lab_value_or_on_its_bound_is_strained():
+    from hafo_id.diagnose.selection import STRAINED_Z, strained_nuisances
+
+    priors = {"sensor.position_gain_error": (0.0, 0.005), "sensor.speed_gain_error": (0.0, 0.002),
+              "sensor.pressure_gain_error": (0.0, 0.005)}
+    fit = _nuisance_fit({"sensor.position_gain_error": -0.005 * (STRAINED_Z + 0.1),
+                         "sensor.speed_gain_error": 0.002 * (STRAINED_Z - 0.1),
+                         "sensor.pressure_gain_error": 0.0},
+                        on_bound={"sensor.pressure_gain_error": "lower"})
+    # each strained one maps to the lab's value: the start a candidate is also fitted from
+    assert strained_nuisances(fit, priors) == {"sensor.position_gain_error": 0.0,
+                                               "sensor.pressure_gain_error": 0.0}
+    # a prior on a parameter the model does not fit is no nuisance of it
+    assert strained_nuisances(_nuisance_fit({}), priors) == {}
+
+
+def test_an_effect_that_takes_over_a_strained_gain_releases_it_and_names_it_as_rival():
+    from hafo_id.diagnose.selection import _nuisance_rivals, released_nuisances
+
+    priors = {"sensor.position_gain_error": (0.0, 0.005)}
+    poorer = _nuisance_fit({"sensor.position_gain_error": -0.03}, {"sensor.position_gain_error": "lower"})
+    richer = _nuisance_fit({"sensor.position_gain_error": -0.002})
+    assert released_nuisances(poorer, richer, priors) == {"sensor.position_gain_error": [-6.0, -0.4]}
+    # still strained with the effect: nothing released
+    assert released_nuisances(poorer, _nuisance_fit({"sensor.position_gain_error": -0.02}), priors) == {}
+    # nothing strained before: nothing to release
+    assert released_nuisances(richer, richer, priors) == {}
+    best = {"effect": "speed_proportional_flow_loss", "releases": {"sensor.position_gain_error": [-6.0, -0.4]},
+            "validation_improvement": 0.008, "delta_bic": -303.0, "parameters": {}, "metrics": {}}
+    (rival,) = _nuisance_rivals(best, poorer, {"objective": 1.0}, 2)
+    assert rival["effects"] == ["speed_proportional_flow_loss", "sensor.position_gain_error"]
+    assert rival["against"] == "nuisance" and "-6.0" in rival["reason"]
+    assert set(rival["fits"]) == set(rival["effects"])
+
+
+def test_a_candidate_that_the_added_one_explains_away_is_reported_as_its_rival():
+    from hafo_id.diagnose.selection import _explained_away
+
+    def row(effect, improvement, passes, d=-50.0):
+        return {"effect": effect, "validation_improvement": improvement, "passes": passes, "delta_bic": d,
+                "parameters": {}, "metrics": {}}
+
+    friction, cracking, gas = row("seal_friction", 0.32, True), row("check_valve_cracking", 0.22, True), \
+        row("entrained_air", 0.15, True)
+    # with friction in, the cracking shift adds nothing, the free gas still passes
+    now = [row("check_valve_cracking", 0.001, False, 4.5), row("entrained_air", 0.14, True)]
+    (rival,) = _explained_away(friction, [friction, cracking, gas], now, 2, [])
+    assert rival["effects"] == ["seal_friction", "check_valve_cracking"] and rival["step"] == 1
+    assert set(rival["fits"]) == {"seal_friction", "check_valve_cracking"}
+    # a pair already named at the step before is not named twice
+    assert _explained_away(friction, [friction, cracking], now, 2, [rival]) == []
+    # a candidate whose refit failed at the next step (no improvement figure) proves nothing
+    assert _explained_away(friction, [friction, cracking], [{"effect": "check_valve_cracking"}], 2, []) == []

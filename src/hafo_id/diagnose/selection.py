@@ -551,11 +551,18 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         cv_done[id(res)] = (res, out)
         return {k: v for k, v in out.items() if k != "per_run"}
 
-    def earns(res_with, res_without, summ_with, summ_without) -> tuple[bool, float, float]:
-        """Does the richer model pass the forward bar against the poorer one?"""
+    def earns(res_with, res_without, summ_with, summ_without) -> tuple[bool, float, float, dict]:
+        """Does the richer model pass the forward bar against the poorer one?  By
+        prediction (held-out error ``min_improvement`` lower), or by what the lab
+        knows (``released_nuisances``: it takes over what a strained nuisance of the
+        poorer model carried, predicts no worse, and the penalised training objective
+        prefers it); the last item names the nuisances so released."""
         improvement = (1.0 - _score(summ_with) / _score(summ_without)) if _score(summ_without) > 0 else 0.0
         d = delta_bic_common(res_without, res_with)
-        return bool(improvement >= s.min_improvement and d <= s.max_delta_bic), improvement, d
+        released = released_nuisances(res_without, res_with, priors)
+        by_bar = improvement >= s.min_improvement
+        by_prior = bool(released) and improvement >= 0.0
+        return bool((by_bar or by_prior) and d <= s.max_delta_bic), improvement, d, ({} if by_bar else released)
 
     say(f"baseline fit on {len(train)} selection runs ({len(folds)} folds: {plan.selection_words}); "
         + (f"test: {', '.join(r.name for r in test)}" if test else f"no test run: {plan.test_reason}"))
@@ -603,6 +610,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     stopped_at_noise = False
     step_models: list[tuple[dict, ModelSpec]] = []
     tried_sets: set[frozenset] = {frozenset(selected)}
+    previous: tuple[dict, list[dict]] | None = None  # the last step's addition and what passed with it
     while len(selected) < s.max_effects:
         if at_noise_floor(cur_summary):
             stopped_at_noise = True
@@ -626,8 +634,11 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         for name in todo:
             say(f"step {len(steps) + 1}: candidate {name}")
             fits, errors = [], []
+            starts = candidate_starts(name)
+            strained = strained_nuisances(current, priors)
+            starts = starts + [{**st, **strained} for st in starts] if strained else starts
             for start in _best_start(_extend(current.spec, name, current.values, train).with_priors(priors),
-                                     candidate_starts(name), train, current, s.n_jobs, counter):
+                                     starts, train, current, s.n_jobs, counter):
                 try:
                     fits.append(refit(_extend(current.spec, name, current.values, train).with_values(start)))
                 except Exception as exc:  # a candidate whose fit fails is reported, not fatal
@@ -637,7 +648,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                 continue
             res = min(fits, key=lambda f: f.chisqr)
             summ = held_out(res)
-            passes, improvement, delta_bic = earns(res, current, summ, cur_summary)
+            passes, improvement, delta_bic, released = earns(res, current, summ, cur_summary)
             step_rows.append({
                 "effect": name,
                 "parameters": _param_doc(res, name),
@@ -647,13 +658,18 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                 "delta_bic": delta_bic,
                 "flags": res.flags,
                 "passes": passes,
+                **({"releases": released} if released else {}),
                 "_fit": res,
             })
         passing = [r for r in step_rows if r.get("passes")]
+        if previous is not None:
+            rivals += _explained_away(*previous, step_rows, len(steps) + 1, rivals)
         best = max(passing, key=lambda r: r["validation_improvement"]) if passing else None
+        previous = (best, passing) if best is not None else None
         if best is not None:
             best = _prefer_simpler(best, passing, s.max_delta_bic)
             rivals += _rivals(best, passing, s.max_delta_bic, len(steps) + 1)
+            rivals += _nuisance_rivals(best, current, cur_summary, len(steps) + 1)
         for r in step_rows:
             r["accepted"] = r is best
         steps.append({"step": len(steps) + 1, "before": cur_summary,
@@ -671,7 +687,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         for name in [e for e in selected[:-1] if e not in s.force_in]:
             poorer = refit(_without(current.spec, name, current.values))
             summ_poorer = held_out(poorer)
-            keep, improvement, d = earns(current, poorer, cur_summary, summ_poorer)
+            keep, improvement, d, _ = earns(current, poorer, cur_summary, summ_poorer)
             if not keep:
                 say(f"dropped {name}: with {best['effect']} in, it no longer earns its place "
                     f"(held-out {100 * improvement:.1f} %, ΔBIC {d:.1f})")
@@ -839,6 +855,77 @@ def _best_start(spec: ModelSpec, starts: list[dict], runs: list[RunData], curren
     return [starts[k] for k in sorted(pool[:keep])]
 
 
+#: a nuisance further than this many prior standard deviations from what the lab
+#: states is strained: the model without the missing effect leans on it
+STRAINED_Z = 3.0
+
+
+def strained_nuisances(current, priors: dict[str, tuple[float, float]]) -> dict[str, float]:
+    """Nuisances with a prior that the current model has pushed onto a fit bound or
+    further than ``STRAINED_Z`` prior standard deviations from the lab's value, each
+    mapped to that value (the prior mean).
+
+    A candidate fitted from the current model starts where such a nuisance has taken
+    up the missing effect: a position transducer gain 6 sd low in place of a 4 % flow
+    loss (plant mc-009), the speed monitor's gain in place of a by-pass (mc-005).
+    Along the valley from that start to the candidate's optimum the data hardly
+    change and only the prior pulls, and a nuisance on its bound is frozen by the
+    trust-region's bound scaling: the candidate stays at its small start.  So a
+    candidate is also started with these nuisances back at the lab's values, and the
+    better fit is kept."""
+    out = {}
+    for key, (mean, sd) in priors.items():
+        if key not in current.values or not sd or sd <= 0:
+            continue
+        if key in current.on_bound or abs(current.values[key] - mean) > STRAINED_Z * sd:
+            out[key] = float(mean)
+    return out
+
+
+def released_nuisances(poorer, richer, priors: dict[str, tuple[float, float]]) -> dict[str, list[float]]:
+    """Nuisances strained in the ``poorer`` fit (``strained_nuisances``) that the
+    ``richer`` one brings back within ``STRAINED_Z`` prior standard deviations of what
+    the lab states, off their bounds: ``key -> [z poorer, z richer]``.
+
+    Such an effect cannot lower the held-out error: the nuisance predicted the held-out
+    runs as well as the effect does (a 4 % flow loss and a position transducer reading
+    4 % low give the same velocity; plant mc-015: ΔBIC -303 and 0.8 % held-out).  What
+    tells them apart is the lab's calibration, so the diagnosis credits the effect by
+    that prior and reports the nuisance as its rival (``_nuisance_rivals``)."""
+    out = {}
+    for key in strained_nuisances(poorer, priors):
+        mean, sd = priors[key]
+        if key in richer.values and key not in richer.on_bound:
+            z_after = (richer.values[key] - mean) / sd
+            if abs(z_after) <= STRAINED_Z:
+                out[key] = [round((poorer.values[key] - mean) / sd, 2), round(z_after, 2)]
+    return out
+
+
+def _nuisance_rivals(best: dict, current, cur_summary: dict, step: int) -> list[dict]:
+    """An effect added by the prior (``released_nuisances``) has the strained nuisance
+    as its rival: the recorded channels do not separate them, the lab's stated
+    accuracy does.  Both fits are reported (the nuisance's is the model before)."""
+    out = []
+    for key, (z_before, z_after) in (best.get("releases") or {}).items():
+        out.append({
+            "effects": [best["effect"], key],
+            "against": "nuisance",
+            "step": step,
+            "reason": (f"{best['effect']} does as well on the held-out runs as {key} at {z_before:+.1f} "
+                       f"prior standard deviations from what the lab states (held-out error "
+                       f"{100 * best['validation_improvement']:.1f} % lower with it); with it, {key} is at "
+                       f"{z_after:+.1f}: the recorded channels cannot separate them; the lab's stated "
+                       f"calibration accuracy decides (ΔBIC {best['delta_bic']:.1f}, priors included)"),
+            "fits": {best["effect"]: {"parameters": best["parameters"], "metrics": best["metrics"],
+                                      "delta_bic": best["delta_bic"]},
+                     key: {"parameters": {key: {"value": current.values[key],
+                                                "stderr": current.stderr.get(key)}},
+                           "metrics": cur_summary, "delta_bic": 0.0}},
+        })
+    return out
+
+
 def _n_fitted(row: dict) -> int:
     return sum(1 for p in row["parameters"].values() if not p.get("fixed"))
 
@@ -879,12 +966,49 @@ def _rivals(best: dict, passing: list[dict], max_delta_bic: float, step: int) ->
                 "step": step,
                 "reason": (f"both pass the bar at step {step} (held-out error "
                            f"{100 * best['validation_improvement']:.0f} % and "
-                           f"{100 * r['validation_improvement']:.0f} % lower) and the training data do "
-                           f"not strongly prefer {best['effect']} (ΔBIC {d:.1f} against {r['effect']}): "
+                           f"{100 * r['validation_improvement']:.0f} % lower) and the training data "
+                           + (f"do not strongly prefer {best['effect']}" if d <= 0 else
+                              f"prefer {r['effect']}, which predicts the held-out runs less well")
+                           + f" (ΔBIC {d:+.1f} of {best['effect']} against {r['effect']}): "
                            "the recorded channels cannot separate them"),
                 "fits": {x["effect"]: {"parameters": x["parameters"], "metrics": x["metrics"],
                                        "delta_bic": x["delta_bic"]} for x in (best, r)},
             })
+    return out
+
+
+def _explained_away(added: dict, passed: list[dict], now: list[dict], step: int,
+                    known: list[dict]) -> list[dict]:
+    """Candidates that passed the bar beside the one ``added`` at the step before and
+    no longer pass once it is in (tried again at ``step``, rows ``now``): what they
+    explained, it explains.  Whichever of the two the training data prefer, the
+    recorded channels do not separate them (with rod pressure alone, seal friction's
+    preload and A_C times a cracking-pressure shift lift the steady rod pressure alike,
+    and friction's pressure term takes up the load dependence a gain error leaves: on
+    plant mc-020, with a 15 % cracking shift and 1.9 N of friction, both passed at
+    step 1 with 32 % and 22 % lower held-out error, friction was added, and the
+    cracking shift then gave 0.1 %).  Both fits of the step before are reported.  A
+    pair already named (``known``) is not repeated."""
+    named = {frozenset(r["effects"]) for r in known}
+    out = []
+    for r in passed:
+        if r is added or frozenset((added["effect"], r["effect"])) in named:
+            continue
+        again = next((x for x in now if x["effect"] == r["effect"]), None)
+        if again is None or again.get("passes") or "validation_improvement" not in again:
+            continue
+        out.append({
+            "effects": [added["effect"], r["effect"]],
+            "step": step - 1,
+            "reason": (f"both pass the bar at step {step - 1} (held-out error "
+                       f"{100 * added['validation_improvement']:.0f} % and "
+                       f"{100 * r['validation_improvement']:.0f} % lower), and with {added['effect']} in, "
+                       f"{r['effect']} no longer does (held-out {100 * again['validation_improvement']:+.1f} %, "
+                       f"ΔBIC {again['delta_bic']:+.1f}): what it explains, {added['effect']} explains; "
+                       "the recorded channels cannot separate them"),
+            "fits": {x["effect"]: {"parameters": x["parameters"], "metrics": x["metrics"],
+                                   "delta_bic": x["delta_bic"]} for x in (added, r)},
+        })
     return out
 
 

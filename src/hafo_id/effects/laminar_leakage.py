@@ -5,6 +5,12 @@
 A narrow annular gap past a worn or under-energised piston seal leaks laminarly
 (Hagen-Poiseuille in a slit: ``k = pi d h^3 / (12 mu l)``).  Set the orifice area
 ``cylinder_leak_area_m2`` to 0 to have a purely laminar leak.
+
+The fit starts ``k_lam`` across its active range (about 0.003 %, 1 % and 8 % of the
+pump flow at 1400 rpm and the lift's 5 bar across the piston): at the baseline the
+orifice, a free nuisance, already carries the leak, and from a start where the
+laminar share is negligible the data hardly depend on it (plant mc-005: from 1e-14
+the fit stayed there; from 3e-13 it moved to 3.4e-13 with the orifice shrinking).
 """
 
 from __future__ import annotations
@@ -27,7 +33,7 @@ EFFECT = register(Effect(
     physics=__doc__,
     parameters=(
         Parameter("coefficient_m3_s_Pa", "m3/(s Pa)", "laminar conductance k_lam", value=2e-12, lower=0.0,
-                  upper=1e-9, off=0.0, hint=Hint(1e-14, 1e-17, 1e-10),
+                  upper=1e-9, off=0.0, hint=Hint(1e-14, 1e-17, 1e-10, starts=(1e-14, 3e-13, 2e-12)),
                   slot="laminar_leak_coefficient_m3_s_Pa"),
     ),
     hook="rod_cap_leak_flow",

@@ -150,7 +150,8 @@ class RunData:
     #: piston's end stop (:mod:`hafo_id.io.censoring`); an output without an entry is
     #: valid throughout
     valid: dict[str, np.ndarray] = field(default_factory=dict)
-    #: when the piston reached its end stop [s] (``censoring.end_stop_onset_s``), or None
+    #: when the piston reached its end stop, or the earliest a model may put it there [s]
+    #: (``censoring.end_stop_onset_s``, ``censoring.stroke_end_s``), or None
     end_stop_s: float | None = None
     #: per output, a weight per sample of ``t_s`` that multiplies its residual: the
     #: diagnosis's error model (:mod:`hafo_id.diagnose.error_model`); none -> 1
@@ -264,8 +265,9 @@ def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25,
                                velocity_window_s, sigma_x, t,
                                {c: f[c].to_numpy(float) for c in MEASURED_CHANNELS if c in f}))
             _optional_channels(out[-1], ds, f, keep, current_output)
-            out[-1].valid, out[-1].end_stop_s = censored_outputs(f, keep, velocity_window_s, out[-1].outputs,
-                                                                 start)
+            out[-1].valid, out[-1].end_stop_s = censored_outputs(
+                f, keep, velocity_window_s, out[-1].outputs, start,
+                (ds.metadata_si.get("cylinder") or {}).get("stroke_m"))
     if not out:
         raise IdentificationError("no lift runs to fit")
     return out
@@ -978,24 +980,33 @@ def _optional_channels(rd: RunData, ds: Dataset, f, keep: np.ndarray,
 
 
 def censored_outputs(frame, keep: np.ndarray, velocity_window_s: float, outputs: tuple[str, ...],
-                     command_start_s: float | None = None) -> tuple[dict[str, np.ndarray], float | None]:
+                     command_start_s: float | None = None,
+                     stroke_m: float | None = None) -> tuple[dict[str, np.ndarray], float | None]:
     """``RunData.valid`` and ``RunData.end_stop_s``: per output, the fitted instants
     whose reading is neither on a DAQ rail (:func:`hafo_id.io.censoring.rail_mask` of
-    the channel's raw voltage) nor after the piston reached its end stop
-    (:func:`hafo_id.io.censoring.end_stop_onset_s` from the rod pressure, given
-    ``command_start_s``; every output from ``END_STOP_MARGIN_S`` before the onset).
-    The velocity is the Savitzky-Golay derivative of the whole position record, so a
-    velocity sample whose window holds a censored position is censored too.  Only
-    outputs with censored samples get an entry."""
-    from hafo_id.io.censoring import after_end_stop, depends_on, end_stop_onset_s, rail_mask
+    the channel's raw voltage) nor after the piston reached its end stop, every output
+    from ``END_STOP_MARGIN_S`` before the earlier of the onset the rod pressure shows
+    (:func:`hafo_id.io.censoring.end_stop_onset_s`, given ``command_start_s``) and the
+    earliest a model may reach it by the recorded position and the ``stroke_m``
+    (:func:`hafo_id.io.censoring.stroke_end_s`).  The velocity is the Savitzky-Golay
+    derivative of the whole position record, so a velocity sample whose window holds
+    a censored position is censored too.  Only outputs with censored samples get an
+    entry."""
+    from hafo_id.io.censoring import after_end_stop, depends_on, end_stop_onset_s, rail_mask, stroke_end_s
     from hafo_id.io.ingest import derivative_operator
 
     out: dict[str, np.ndarray] = {}
     t = frame["time_s"].to_numpy(float)
-    onset = (end_stop_onset_s(t, frame["pressure_rod_Pa"].to_numpy(float), command_start_s)
-             if command_start_s is not None and "pressure_rod_Pa" in frame else None)
+    railed_x = rail_mask(frame["position_V"].to_numpy(float)) if "position_V" in frame else np.zeros(t.size, bool)
+    onsets = []
+    if command_start_s is not None and "pressure_rod_Pa" in frame:
+        onsets.append(end_stop_onset_s(t, frame["pressure_rod_Pa"].to_numpy(float), command_start_s))
+    if command_start_s is not None and stroke_m and "position_m" in frame:
+        onsets.append(stroke_end_s(t, frame["position_m"].to_numpy(float), ~railed_x, stroke_m, command_start_s))
+    onsets = [o for o in onsets if o is not None]
+    onset = min(onsets) if onsets else None
     stop = after_end_stop(t, onset)
-    cens = stop | (rail_mask(frame["position_V"].to_numpy(float)) if "position_V" in frame else False)
+    cens = stop | railed_x
     if cens.any():
         bad = depends_on(derivative_operator(t, velocity_window_s), cens)
         out["velocity"] = ~bad[keep]

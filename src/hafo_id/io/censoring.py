@@ -34,7 +34,11 @@ the whole lift, and the diagnosis "explains" the timing with whatever effect
 shifts the flow a little.  What the stop does is the contact and the drive's stall,
 not what a lift test identifies.  :func:`end_stop_onset_s` finds the instant in the
 record; every output is censored from ``END_STOP_MARGIN_S`` before it to the end
-of the run (the derived velocity from where its window reaches that span).
+of the run (the derived velocity from where its window reaches that span).  A model
+with a few per cent more flow reaches the stop earlier than the plant, even when the
+plant's piston gets there only in the record's last samples or just after:
+:func:`stroke_end_s` extrapolates the recorded position to the stroke's end and the
+censoring starts at the earlier of the two instants.
 """
 
 from __future__ import annotations
@@ -150,6 +154,66 @@ def end_stop_onset_s(t_s: np.ndarray, pressure_Pa: np.ndarray, command_start_s: 
         return None
     k = int(np.argmax(stays))
     return float(ta[k]) if pa.size - k >= 3 else None
+
+
+#: a model whose flow is this much higher than the plant's reaches the end stop this
+#: fraction of the lift's duration earlier (``stroke_end_s``): the baseline's pump and
+#: leakage models are known to a few per cent, and the effects the diagnosis weighs
+#: move the flow by a few per cent more
+STROKE_FLOW_UNCERTAINTY_REL = 0.05
+#: the plateau velocity is the slope of the last this-long stretch of valid position
+STROKE_SLOPE_WINDOW_S = 0.5
+
+
+def stroke_end_s(t_s: np.ndarray, position_m: np.ndarray, valid: np.ndarray, stroke_m: float,
+                 command_start_s: float) -> float | None:
+    """The earliest instant at which a model of the lift may put its piston on the end
+    stop, from the recorded position: ``None`` when the lift does not get there within
+    the record.
+
+    The pressure shows the stop only once the plant's piston is on it
+    (``end_stop_onset_s``, which needs three samples); a model with a few per cent
+    more flow gets there earlier, and its tens of bar then face the plant's plateau
+    in the record's last samples (plant mc-029: the stop in the last sample of a
+    2000 rpm lift, the model's 0.02 s earlier; those samples held most of the held-out
+    objective of every fold with that run).  The position of a long lift is often on
+    the DAQ rail long before (``rail_mask``), so the stop is extrapolated: from the
+    last valid position sample at the slope of the last ``STROKE_SLOPE_WINDOW_S`` of
+    valid samples, to the stroke's end, counting the travel from the position at
+    rest (a piston that starts mid-stroke gets there later, never earlier).  The
+    instant returned is ``STROKE_FLOW_UNCERTAINTY_REL`` of the lift's duration before
+    that.
+
+    Examples
+    --------
+    >>> import numpy as np
+    >>> t = np.arange(0.0, 3.0, 0.01)
+    >>> x = np.clip(0.1 * (t - 0.5), 0.0, None)        # 100 mm/s from 0.5 s
+    >>> valid = x < 0.1                                   # the potentiometer rails at 100 mm
+    >>> round(stroke_end_s(t, x, valid, 0.2032, 0.5), 3)  # at the stroke end at 2.532 s
+    2.43
+    >>> stroke_end_s(t, x, valid, 0.5, 0.5) is None        # a longer stroke: not reached
+    True
+    """
+    t = np.asarray(t_s, dtype=float)
+    x = np.asarray(position_m, dtype=float)
+    ok = np.asarray(valid, dtype=bool) & np.isfinite(x)
+    rest = ok & (t < command_start_s)
+    moving = ok & (t >= command_start_s + END_STOP_SETTLE_S)
+    if not (stroke_m > 0) or moving.sum() < 20:
+        return None
+    t_last = float(t[moving][-1])
+    window = moving & (t >= t_last - STROKE_SLOPE_WINDOW_S)
+    if window.sum() < 10:
+        return None
+    v = float(np.polyfit(t[window], x[window], 1)[0])
+    if not v > 0:
+        return None
+    x_rest = float(np.median(x[rest])) if rest.any() else float(x[moving][0])
+    travel_left = stroke_m - (float(x[moving][-1]) - x_rest)
+    reach = t_last + max(travel_left, 0.0) / v
+    earliest = reach - STROKE_FLOW_UNCERTAINTY_REL * (reach - command_start_s)
+    return earliest if earliest - END_STOP_MARGIN_S <= float(t[-1]) else None
 
 
 def after_end_stop(t_s: np.ndarray, onset_s: float | None) -> np.ndarray:
