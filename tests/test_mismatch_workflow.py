@@ -101,3 +101,18 @@ def test_a_drive_current_limit_is_found_with_the_thesis_two_channels(tmp_path):
     assert 0.5 * true <= fitted <= 2.0 * true, (fitted, true)
     extra = set(doc["selected_effects"]) - {"motor_torque_limit"} - _neutral_effects(truth)
     assert not extra, extra
+
+
+def test_friction_with_rod_pressure_alone_is_named_with_the_cracking_pressure_as_rival(tmp_path):
+    """Seal friction of 21 % of the load force (13 N; floor 4 %), only the thesis's two channels
+    (position, rod pressure): the preload and A_C times a cracking-pressure shift lift
+    the steady rod pressure alike, so whichever is selected, the other is reported
+    beside it as its rival, with both fits (``rivals``), never as one silent pick."""
+    sc, truth, doc = _diagnose(tmp_path, "mc-039")
+    assert sc.channel_set == "thesis" and sc.mechanisms == ("seal_friction",)
+    assert not {"current", "pressure_cap"} & set(doc["channels_used"])
+    pair = {"seal_friction", "check_valve_cracking"}
+    named = [r for r in doc["rivals"] if set(r["effects"]) == pair]
+    assert named, (doc["selected_effects"], [r["effects"] for r in doc["rivals"]])
+    assert set(named[0]["fits"]) == pair
+    assert named[0]["effects"][0] in doc["selected_effects"]
