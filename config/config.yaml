@@ -19,6 +19,7 @@ diagnosis:
   speed_input: true
   fold_max_nfev: 0
   min_improvement: 0.10
+  min_improvement_to_keep: 0.05
   max_delta_bic: -10.0
   max_effects: 3
   force_in: []

@@ -262,3 +262,30 @@ def test_a_candidate_that_the_added_one_explains_away_is_reported_as_its_rival()
     assert _explained_away(friction, [friction, cracking], now, 2, [rival]) == []
     # a candidate whose refit failed at the next step (no improvement figure) proves nothing
     assert _explained_away(friction, [friction, cracking], [{"effect": "check_valve_cracking"}], 2, []) == []
+
+
+def test_an_effect_earns_its_place_by_the_bar_or_by_the_prior_and_always_by_bic():
+    from hafo_id.diagnose.selection import earns_place
+
+    released = {"sensor.speed_gain_error": [-4.0, -1.2]}
+    assert earns_place(0.12, -50.0, {}, 0.10, -10.0) == (True, "bar")
+    assert earns_place(0.12, -5.0, {}, 0.10, -10.0) == (False, None)  # not strongly supported
+    assert earns_place(0.02, -50.0, released, 0.10, -10.0) == (True, "prior")
+    assert earns_place(-0.01, -50.0, released, 0.10, -10.0) == (False, None)  # predicts worse
+    assert earns_place(0.02, -50.0, {}, 0.10, -10.0) == (False, None)
+
+
+def test_the_bar_to_stay_is_below_the_bar_to_enter():
+    """An effect that entered at 12 % and adds 6.6 % once another is in stays (the
+    backward bar, 5 %), one that adds 3 % goes; a bar to stay above the bar to enter
+    is refused, since an effect between them would be added and dropped in turn."""
+    from hafo_id.diagnose.selection import Settings, earns_place
+    from hafo_id.identify import IdentificationError
+
+    s = Settings.from_config({})
+    assert s.min_improvement_to_keep < s.min_improvement
+    assert earns_place(0.066, -434.0, {}, s.min_improvement, s.max_delta_bic)[0] is False
+    assert earns_place(0.066, -434.0, {}, s.min_improvement_to_keep, s.max_delta_bic)[0] is True
+    assert earns_place(0.03, -60.0, {}, s.min_improvement_to_keep, s.max_delta_bic)[0] is False
+    with pytest.raises(IdentificationError, match="min_improvement_to_keep"):
+        Settings.from_config({"min_improvement": 0.05, "min_improvement_to_keep": 0.1})

@@ -143,3 +143,58 @@ def test_a_bad_speed_table_is_refused():
 
     with pytest.raises(ValueError, match="recorded-input table"):
         LiftExperiment.from_test_point(800, 55, speed_input=np.array([0.5, 0.01, 4.0, 1.0]))
+
+
+def test_the_drive_without_a_limit_recovers_its_gains_and_names_no_limit():
+    """Limit case: speed records of the model's own drive without a limit (known PI
+    gains, noisy monitor), fitted from the hardware set's gains: the gains are
+    recovered within 10 % and no limit is selected."""
+    from hafo_id.identify.drive import DriveRun, drive_vector, identify_drive, simulate_drive
+    from hafo_id.parameters import load_parameters
+
+    truth = {"controller_kp_V_s_rad": 0.02, "controller_ki_V_rad": 2.0}
+    params = load_parameters("prototype")
+    rng = np.random.default_rng(5)
+    runs = []
+    for w_cmd, dp in ((83.8, 1.5e6), (209.4, 2.0e6)):
+        t = np.arange(0.0, 1.5, 0.01)
+        dp_series = np.where(t > 0.2, dp, 0.0)
+        run = DriveRun.from_series(f"w{w_cmd:.0f}", t, np.zeros_like(t), w_cmd, 0.2, dp_series, 0.5)
+        w = simulate_drive(drive_vector(params.replace(**truth), run), run)[:, 1]
+        runs.append(DriveRun(run.name, t, w + rng.normal(0.0, 0.5, t.size), w_cmd, 0.2, run.pump_dp_table, 0.5))
+    doc = identify_drive(params, runs)
+    assert doc["selected"] == [], (doc["delta_bic"], doc["limit_reached"])
+    fit_without = doc["fits"]["without"]
+    assert fit_without["values"]["controller_kp_V_s_rad"] == pytest.approx(truth["controller_kp_V_s_rad"], rel=0.1)
+    assert fit_without["values"]["controller_ki_V_rad"] == pytest.approx(truth["controller_ki_V_rad"], rel=0.1)
+
+
+def test_a_limit_is_not_credited_with_a_better_basin_of_the_gains(monkeypatch):
+    """Nested models (measured on the bundled lift test: the fit without a limit
+    stopped at kp 0.057, ki 0.99; the fit with one found kp 0.018, ki 2.09 and a
+    23.8 A limit above the 13.3 A it ever draws, ΔBIC +51).  The fit without the limit
+    is started again from the limited fit's gains; a limit above every current drawn
+    is never selected."""
+    from hafo_id.identify import drive
+
+    def fake_fit(params, runs, current_limit=False, gain_starts=None, **kw):
+        kp = (gain_starts or [{"controller_kp_V_s_rad": 0.09}])[-1]["controller_kp_V_s_rad"]
+        good = current_limit or abs(kp - 0.018) < 1e-9  # the better basin: found by the limited fit
+        values = {"controller_kp_V_s_rad": 0.018 if good else 0.057, "controller_ki_V_rad": 2.09 if good else 0.99}
+        if current_limit:
+            values["current_limit_A"] = 23.8
+        chisqr = 45845.0 if good else 62529.0
+        return drive.DriveFit(values, dict.fromkeys(values), {}, chisqr, 4000, 13.0, 0.0, 30, True,
+                              current_limit, [], 7.0, 13.3)
+
+    from hafo_id.parameters import load_parameters
+
+    monkeypatch.setattr(drive, "fit_drive", fake_fit)
+    doc = drive.identify_drive(load_parameters("prototype"), [])
+    assert doc["fits"]["without"]["values"]["controller_kp_V_s_rad"] == 0.018
+    assert doc["delta_bic"] < 10 and doc["selected"] == []
+    assert doc["limit_reached"] is False
+    # a limit the drive does reach, with strong support, is selected
+    reached = drive.DriveFit({"controller_kp_V_s_rad": 0.1, "controller_ki_V_rad": 1.0, "current_limit_A": 3.0},
+                             {}, {}, 1.0, 10, 1.0, 0.0, 1, True, True, [], 1.0, 3.4)
+    assert reached.limit_reached

@@ -112,6 +112,15 @@ properties:
         description: >-
           Smallest relative fall of the mean held-out NRMSE (velocity and pressure)
           for an effect to be added.
+      min_improvement_to_keep:
+        type: number
+        minimum: 0
+        maximum: 1
+        default: 0.05
+        description: >-
+          The backward step's bar: an effect already selected is dropped when, added
+          last, it would lower the held-out NRMSE by less than this. At most
+          min_improvement (stepwise regression's F-to-remove below its F-to-enter).
       max_delta_bic:
         type: number
         default: -10.0

@@ -324,7 +324,8 @@ def drive_identification(final, runs, doc: dict) -> dict:
     found["channel"] = "motor_speed"
     found["method"] = ("the thesis's drive (PI speed loop, supply saturation, eqs 2.11-2.12) loaded by the "
                        "fitted pump pressure difference, fitted to the recorded speed; the current limit "
-                       "kept when it lowers the BIC by 10 or more (effective samples)")
+                       "kept when it lowers the BIC by 10 or more (effective samples) and the fitted drive "
+                       "reaches it; each fit also starts from the other's gains (nested models)")
     if "motor_torque_limit" in found["selected"]:
         fit_with = found["fits"]["with"]
         doc.setdefault("selected_effects", []).append("motor_torque_limit")
@@ -334,6 +335,10 @@ def drive_identification(final, runs, doc: dict) -> dict:
             "unit": "A", "interval95": None, "source": "drive fit against the recorded speed"}
         found["summary"] = (f"current limit {fit_with['values']['current_limit_A']:.2f} A "
                             f"(ΔBIC {found['delta_bic']:.0f})")
+    elif found["delta_bic"] >= 10.0 and not found.get("limit_reached", True):
+        fit_with = found["fits"]["with"]
+        found["summary"] = (f"no current limit: the fitted limit ({fit_with['values']['current_limit_A']:.2f} A) "
+                            f"is above every current the drive draws ({fit_with['peak_current_A']:.2f} A)")
     else:
         found["summary"] = f"no current limit (ΔBIC {found['delta_bic']:.0f})"
     return found

@@ -23,8 +23,10 @@
    evidence on Kass & Raftery's scale).  Refit, repeat until no candidate passes;
    every candidate is tried again at every step (effects mask each other: one that
    did not help before may help once another is in).  After each addition a
-   backward step drops any effect that no longer earns its place (it would not
-   pass the same bar if it were added last).  Candidates that pass in the same step
+   backward step drops any effect that no longer earns its place: added last, it
+   would not lower the held-out error by ``min_improvement_to_keep`` (default 5 %,
+   below the bar to enter, as stepwise regression's F-to-remove is below its
+   F-to-enter: an effect near the bar is not added and dropped in turn).  Candidates that pass in the same step
    and that the selection runs do not strongly tell apart from the one added
    (ΔBIC between them above ``max_delta_bic``) are reported as ``rivals``, with
    both fits, never as one silent pick.
@@ -110,6 +112,11 @@ class Settings:
     #: leave-one-speed-out), "load" or "speed"
     split: str = "load+speed"
     min_improvement: float = 0.10
+    #: the backward step's bar: an effect in the model stays while dropping it would
+    #: raise the held-out error by at least this much (``earns_place``); lower than the
+    #: bar to enter, as in stepwise regression's F-to-remove below F-to-enter, so an
+    #: effect near the bar is not added at one step and dropped at the next
+    min_improvement_to_keep: float = 0.05
     max_delta_bic: float = -10.0
     max_effects: int = 3
     force_in: tuple[str, ...] = ()
@@ -132,6 +139,11 @@ class Settings:
         out = cls(**{k: v for k, v in cfg.items() if k in known})
         if out.split not in FOLD_FAMILIES:
             raise IdentificationError(f"diagnosis.split is {out.split!r}; one of {sorted(FOLD_FAMILIES)}")
+        if not 0.0 <= out.min_improvement_to_keep <= out.min_improvement:
+            raise IdentificationError(
+                f"diagnosis.min_improvement_to_keep is {out.min_improvement_to_keep}; it must lie between 0 and "
+                f"diagnosis.min_improvement ({out.min_improvement}): a bar to stay above the bar to enter "
+                "would let an effect be added and dropped in turn")
         if out.error_model not in ("phase", "none"):
             raise IdentificationError(f"diagnosis.error_model is {out.error_model!r}; one of 'phase', 'none'")
         return out
@@ -551,18 +563,14 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         cv_done[id(res)] = (res, out)
         return {k: v for k, v in out.items() if k != "per_run"}
 
-    def earns(res_with, res_without, summ_with, summ_without) -> tuple[bool, float, float, dict]:
-        """Does the richer model pass the forward bar against the poorer one?  By
-        prediction (held-out error ``min_improvement`` lower), or by what the lab
-        knows (``released_nuisances``: it takes over what a strained nuisance of the
-        poorer model carried, predicts no worse, and the penalised training objective
-        prefers it); the last item names the nuisances so released."""
+    def earns(res_with, res_without, summ_with, summ_without, bar: float) -> tuple[bool, float, float, dict]:
+        """Does the richer model pass ``bar`` against the poorer one?  (``earns_place``;
+        the last item names the nuisances it releases when it passes by the prior.)"""
         improvement = (1.0 - _score(summ_with) / _score(summ_without)) if _score(summ_without) > 0 else 0.0
         d = delta_bic_common(res_without, res_with)
         released = released_nuisances(res_without, res_with, priors)
-        by_bar = improvement >= s.min_improvement
-        by_prior = bool(released) and improvement >= 0.0
-        return bool((by_bar or by_prior) and d <= s.max_delta_bic), improvement, d, ({} if by_bar else released)
+        passes, by = earns_place(improvement, d, released, bar, s.max_delta_bic)
+        return passes, improvement, d, (released if by == "prior" else {})
 
     say(f"baseline fit on {len(train)} selection runs ({len(folds)} folds: {plan.selection_words}); "
         + (f"test: {', '.join(r.name for r in test)}" if test else f"no test run: {plan.test_reason}"))
@@ -648,7 +656,8 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                 continue
             res = min(fits, key=lambda f: f.chisqr)
             summ = held_out(res)
-            passes, improvement, delta_bic, released = earns(res, current, summ, cur_summary)
+            passes, improvement, delta_bic, released = earns(res, current, summ, cur_summary,
+                                                               s.min_improvement)
             step_rows.append({
                 "effect": name,
                 "parameters": _param_doc(res, name),
@@ -687,7 +696,8 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         for name in [e for e in selected[:-1] if e not in s.force_in]:
             poorer = refit(_without(current.spec, name, current.values))
             summ_poorer = held_out(poorer)
-            keep, improvement, d, _ = earns(current, poorer, cur_summary, summ_poorer)
+            keep, improvement, d, _ = earns(current, poorer, cur_summary, summ_poorer,
+                                            s.min_improvement_to_keep)
             if not keep:
                 say(f"dropped {name}: with {best['effect']} in, it no longer earns its place "
                     f"(held-out {100 * improvement:.1f} %, ΔBIC {d:.1f})")
@@ -764,7 +774,8 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                      f"{plan.test_reason})")
     doc = {
         "split": plan.doc(),
-        "settings": {"min_improvement": s.min_improvement, "max_delta_bic": s.max_delta_bic,
+        "settings": {"min_improvement": s.min_improvement,
+                     "min_improvement_to_keep": s.min_improvement_to_keep, "max_delta_bic": s.max_delta_bic,
                      "force_in": list(s.force_in), "force_out": list(s.force_out), "split": s.split,
                      "fold_max_nfev": s.fold_max_nfev},
         "metrics_note": f"baseline.metrics and final.metrics: {metrics_words}; steps and candidates: "
@@ -820,6 +831,26 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     }
     doc["_final_fit"] = (current, train)  # for identifiability.analysis_block (the stage pops it)
     return doc
+
+
+def earns_place(improvement: float, delta_bic: float, released: dict, bar: float,
+                max_delta_bic: float) -> tuple[bool, str | None]:
+    """Does a richer model earn its place against a poorer one, and by which route?
+
+    By prediction (``"bar"``): its held-out error is ``bar`` (relative) lower.  By what
+    the lab knows (``"prior"``): it releases a strained nuisance of the poorer model
+    (``released_nuisances``) and predicts no worse.  Either way the penalised training
+    objective must prefer it strongly, ΔBIC <= ``max_delta_bic``.  The forward step
+    uses ``Settings.min_improvement`` as the bar, the backward step the lower
+    ``Settings.min_improvement_to_keep`` (Efroymson's stepwise regression: the level
+    to remove below the level to enter, or an effect on the margin cycles)."""
+    if delta_bic > max_delta_bic:
+        return False, None
+    if improvement >= bar:
+        return True, "bar"
+    if released and improvement >= 0.0:
+        return True, "prior"
+    return False, None
 
 
 def _best_start(spec: ModelSpec, starts: list[dict], runs: list[RunData], current, n_jobs: int,

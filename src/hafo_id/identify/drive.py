@@ -83,6 +83,9 @@ _FROM_PARAMETERS = {
 #: the current limiter's gain and corner when the limit is on (effect motor_torque_limit's values)
 LIMIT_GAIN_V_A = 10.0
 LIMIT_SMOOTHING_A = 0.05
+#: a fitted limit counts as reached when the peak current comes within this of it
+#: (the limiter's smoothed corner starts acting a few corner widths below i_max)
+LIMIT_REACHED_MARGIN_A = 3 * LIMIT_SMOOTHING_A
 
 
 @kernel
@@ -256,6 +259,17 @@ class DriveFit:
     current_limit: bool
     flags: list[str] = field(default_factory=list)
     rms_rad_s: float = float("nan")
+    #: the highest motor current the fitted drive draws over the runs [A]: with a
+    #: limit, whether the limit is ever reached (``limit_reached``)
+    peak_current_A: float = float("nan")
+
+    @property
+    def limit_reached(self) -> bool:
+        """Does the fitted current limit act anywhere in the runs?  A limit above the
+        highest current drawn changes nothing: its fit is the fit without it."""
+        if not self.current_limit:
+            return False
+        return bool(self.peak_current_A >= self.values["current_limit_A"] - LIMIT_REACHED_MARGIN_A)
 
 
 #: what the drive fit varies (log-scaled, within the drive fit's own bounds; it starts
@@ -283,7 +297,8 @@ def _tau(r: np.ndarray) -> float:
 
 
 def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
-              limit_starts_A=(1.5, 2.5, 3.5, 5.0), max_nfev: int = 60) -> DriveFit:
+              limit_starts_A=(1.5, 2.5, 3.5, 5.0), max_nfev: int = 60,
+              gain_starts: list[dict[str, float]] | None = None) -> DriveFit:
     """Fit the PI gains (and, with ``current_limit``, the current limit) to the
     recorded speed of ``runs``.
 
@@ -297,6 +312,9 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
         ``limit_starts_A`` (the best start is kept).
     max_nfev : int
         Budget of residual evaluations per start.
+    gain_starts : list of dict, optional
+        Starting PI gains (``controller_kp_V_s_rad``, ``controller_ki_V_rad``); by
+        default the hardware set's.  Every one is tried (with every limit start).
 
     Returns
     -------
@@ -309,19 +327,22 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
     units = {fp.name: fp.unit for fp in free}
     lo = np.log([fp.lower for fp in free])
     hi = np.log([fp.upper for fp in free])
-    x_base = [float(getattr(params, fp.name)) for fp in _GAINS]
+    gain_starts = gain_starts or [{fp.name: float(getattr(params, fp.name)) for fp in _GAINS}]
 
-    def residual(x):
+    def states(x):
         kp, ki = math.exp(x[0]), math.exp(x[1])
         lim = math.exp(x[2]) if current_limit else None
-        out = []
-        for run in runs:
-            pv = drive_vector(params, run, lim, {"controller_kp_V_s_rad": kp, "controller_ki_V_rad": ki})
-            w = simulate_drive(pv, run)[:, 1]
-            out.append((w - run.speed_rad_s) / run.noise_rad_s)
-        return np.concatenate(out)
+        return [simulate_drive(drive_vector(params, run, lim, {"controller_kp_V_s_rad": kp,
+                                                               "controller_ki_V_rad": ki}), run)
+                for run in runs]
 
-    starts = [np.log(x_base + [s]) for s in limit_starts_A] if current_limit else [np.log(x_base)]
+    def residual(x):
+        return np.concatenate([(y[:, 1] - run.speed_rad_s) / run.noise_rad_s
+                               for y, run in zip(states(x), runs, strict=True)])
+
+    bases = [[float(g[fp.name]) for fp in _GAINS] for g in gain_starts]
+    starts = ([np.log(b + [s]) for b in bases for s in limit_starts_A] if current_limit
+              else [np.log(b) for b in bases])
     best = None
     for x0 in starts:
         x0 = np.clip(x0, lo + 1e-9, hi - 1e-9)
@@ -353,31 +374,49 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
             flags.append(bound_flag(nm, side, values[nm], units[nm]))
             stderr[nm] = None
     rms = float(np.sqrt(np.mean((r * np.concatenate([np.full(run.t_s.size, run.noise_rad_s) for run in runs]))**2)))
+    peak = float(max(np.max(y[:, 0]) for y in states(best.x)))
     return DriveFit(values, stderr, units, chisqr, n, tau, bic, int(best.nfev), bool(best.success),
-                    current_limit, flags, rms)
+                    current_limit, flags, rms, peak)
 
 
 def identify_drive(params, runs: list[DriveRun], min_delta_bic: float = 10.0) -> dict:
     """Fit the drive without and with the current limit and keep the limit only when
-    it lowers the BIC by at least ``min_delta_bic`` (effective samples).
+    it lowers the BIC by at least ``min_delta_bic`` (effective samples) and the fitted
+    drive reaches it.
+
+    The models are nested: a limit above every current drawn is the model without
+    it.  So each fit also starts from the other's gains (the fit with the limit from
+    the gains fitted without it; the fit without it again from the gains fitted with
+    it), and a gain the limited fit finds in another basin of the PI gains is not
+    credited to the limit.
 
     Returns
     -------
     dict
         ``{"selected": ["motor_torque_limit"] or [], "fits": {"without": ..., "with": ...},
-        "delta_bic": float}`` with each fit's values, stderr, units, rms and flags.
+        "delta_bic": float, "limit_reached": bool}`` with each fit's values, stderr,
+        units, rms, flags and peak current.
     """
+    hardware = {fp.name: float(getattr(params, fp.name)) for fp in _GAINS}
     without = fit_drive(params, runs, current_limit=False)
-    with_limit = fit_drive(params, runs, current_limit=True)
+    gains = lambda f: {fp.name: f.values[fp.name] for fp in _GAINS}  # noqa: E731
+    with_limit = fit_drive(params, runs, current_limit=True, gain_starts=[hardware, gains(without)])
+    if with_limit.chisqr < without.chisqr:
+        again = fit_drive(params, runs, current_limit=False, gain_starts=[gains(with_limit)])
+        if again.chisqr < without.chisqr:
+            without = again
     # compare on one residual scale: both BICs use the same n and tau (the simpler model's)
     n_eff = without.n_data / without.tau
     bic0 = n_eff * math.log(without.chisqr / without.n_data) + 2 * math.log(n_eff)
     bic1 = n_eff * math.log(with_limit.chisqr / with_limit.n_data) + 3 * math.log(n_eff)
     delta = bic0 - bic1
     doc = lambda f: {"values": f.values, "stderr": f.stderr, "units": f.units, "rms_rad_s": f.rms_rad_s,  # noqa: E731
-                     "nfev": f.nfev, "success": f.success, "flags": f.flags, "tau": f.tau}
-    return {"selected": ["motor_torque_limit"] if delta >= min_delta_bic else [],
-            "delta_bic": float(delta), "fits": {"without": doc(without), "with": doc(with_limit)}}
+                     "nfev": f.nfev, "success": f.success, "flags": f.flags, "tau": f.tau,
+                     "peak_current_A": f.peak_current_A}
+    reached = with_limit.limit_reached
+    return {"selected": ["motor_torque_limit"] if delta >= min_delta_bic and reached else [],
+            "delta_bic": float(delta), "limit_reached": reached,
+            "fits": {"without": doc(without), "with": doc(with_limit)}}
 
 
 
