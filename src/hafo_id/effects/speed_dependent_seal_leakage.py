@@ -15,6 +15,15 @@ collapses and the term vanishes (|v| is rounded off below 0.1 mm/s:
 
 Range: ``k_v`` 0 (off) to 1e-8 m3/(s Pa) per m/s; 1e-10 leaks 2e-6 m3/s at 20 mm/s and
 1 MPa, about 15 % of the prototype pump's flow at 2000 rpm.
+
+The fit starts ``k_v`` across its active range (about 0.15 %, 1.5 % and 12 % of that
+flow): at the baseline the orifice, a free nuisance, already carries the leak, and
+from the smallest start alone the data hardly depend on ``k_v`` (a forward
+difference of 1e-3 in log k_v changes the flow by about 1e-6 of the pump's, the
+integrator's own tolerance): on the bundled lift test at a4d6ebe the fit from 1e-12
+ended at 9.99e-13, held-out 0.9 %, ΔBIC +3.5, where at 269f465 the same fit had
+reached 1.9e-10 (held-out 17 %) -- which way such a fit leaves depends on the
+integrator's rounding.
 """
 
 from __future__ import annotations
@@ -48,7 +57,7 @@ EFFECT = register(Effect(
     parameters=(
         Parameter("coefficient_m3_s_Pa_per_m_s", "m3/(s Pa) per m/s",
                   "film conductance per unit sliding speed k_v", value=1e-10, lower=0.0, upper=1e-8,
-                  off=0.0, hint=Hint(1e-12, 1e-14, 5e-9),
+                  off=0.0, hint=Hint(1e-12, 1e-14, 5e-9, starts=(1e-12, 1e-11, 8e-11)),
                   slot="seal_film_leak_coefficient_m3_s_Pa_per_m_s"),
     ),
     hook="rod_cap_leak_flow",
