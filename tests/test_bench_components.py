@@ -10,6 +10,7 @@ import numpy as np
 import pandas as pd
 import pytest
 import yaml
+from benchdata import assert_same_truth
 from conftest_bench import CLEAN, DYNO_ID, PUMP_ID, RAW, TRUTH, bench_record
 
 from hafo_id.bench import (
@@ -82,7 +83,7 @@ def test_bundled_datasets_regenerate_byte_identical():
         for name, text in rec.files().items():
             assert (RAW / rec.id / name).read_bytes() == text.encode("utf-8"), f"{rec.id}/{name}"
         truth = json.loads((TRUTH / f"{rec.id}.json").read_text(encoding="utf-8"))
-        assert truth == json.loads(json.dumps(rec.truth, sort_keys=True))
+        assert_same_truth(truth, json.loads(json.dumps(rec.truth, sort_keys=True)), rec.id)
 
 
 def test_regeneration_is_deterministic(tmp_path):

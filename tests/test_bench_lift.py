@@ -8,6 +8,7 @@ from pathlib import Path
 
 import numpy as np
 import pytest
+from benchdata import assert_same_truth
 
 from hafo_id.bench import reference_records
 from hafo_id.identify.leakage import identify_leakage
@@ -23,21 +24,6 @@ def lift(tmp_path_factory):
     return ingest(LIFT, tmp_path_factory.mktemp("p") / "lift-hafo-bench")
 
 
-def _assert_same(a, b, where="truth"):
-    if isinstance(a, dict) and isinstance(b, dict):
-        assert set(a) == set(b), (where, set(a) ^ set(b))
-        for k in a:
-            _assert_same(a[k], b[k], f"{where}/{k}")
-    elif isinstance(a, list) and isinstance(b, list):
-        assert len(a) == len(b), where
-        for i, (x, y) in enumerate(zip(a, b, strict=True)):
-            _assert_same(x, y, f"{where}[{i}]")
-    elif isinstance(a, float) and isinstance(b, float):
-        assert b == pytest.approx(a, rel=1e-9, abs=1e-300), where
-    else:
-        assert a == b, where
-
-
 def test_regeneration_is_byte_identical():
     rec = next(r for r in reference_records() if r.id == "lift-hafo-bench")
     for name, text in rec.files().items():
@@ -45,7 +31,7 @@ def test_regeneration_is_byte_identical():
     truth = json.loads((ROOT / "tests" / "truth" / "lift-hafo-bench.json").read_text())
     # the records are byte-identical; the truth's steady-state values to 1e-9 (their
     # last digits follow the numerical libraries' summation order, numpy 2.4 vs 2.3)
-    _assert_same(truth, json.loads(json.dumps(rec.truth, sort_keys=True)))
+    assert_same_truth(truth, json.loads(json.dumps(rec.truth, sort_keys=True)))
     # the truth file states every plant mechanism in the registry's terms
     from hafo_id.bench.mapping import mapping_table
 
