@@ -221,7 +221,9 @@ def test_six_scenarios_every_stage_completes(tmp_path):
            "--directory", str(tmp_path), "--workflow-profile", "none", "--config", "size=test",
            f"work_dir={tmp_path / 'work'}", f"results_dir={tmp_path / 'results'}",
            f"pipeline_config={ROOT / 'config' / 'config.yaml'}"]
-    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=600)
+    # a bound on a hung job, not a speed test (benchmarks/ measure speed): the six
+    # chains take 6-10 min on 2 idle cores and more beside other jobs
+    proc = subprocess.run(cmd, capture_output=True, text=True, timeout=2400)
     assert proc.returncode == 0, proc.stderr[-3000:]
     doc = json.loads((tmp_path / "results" / "diagnosis_mc_test.json").read_text())
     assert len(doc["scenarios"]) == 6
