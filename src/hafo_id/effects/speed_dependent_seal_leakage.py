@@ -20,7 +20,7 @@ The fit starts ``k_v`` across its active range (about 0.15 %, 1.5 % and 12 % of 
 flow): at the baseline the orifice, a free nuisance, already carries the leak, and
 from the smallest start alone the data hardly depend on ``k_v`` (a forward
 difference of 1e-3 in log k_v changes the flow by about 1e-6 of the pump's, the
-integrator's own tolerance): on the bundled lift test at a4d6ebe the fit from 1e-12
+integrator's own tolerance): on the bundled lift test at 257f30f the fit from 1e-12
 ended at 9.99e-13, held-out 0.9 %, ΔBIC +3.5, where at 269f465 the same fit had
 reached 1.9e-10 (held-out 17 %) -- which way such a fit leaves depends on the
 integrator's rounding.
