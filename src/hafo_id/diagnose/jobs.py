@@ -314,7 +314,7 @@ def drive_identification(final, runs, doc: dict) -> dict:
     dict
         ``diagnosis.json`` ``drive``: the selection, ΔBIC, both fits and a summary.
     """
-    from hafo_id.identify.drive import DriveIdentificationError, drive_runs_from_fit, identify_drive
+    from hafo_id.identify.drive import MIN_DELTA_BIC, DriveIdentificationError, drive_runs_from_fit, identify_drive
 
     params, _ = final.spec.realise(final.u)
     try:
@@ -335,7 +335,7 @@ def drive_identification(final, runs, doc: dict) -> dict:
             "unit": "A", "interval95": None, "source": "drive fit against the recorded speed"}
         found["summary"] = (f"current limit {fit_with['values']['current_limit_A']:.2f} A "
                             f"(ΔBIC {found['delta_bic']:.0f})")
-    elif found["delta_bic"] >= 10.0 and not found.get("limit_reached", True):
+    elif found["delta_bic"] >= MIN_DELTA_BIC and not found.get("limit_reached", True):
         fit_with = found["fits"]["with"]
         found["summary"] = (f"no current limit: the fitted limit ({fit_with['values']['current_limit_A']:.2f} A) "
                             f"is above every current the drive draws ({fit_with['peak_current_A']:.2f} A)")

@@ -280,6 +280,16 @@ _GAINS = (SPEC_BY_NAME["controller_kp_V_s_rad"].varied(lower=1e-3, upper=10.0),
 _LIMIT = get_effect("motor_torque_limit").parameters[0].varied(lower=0.2, upper=60.0)
 
 
+#: least BIC fall (effective samples) for which the drive's current limit is kept
+MIN_DELTA_BIC = 10.0
+
+
+def _gains(values) -> dict[str, float]:
+    """The PI gains of ``values`` (a fit's values, or the hardware set's Parameters)."""
+    get = values.get if isinstance(values, dict) else lambda name: getattr(values, name)
+    return {fp.name: float(get(fp.name)) for fp in _GAINS}
+
+
 def _tau(r: np.ndarray) -> float:
     """Integrated autocorrelation time of a residual series (samples; >= 1),
     summed up to the first non-positive autocorrelation."""
@@ -327,7 +337,7 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
     units = {fp.name: fp.unit for fp in free}
     lo = np.log([fp.lower for fp in free])
     hi = np.log([fp.upper for fp in free])
-    gain_starts = gain_starts or [{fp.name: float(getattr(params, fp.name)) for fp in _GAINS}]
+    gain_starts = gain_starts or [_gains(params)]
 
     def states(x):
         kp, ki = math.exp(x[0]), math.exp(x[1])
@@ -379,7 +389,7 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
                     current_limit, flags, rms, peak)
 
 
-def identify_drive(params, runs: list[DriveRun], min_delta_bic: float = 10.0) -> dict:
+def identify_drive(params, runs: list[DriveRun], min_delta_bic: float = MIN_DELTA_BIC) -> dict:
     """Fit the drive without and with the current limit and keep the limit only when
     it lowers the BIC by at least ``min_delta_bic`` (effective samples) and the fitted
     drive reaches it.
@@ -397,12 +407,10 @@ def identify_drive(params, runs: list[DriveRun], min_delta_bic: float = 10.0) ->
         "delta_bic": float, "limit_reached": bool}`` with each fit's values, stderr,
         units, rms, flags and peak current.
     """
-    hardware = {fp.name: float(getattr(params, fp.name)) for fp in _GAINS}
     without = fit_drive(params, runs, current_limit=False)
-    gains = lambda f: {fp.name: f.values[fp.name] for fp in _GAINS}  # noqa: E731
-    with_limit = fit_drive(params, runs, current_limit=True, gain_starts=[hardware, gains(without)])
+    with_limit = fit_drive(params, runs, current_limit=True, gain_starts=[_gains(params), _gains(without.values)])
     if with_limit.chisqr < without.chisqr:
-        again = fit_drive(params, runs, current_limit=False, gain_starts=[gains(with_limit)])
+        again = fit_drive(params, runs, current_limit=False, gain_starts=[_gains(with_limit.values)])
         if again.chisqr < without.chisqr:
             without = again
     # compare on one residual scale: both BICs use the same n and tau (the simpler model's)
@@ -454,5 +462,5 @@ def drive_runs_from_fit(spec, u: np.ndarray, runs) -> list[DriveRun]:
     return out
 
 
-__all__ = ["DriveFit", "DriveIdentificationError", "DriveRun", "drive_integrator", "drive_runs_from_fit",
-           "drive_vector", "fit_drive", "identify_drive", "simulate_drive"]
+__all__ = ["MIN_DELTA_BIC", "DriveFit", "DriveIdentificationError", "DriveRun", "drive_integrator",
+           "drive_runs_from_fit", "drive_vector", "fit_drive", "identify_drive", "simulate_drive"]
