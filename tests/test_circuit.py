@@ -143,3 +143,40 @@ def test_accuracy_against_independent_radau_reference():
     for name in ("pressure_rod_Pa", "velocity_m_s"):
         err = np.max(np.abs(fast[name] - ref[name])) / np.max(np.abs(ref[name]))
         assert err < 1e-4, name
+
+
+def test_output_at_given_instants_is_the_solution_there_not_an_interpolation():
+    # a record's jittered instants: the dense output at them equals a fine-grid solution
+    # at them (to the integrator's tolerance), and differs from interpolating the record's
+    # own 100 Hz grid where the pressure rises fast
+    rng = np.random.default_rng(3)
+    t_rec = np.arange(0.0, 1.5, 0.01) + rng.uniform(0.0, 0.0006, 150)
+    exp = EXP.replace(duration_s=1.51, command_start_s=0.1)
+    at = simulate(P, exp.replace(output_times_s=t_rec))
+    assert np.array_equal(at.time_s, t_rec)
+    fine = simulate(P, exp.replace(sample_rate_Hz=20_000.0))
+    p_fine = np.interp(t_rec, fine.time_s, fine["pressure_rod_Pa"])
+    coarse = simulate(P, exp.replace(sample_rate_Hz=100.0))
+    p_coarse = np.interp(t_rec, coarse.time_s, coarse["pressure_rod_Pa"])
+    err_at = np.max(np.abs(at["pressure_rod_Pa"] - p_fine))
+    err_coarse = np.max(np.abs(p_coarse - p_fine))
+    assert err_at < 50.0  # Pa (3 Pa here): the fine grid's own interpolation error and the tolerance
+    assert err_coarse > 100 * err_at  # 25 kPa here
+
+
+def test_output_instants_are_checked():
+    with pytest.raises(ValueError, match="increase strictly"):
+        EXP.replace(output_times_s=np.array([0.0, 0.2, 0.1]))
+    with pytest.raises(ValueError, match="increase strictly"):
+        EXP.replace(output_times_s=np.array([0.0, EXP.duration_s + 1.0]))
+
+
+def test_batched_signal_pass_equals_the_pass_on_request():
+    from hafo_id.circuit.simulation import simulate_batch
+
+    exps = [EXP.replace(duration_s=1.0, sample_rate_Hz=500.0), EXP.replace(load_N=200.0, duration_s=0.8)]
+    batched = simulate_batch([P, P], exps, n_jobs=2, signals=True)
+    lazy = simulate_batch([P, P], exps, n_jobs=2)
+    for a, b in zip(batched, lazy, strict=True):
+        assert a._table is not None and b._table is None
+        np.testing.assert_array_equal(a.frame.to_numpy(), b.frame.to_numpy())

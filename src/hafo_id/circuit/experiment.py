@@ -33,6 +33,10 @@ class LiftExperiment:
     :mod:`hafo_id.circuit.recorded_input` (:meth:`hafo_id.identify.speed_input.SpeedInput.table`);
     the drive's model (PI loop, current limit, eqs 2.11-2.12) is then not integrated and
     the pump turns at the recorded speed.  ``None``: the drive follows the command.
+    ``output_times_s``: the instants the simulation reports (the integrator's dense
+    output there, from the first of them); ``None``: a uniform grid from 0 at
+    ``sample_rate_Hz``.  A run fitted to a record reports at the record's own
+    (jittered) instants, so its model is never interpolated.
     """
 
     speed_command_rad_s: float
@@ -44,6 +48,7 @@ class LiftExperiment:
     cap_relief: str = "check_valve"
     fluid_viscosity_m2_s: float | None = None
     speed_input: np.ndarray | None = field(default=None, compare=False, repr=False)
+    output_times_s: np.ndarray | None = field(default=None, compare=False, repr=False)
 
     def __post_init__(self) -> None:
         for name in ("speed_command_rad_s", "load_N", "command_start_s", "duration_s", "sample_rate_Hz"):
@@ -74,6 +79,13 @@ class LiftExperiment:
             if not np.all(np.isfinite(tab)):
                 raise ValueError("LiftExperiment.speed_input holds non-finite values")
             object.__setattr__(self, "speed_input", tab)
+        if self.output_times_s is not None:
+            ts = np.asarray(self.output_times_s, dtype=float)
+            if ts.ndim != 1 or ts.size < 2 or not np.all(np.isfinite(ts)):
+                raise ValueError("LiftExperiment.output_times_s must be a 1-D array of at least two finite times")
+            if ts[0] < 0 or ts[-1] > self.duration_s or np.any(np.diff(ts) <= 0):
+                raise ValueError("LiftExperiment.output_times_s must increase strictly within [0, duration_s]")
+            object.__setattr__(self, "output_times_s", ts)
 
     @classmethod
     def from_rpm(cls, speed_command_rpm: float, load_N: float, **kw) -> LiftExperiment:
@@ -92,6 +104,8 @@ class LiftExperiment:
         return self.speed_command_rad_s / RPM_RAD_S
 
     def sample_times_s(self) -> np.ndarray:
+        if self.output_times_s is not None:
+            return self.output_times_s
         n = int(math.floor(self.duration_s * self.sample_rate_Hz + 1e-9)) + 1
         return np.arange(n) / self.sample_rate_Hz
 

@@ -19,6 +19,7 @@ from hafo_id.components.cylinder import end_stop_rest_position_m
 from hafo_id.components.pump import hagen_poiseuille_coefficient, leakage_coefficient_m3_s_Pa
 from hafo_id.effects.registry import EFFECTS, EffectsSpec, get_effect, resolve_effects, term_effects
 from hafo_id.parameters import Parameters
+from hafo_id.parameters.spec import check_value
 
 _CAP_MODES = {"check_valve": L.CAP_CHECK_VALVE, "tank": L.CAP_TANK, "blocked": L.CAP_BLOCKED}
 
@@ -44,17 +45,23 @@ def current_layout() -> L.ModelLayout:
     return hit[1]
 
 
-def base_slots(params: Parameters, layout: L.ModelLayout | None = None) -> dict[str, float]:
+def base_slots(params: Parameters, layout: L.ModelLayout | None = None,
+               viscosity_m2_s: float | None = None) -> dict[str, float]:
     """Slot values of the thesis model (every effect off): the base slots (and the
-    packing inputs) and every registered term effect's block, off."""
+    packing inputs) and every registered term effect's block, off.  ``viscosity_m2_s``
+    (validated like the parameter): the run's oil in place of ``params.fluid_viscosity_m2_s``
+    (the pump's leakage coefficient, eqs 2.14-2.15, and the pipe)."""
     layout = layout or current_layout()
     s: dict[str, float] = {n: float(getattr(params, n)) for n in _DIRECT}
+    nu = params.fluid_viscosity_m2_s
+    if viscosity_m2_s is not None:
+        check_value("fluid_viscosity_m2_s", viscosity_m2_s)
+        nu = s["fluid_viscosity_m2_s"] = float(viscosity_m2_s)
     s["motor_back_emf_constant_V_s_rad"] = 1.0 / params.motor_speed_constant_rad_s_V
     k_hp = hagen_poiseuille_coefficient(
         params.pump_displacement_m3_rad, params.pump_nominal_speed_rad_s, params.pump_volumetric_efficiency,
         params.pump_nominal_viscosity_m2_s, params.fluid_density_kg_m3, params.pump_nominal_pressure_Pa)
-    s["pump_leakage_coefficient_m3_s_Pa"] = leakage_coefficient_m3_s_Pa(
-        k_hp, params.fluid_viscosity_m2_s, params.fluid_density_kg_m3)
+    s["pump_leakage_coefficient_m3_s_Pa"] = leakage_coefficient_m3_s_Pa(k_hp, nu, params.fluid_density_kg_m3)
     s["pump_mechanical_efficiency"] = params.pump_total_efficiency / params.pump_volumetric_efficiency
     # effects off: the thesis's values of the re-parameterised base slots, the blocks off
     s.update(L.THESIS_VALUES)
@@ -67,10 +74,9 @@ def pack(params: Parameters, experiment: LiftExperiment, effects: EffectsSpec = 
     """The float64 parameter vector for ``params`` + ``effects`` + ``experiment``."""
     if not isinstance(params, Parameters):
         raise TypeError(f"params must be a hafo_id.parameters.Parameters, got {type(params).__name__}")
-    if experiment.fluid_viscosity_m2_s is not None:  # the run's oil (its temperature)
-        params = params.replace(fluid_viscosity_m2_s=experiment.fluid_viscosity_m2_s)
     layout = current_layout()
-    s = base_slots(params, layout)  # the pump's k_leak (eqs 2.14-2.15) and the pipe with the run's viscosity
+    # the pump's k_leak (eqs 2.14-2.15) and the pipe with the run's oil (its temperature)
+    s = base_slots(params, layout, experiment.fluid_viscosity_m2_s)
     # the experiment first: an effect may depend on the test point (entrained_air_by_load)
     s["cap_mode"] = float(_CAP_MODES[experiment.cap_relief])
     s["load_N"] = experiment.load_N

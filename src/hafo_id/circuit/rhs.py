@@ -39,6 +39,7 @@ from dataclasses import dataclass
 from functools import lru_cache
 
 import numpy as np
+from numba import prange
 
 from hafo_id._jit import closure_kernel, inline_kernel, kernel
 from hafo_id.circuit.layout import (
@@ -328,6 +329,9 @@ class Circuit:
         and state derivatives at the samples, in one pass into the rows of ``table`` (n x (1 + 7 + derived)): time, states, derived
         signals (:attr:`hafo_id.circuit.result.SimulationResult.frame`'s block); the
         state derivatives into ``out_dy`` unless it has no rows.
+    signal_batch : numba dispatcher
+        ``signal_batch(T, OUT, n_eval, P, B, n_breaks, TABLE)``: ``signal_table`` for
+        every member of a batch of simulations, in parallel threads (``prange``).
     """
 
     layout: ModelLayout
@@ -335,6 +339,7 @@ class Circuit:
     lift_rhs: object
     lift_jacobian: object
     signal_table: object
+    signal_batch: object
 
 
 def make_circuit(layout: ModelLayout) -> Circuit:
@@ -623,9 +628,19 @@ def make_circuit(layout: ModelLayout) -> Circuit:
                     out_dy[k, c] = dy[c]
 
     evaluate = closure_kernel(evaluate)
+    signal_table = closure_kernel(signal_table)
+
+    def signal_batch(T, OUT, n_eval, P, B, n_breaks, TABLE):
+        """``signal_table`` for every member of a batch (:func:`hafo_id.circuit.simulate_batch`'s
+        arrays; ``TABLE`` is m x n x columns), in parallel threads: the pass costs
+        about what the integration does and would otherwise run after it in one thread."""
+        no_dy = np.empty((0, OUT.shape[2]))
+        for j in prange(P.shape[0]):
+            k = n_eval[j]
+            signal_table(T[j, :k], OUT[j, :k], P[j], B[j, :n_breaks[j]], TABLE[j, :k], no_dy)
 
     return Circuit(layout, evaluate, closure_kernel(lift_rhs), closure_kernel(lift_jacobian),
-                   closure_kernel(signal_table))
+                   signal_table, closure_kernel(signal_batch, parallel=True))
 
 
 @lru_cache(maxsize=16)

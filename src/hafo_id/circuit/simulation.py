@@ -145,7 +145,8 @@ def simulate(params: Parameters, experiment: LiftExperiment, effects: EffectsSpe
 
 def simulate_batch(params_list: Sequence[Parameters], experiments: LiftExperiment | Sequence[LiftExperiment],
                    effects: EffectsSpec | Sequence[EffectsSpec] = None, rtol: float = 1e-6, atol=None,
-                   n_jobs: int = 2, max_steps: int = 200_000, raise_on_error: bool = True) -> list:
+                   n_jobs: int = 2, max_steps: int = 200_000, raise_on_error: bool = True,
+                   signals: bool = False) -> list:
     """Simulate many parameter sets (and experiments) in parallel threads (numba prange).
 
     Parameters
@@ -162,6 +163,10 @@ def simulate_batch(params_list: Sequence[Parameters], experiments: LiftExperimen
         Threads.
     raise_on_error : bool
         If False, a failed run's entry is its :class:`SimulationError`.
+    signals : bool
+        Also compute every result's derived signals (flows, forces, currents), in the
+        same parallel threads (``Circuit.signal_batch``), rather than one result at a
+        time in this thread on first request.
 
     Returns
     -------
@@ -210,6 +215,12 @@ def simulate_batch(params_list: Sequence[Parameters], experiments: LiftExperimen
     try:
         integrate_batch(P, Y0, T, n_eval, B, n_breaks, float(rtol), ATOL, H_INIT, int(max_steps),
                         OUT, INFO, FAIL_Y, T_FAIL)
+        if signals:  # a failed member's table is never read (its entry is the error)
+            from hafo_id.circuit.result import COLUMNS
+            from hafo_id.circuit.rhs import circuit_for
+
+            TABLE = np.zeros((m, nmax, len(COLUMNS)))
+            circuit_for(layout).signal_batch(T, OUT, n_eval, P, B, n_breaks, TABLE)
     finally:
         numba.set_num_threads(old)
     results: list = []
@@ -226,7 +237,8 @@ def simulate_batch(params_list: Sequence[Parameters], experiments: LiftExperimen
         stats = {"steps": int(INFO[j, 1]), "accepted": int(INFO[j, 2]), "rejected": int(INFO[j, 3]),
                  "rhs_evaluations": int(INFO[j, 4])}
         results.append(SimulationResult(times[j], out.copy(), packed[j], exps[j], params_list[j],
-                                        resolve_effects(effs[j]), stats, "rodas4", layout))
+                                        resolve_effects(effs[j]), stats, "rodas4", layout,
+                                        _table=TABLE[j, :n_eval[j]].copy() if signals else None))
     return results
 
 

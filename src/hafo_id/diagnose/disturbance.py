@@ -1056,7 +1056,7 @@ def _simulate_fine(spec, u, runs, n_jobs, counter):
     for r in runs:
         e = _speed_read_with_gain(r.experiment, gain)
         factor = max(1, int(math.ceil(FINE_RATE_HZ / e.sample_rate_Hz)))
-        exps.append(e.replace(sample_rate_Hz=e.sample_rate_Hz * factor))
+        exps.append(e.replace(sample_rate_Hz=e.sample_rate_Hz * factor, output_times_s=None))
     results = simulate_batch([params] * len(runs), exps, [effects or None] * len(runs), n_jobs=n_jobs,
                              raise_on_error=False)
     if counter is not None:

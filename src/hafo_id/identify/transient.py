@@ -24,6 +24,7 @@ are flagged as not identifiable from these data.
 
 from __future__ import annotations
 
+import copy
 import dataclasses
 import logging
 import math
@@ -51,13 +52,6 @@ log = logging.getLogger(__name__)
 
 #: start of the fitted window relative to the command (s); the rig is at rest before.
 PRE_COMMAND_S = 0.1
-#: the model's output grid is this many times finer than the record's: the simulated
-#: signals are interpolated (linearly) to the record's own, jittered instants, and at
-#: the record's 100 Hz that is wrong by up to ~90 kPa in a 2000 rpm pressure rise for a
-#: 3 ms offset (tens of noise deviations for the plant's 0.3 ms jitter); ten times finer
-#: the error is a hundredth of that, for a negligible cost (the solver's steps do not
-#: depend on the output grid)
-MODEL_OUTPUT_OVERSAMPLING = 10
 #: pseudo-effect name of the transducers' calibration parameters (not simulated)
 SENSOR = "sensor"
 
@@ -245,8 +239,12 @@ def prepare_runs(datasets: list[Dataset], velocity_window_s: float = 0.25,
             dt = float(np.median(np.diff(t)))
             exp = LiftExperiment(speed_command_rad_s=float(m["speed_command_rad_s"]),
                                  load_N=float(m["load_N"]), command_start_s=start,
-                                 duration_s=float(t[-1]) + dt,
-                                 sample_rate_Hz=MODEL_OUTPUT_OVERSAMPLING / dt,
+                                 duration_s=float(t[-1]) + dt, sample_rate_Hz=1.0 / dt,
+                                 # the model reports at the record's own, jittered instants
+                                 # (the integrator's dense output): interpolated from a grid
+                                 # of the record's 100 Hz, a 2000 rpm pressure rise would be
+                                 # wrong by up to ~90 kPa for a 3 ms offset
+                                 output_times_s=t,
                                  fluid_viscosity_m2_s=run_viscosity_m2_s(ds, run))
             if speed_input and "motor_speed_rad_s" in f:
                 from hafo_id.identify.speed_input import smoothed_speed_input
@@ -337,7 +335,9 @@ def simulated_grid(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData
             plist.append(params)
             elist.append(effects or None)
             xlist.append(_speed_read_with_gain(r.experiment, speed_gain))
-    results = simulate_batch(plist, xlist, elist, n_jobs=n_jobs, raise_on_error=False)
+    # the supply current is a derived signal: computed in the batch's threads
+    signals = any(r.current_A is not None for r in runs)
+    results = simulate_batch(plist, xlist, elist, n_jobs=n_jobs, raise_on_error=False, signals=signals)
     if counter is not None:
         counter.add(len(results))
     out = []
@@ -379,9 +379,15 @@ def _speed_read_with_gain(experiment, gain: float):
     tab = experiment.speed_input
     if tab is None or gain == 1.0:
         return experiment
+    if not (math.isfinite(gain) and gain > 0):
+        raise ValueError(f"speed monitor gain {gain!r} is not a positive number")
     tab = tab.copy()
     tab[3:] /= gain  # values and slopes (after the 3-entry header)
-    return experiment.replace(speed_input=tab)
+    # a copy of the validated experiment with the rescaled table (same shape, finite): one
+    # per run and simulation, so the dataclass's validation is not repeated
+    out = copy.copy(experiment)
+    object.__setattr__(out, "speed_input", tab)
+    return out
 
 
 def residual_vector(sim_row, runs: list[RunData]) -> np.ndarray:
