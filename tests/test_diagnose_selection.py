@@ -289,3 +289,49 @@ def test_the_bar_to_stay_is_below_the_bar_to_enter():
     assert earns_place(0.03, -60.0, {}, s.min_improvement_to_keep, s.max_delta_bic)[0] is False
     with pytest.raises(IdentificationError, match="min_improvement_to_keep"):
         Settings.from_config({"min_improvement": 0.05, "min_improvement_to_keep": 0.1})
+
+
+def _fold_summary(objectives):
+    return {"folds": {f"fold {k}": {"objective": v} for k, v in enumerate(objectives)}}
+
+
+def test_paired_fold_p_is_students_t_on_the_folds_log_ratios():
+    from scipy.stats import t as student_t
+
+    from hafo_id.diagnose.selection import paired_fold_p
+
+    without = _fold_summary([1.0, 2.0, 1.5, 0.8, 1.2, 3.0])
+    ratios = np.array([0.90, 0.95, 0.88, 0.97, 0.92, 0.91])
+    d = np.log(ratios)
+    t_stat = d.mean() / (d.std(ddof=1) / np.sqrt(d.size))
+    p = paired_fold_p(_fold_summary(ratios * [1.0, 2.0, 1.5, 0.8, 1.2, 3.0]), without)
+    assert p == pytest.approx(student_t.cdf(t_stat, 5), rel=1e-12)
+    assert p < 0.01  # every fold 3-12 % lower: "no lower" is rejected at the default level (p 0.0012)
+    # five folds 30 % lower, one 60 % higher: not significant even at 5 %
+    mixed = np.array([0.70, 0.70, 0.70, 0.70, 0.70, 1.60])
+    p_mixed = paired_fold_p(_fold_summary(mixed * [1.0, 2.0, 1.5, 0.8, 1.2, 3.0]), without)
+    assert p_mixed > 0.05  # (p 0.086)
+    # the scale of the objectives does not matter, only their ratios
+    assert paired_fold_p(_fold_summary(10 * ratios), _fold_summary([10.0] * 6)) == pytest.approx(
+        paired_fold_p(_fold_summary(ratios), _fold_summary([1.0] * 6)), rel=1e-12)
+    assert paired_fold_p(_fold_summary([0.5, 0.5]), _fold_summary([1.0, 1.0])) is None  # too few folds
+
+
+def test_the_paired_route_replaces_the_bar_and_keeps_bic_and_the_prior():
+    from hafo_id.diagnose.selection import Settings, earns_place
+    from hafo_id.identify import IdentificationError
+
+    # a consistent 6 % fall (p 1e-4) enters with the paired test, not with the 10 % bar
+    assert earns_place(0.06, -80.0, {}, 0.10, -10.0) == (False, None)
+    assert earns_place(0.06, -80.0, {}, 0.10, -10.0, p_paired=1e-4, alpha=0.01) == (True, "paired")
+    # a 25 % mean fall carried by two folds of six (p 0.2) does not
+    assert earns_place(0.25, -80.0, {}, 0.10, -10.0, p_paired=0.2, alpha=0.01) == (False, None)
+    assert earns_place(0.06, -5.0, {}, 0.10, -10.0, p_paired=1e-4, alpha=0.01) == (False, None)  # ΔBIC
+    released = {"sensor.speed_gain_error": [-4.0, -1.2]}
+    assert earns_place(0.01, -50.0, released, 0.10, -10.0, p_paired=0.4, alpha=0.01) == (True, "prior")
+    s = Settings.from_config({"held_out_test": "paired"})
+    assert s.paired_alpha <= s.paired_alpha_to_keep
+    with pytest.raises(IdentificationError, match="paired_alpha"):
+        Settings.from_config({"held_out_test": "paired", "paired_alpha": 0.1, "paired_alpha_to_keep": 0.05})
+    with pytest.raises(IdentificationError, match="held_out_test"):
+        Settings.from_config({"held_out_test": "t"})

@@ -121,6 +121,30 @@ properties:
           The backward step's bar: an effect already selected is dropped when, added
           last, it would lower the held-out NRMSE by less than this. At most
           min_improvement (stepwise regression's F-to-remove below its F-to-enter).
+      held_out_test:
+        type: string
+        enum: [bar, paired]
+        default: bar
+        description: >-
+          The held-out criterion: bar (the held-out error falls by min_improvement,
+          to stay by min_improvement_to_keep) or paired (a one-sided paired t test
+          over the folds' log held-out objectives at paired_alpha, to stay at
+          paired_alpha_to_keep). ΔBIC <= max_delta_bic either way.
+      paired_alpha:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.01
+        description: >-
+          Level of the paired fold test for an effect to be added (held_out_test: paired).
+      paired_alpha_to_keep:
+        type: number
+        exclusiveMinimum: 0
+        maximum: 1
+        default: 0.05
+        description: >-
+          Level of the paired fold test for an effect to stay (backward step); at
+          least paired_alpha.
       max_delta_bic:
         type: number
         default: -10.0

@@ -117,6 +117,13 @@ class Settings:
     #: bar to enter, as in stepwise regression's F-to-remove below F-to-enter, so an
     #: effect near the bar is not added at one step and dropped at the next
     min_improvement_to_keep: float = 0.05
+    #: the held-out criterion: "bar" (the held-out error falls by ``min_improvement``)
+    #: or "paired" (the folds' held-out objectives fall in a one-sided paired t test on
+    #: their log ratio at ``paired_alpha``; ``paired_fold_p``)
+    held_out_test: str = "bar"
+    paired_alpha: float = 0.01
+    #: the backward step's level for "paired" (above ``paired_alpha``: easier to stay)
+    paired_alpha_to_keep: float = 0.05
     max_delta_bic: float = -10.0
     max_effects: int = 3
     force_in: tuple[str, ...] = ()
@@ -144,6 +151,13 @@ class Settings:
                 f"diagnosis.min_improvement_to_keep is {out.min_improvement_to_keep}; it must lie between 0 and "
                 f"diagnosis.min_improvement ({out.min_improvement}): a bar to stay above the bar to enter "
                 "would let an effect be added and dropped in turn")
+        if out.held_out_test not in ("bar", "paired"):
+            raise IdentificationError(f"diagnosis.held_out_test is {out.held_out_test!r}; one of 'bar', 'paired'")
+        if not 0.0 < out.paired_alpha <= out.paired_alpha_to_keep < 1.0:
+            raise IdentificationError(
+                f"diagnosis.paired_alpha ({out.paired_alpha}) and paired_alpha_to_keep "
+                f"({out.paired_alpha_to_keep}) must satisfy 0 < paired_alpha <= paired_alpha_to_keep < 1: "
+                "a level to stay below the level to enter would let an effect be added and dropped in turn")
         if out.error_model not in ("phase", "none"):
             raise IdentificationError(f"diagnosis.error_model is {out.error_model!r}; one of 'phase', 'none'")
         return out
@@ -563,14 +577,21 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         cv_done[id(res)] = (res, out)
         return {k: v for k, v in out.items() if k != "per_run"}
 
-    def earns(res_with, res_without, summ_with, summ_without, bar: float) -> tuple[bool, float, float, dict]:
-        """Does the richer model pass ``bar`` against the poorer one?  (``earns_place``;
-        the last item names the nuisances it releases when it passes by the prior.)"""
+    paired = s.held_out_test == "paired"
+
+    def earns(res_with, res_without, summ_with, summ_without, forward: bool) -> tuple[bool, float, float, dict,
+                                                                                       float | None]:
+        """Does the richer model earn its place against the poorer one, entering
+        (``forward``) or staying?  (``earns_place``; the fourth item names the nuisances
+        it releases when it passes by the prior, the last is ``paired_fold_p``.)"""
         improvement = (1.0 - _score(summ_with) / _score(summ_without)) if _score(summ_without) > 0 else 0.0
         d = delta_bic_common(res_without, res_with)
         released = released_nuisances(res_without, res_with, priors)
-        passes, by = earns_place(improvement, d, released, bar, s.max_delta_bic)
-        return passes, improvement, d, (released if by == "prior" else {})
+        p = paired_fold_p(summ_with, summ_without)
+        bar = s.min_improvement if forward else s.min_improvement_to_keep
+        alpha = (s.paired_alpha if forward else s.paired_alpha_to_keep) if paired else None
+        passes, by = earns_place(improvement, d, released, bar, s.max_delta_bic, p_paired=p, alpha=alpha)
+        return passes, improvement, d, (released if by == "prior" else {}), p
 
     say(f"baseline fit on {len(train)} selection runs ({len(folds)} folds: {plan.selection_words}); "
         + (f"test: {', '.join(r.name for r in test)}" if test else f"no test run: {plan.test_reason}"))
@@ -656,14 +677,14 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                 continue
             res = min(fits, key=lambda f: f.chisqr)
             summ = held_out(res)
-            passes, improvement, delta_bic, released = earns(res, current, summ, cur_summary,
-                                                               s.min_improvement)
+            passes, improvement, delta_bic, released, p_paired = earns(res, current, summ, cur_summary, True)
             step_rows.append({
                 "effect": name,
                 "parameters": _param_doc(res, name),
                 "metrics": summ,
                 "train_chisqr": res.chisqr,
                 "validation_improvement": improvement,
+                "paired_p": p_paired,
                 "delta_bic": delta_bic,
                 "flags": res.flags,
                 "passes": passes,
@@ -696,8 +717,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         for name in [e for e in selected[:-1] if e not in s.force_in]:
             poorer = refit(_without(current.spec, name, current.values))
             summ_poorer = held_out(poorer)
-            keep, improvement, d, _ = earns(current, poorer, cur_summary, summ_poorer,
-                                            s.min_improvement_to_keep)
+            keep, improvement, d, _, _ = earns(current, poorer, cur_summary, summ_poorer, False)
             if not keep:
                 say(f"dropped {name}: with {best['effect']} in, it no longer earns its place "
                     f"(held-out {100 * improvement:.1f} %, ΔBIC {d:.1f})")
@@ -775,7 +795,9 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     doc = {
         "split": plan.doc(),
         "settings": {"min_improvement": s.min_improvement,
-                     "min_improvement_to_keep": s.min_improvement_to_keep, "max_delta_bic": s.max_delta_bic,
+                     "min_improvement_to_keep": s.min_improvement_to_keep, "held_out_test": s.held_out_test,
+                     "paired_alpha": s.paired_alpha, "paired_alpha_to_keep": s.paired_alpha_to_keep,
+                     "max_delta_bic": s.max_delta_bic,
                      "force_in": list(s.force_in), "force_out": list(s.force_out), "split": s.split,
                      "fold_max_nfev": s.fold_max_nfev},
         "metrics_note": f"baseline.metrics and final.metrics: {metrics_words}; steps and candidates: "
@@ -833,11 +855,34 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     return doc
 
 
+def paired_fold_p(summ_with: dict, summ_without: dict) -> float | None:
+    """One-sided p-value that the richer model's held-out objective is not lower, from
+    the folds' paired log ratios ``d_f = ln(J_with,f / J_without,f)``: Student's t on
+    ``mean(d) / (sd(d) / sqrt(k))`` with ``k - 1`` degrees of freedom (small when every
+    fold's held-out error falls by about the same factor).  ``None`` with fewer than 3
+    folds carrying an objective.  The folds share runs (each selection run is held out
+    once per family), so the level is nominal; ``held_out_test: paired`` uses it."""
+    fw, fo = summ_with.get("folds") or {}, summ_without.get("folds") or {}
+    keys = [k for k in fo if k in fw and (fo[k].get("objective") or 0) > 0 and (fw[k].get("objective") or 0) > 0]
+    if len(keys) < 3:
+        return None
+    d = np.log([fw[k]["objective"] / fo[k]["objective"] for k in keys])
+    sd = float(np.std(d, ddof=1))
+    if sd == 0.0:
+        return 0.0 if d[0] < 0 else 1.0
+    from scipy.stats import t as student_t
+
+    return float(student_t.cdf(float(np.mean(d)) / (sd / math.sqrt(d.size)), d.size - 1))
+
+
 def earns_place(improvement: float, delta_bic: float, released: dict, bar: float,
-                max_delta_bic: float) -> tuple[bool, str | None]:
+                max_delta_bic: float, p_paired: float | None = None,
+                alpha: float | None = None) -> tuple[bool, str | None]:
     """Does a richer model earn its place against a poorer one, and by which route?
 
-    By prediction (``"bar"``): its held-out error is ``bar`` (relative) lower.  By what
+    By prediction (``"bar"``): its held-out error is ``bar`` (relative) lower; or, with
+    ``alpha`` given (``held_out_test: paired``), the folds' paired test rejects "no
+    lower" at ``alpha`` (``p_paired``, :func:`paired_fold_p`, route ``"paired"``).  By what
     the lab knows (``"prior"``): it releases a strained nuisance of the poorer model
     (``released_nuisances``) and predicts no worse.  Either way the penalised training
     objective must prefer it strongly, ΔBIC <= ``max_delta_bic``.  The forward step
@@ -846,7 +891,10 @@ def earns_place(improvement: float, delta_bic: float, released: dict, bar: float
     to remove below the level to enter, or an effect on the margin cycles)."""
     if delta_bic > max_delta_bic:
         return False, None
-    if improvement >= bar:
+    if alpha is not None:
+        if p_paired is not None and p_paired <= alpha and improvement > 0.0:
+            return True, "paired"
+    elif improvement >= bar:
         return True, "bar"
     if released and improvement >= 0.0:
         return True, "prior"
