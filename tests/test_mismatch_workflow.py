@@ -91,15 +91,17 @@ def test_friction_is_found_when_speed_and_current_are_recorded(tmp_path):
     assert not extra, extra
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured at 269f465: laminar_leakage is added at step 1 (1.44e-12, 20 % held-out, as at "
-    "91b42d3 with 1.31e-12), and at step 2 the limit's best fit ends flat at 26 A, where at "
-    "91b42d3 it found 1.42 A and replaced the leak; the benchmark counts it as a false claim"))
 def test_a_drive_current_limit_is_found_with_the_thesis_two_channels(tmp_path):
     """Only position and rod pressure recorded; the drive clamps the current at 2.6 A
     (its heaviest run barely lifts). The limit is a threshold: its fit must start
     inside its active range (every declared start is fitted), then it is selected
-    and lands near the plant's clamp."""
+    and lands near the plant's clamp.
+
+    Measured at 4d10ec9 (the model reporting at the record's instants): laminar_leakage
+    is added at step 1 (21 % held-out), the limit at step 2 (1.31 A, 23 %, ΔBIC -202)
+    and the leak dropped there (3.5 %, ΔBIC +25); then the neutral friction.  At
+    269f465 and 9bf6506 the limit's best fit at step 2 ended flat at 26 A and the leak
+    stayed (a false claim of the benchmark); at 91b42d3 it found 1.42 A."""
     sc, truth, doc = _diagnose(tmp_path, "mc-030")
     assert sc.channel_set == "thesis" and sc.mechanisms == ("drive_current_limit",)
     assert "motor_torque_limit" in doc["selected_effects"]
