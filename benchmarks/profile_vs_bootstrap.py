@@ -38,7 +38,7 @@ def main() -> int:
     import hafo_id.diagnose.selection as selection
     from hafo_id.diagnose.candidates import nuisance_priors
     from hafo_id.diagnose.jobs import baseline_spec, lift_parameters
-    from hafo_id.identify.profile import block_bootstrap, parameters_with_intervals
+    from hafo_id.identify.profile import block_bootstrap, converged_with_intervals
     from hafo_id.identify.transient import SimulationCounter, prepare_runs
     from hafo_id.io.ingest import ingest
 
@@ -54,22 +54,22 @@ def main() -> int:
     runs = prepare_runs([ds])
     captured: dict = {}
 
-    def profiled(result, fit_runs, effects, n_jobs=2, counter=None):
+    def profiled(result, fit_runs, effects, refit, n_jobs=2, counter=None):
         n0 = counter.n if counter is not None else 0
         t0 = time.perf_counter()
-        out = parameters_with_intervals(result, fit_runs, effects, n_jobs, counter)
+        result, out = converged_with_intervals(result, fit_runs, effects, refit, n_jobs, counter)
         captured.update(result=result, runs=fit_runs, effects=list(effects), seconds=time.perf_counter() - t0,
                         simulations=(counter.n - n0) if counter is not None else None, doc=out)
-        return out
+        return result, out
 
-    selection.parameters_with_intervals = profiled
+    selection.converged_with_intervals = profiled
     t0 = time.perf_counter()
     diag = selection.diagnose(baseline_spec(params, doc("leakage")), runs,
                               selection.Settings(n_jobs=args.n_jobs),
                               priors=nuisance_priors(ds.metadata_si, params))
     t_all = time.perf_counter() - t0
     if "result" not in captured:
-        raise RuntimeError("the diagnosis did not call parameters_with_intervals: nothing to cross-check")
+        raise RuntimeError("the diagnosis did not call converged_with_intervals: nothing to cross-check")
     res, fit_runs = captured["result"], captured["runs"]
     keys = [k for k, v in captured["doc"].items() if "interval95" in v]
     boot_counter = SimulationCounter()

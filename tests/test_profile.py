@@ -330,3 +330,94 @@ def test_benchmark_scores_a_one_sided_interval_as_open_on_its_bound_side():
     assert source == "stderr" and iv == pytest.approx(
         [2.0 - 1.96 * 0.1, 2.0 + 1.96 * 0.1], rel=1e-3
     )
+
+
+def _runs_with_scattered_slopes(rng, n_runs, m, slope_sd, sigma):
+    """y = a + (b + β_run) x + e: the model y = a + b x is right on average but each
+    run has its own slope (β_run ~ N(0, slope_sd)), x random about 0 within each run
+    (the misfit β_run x is white and of mean 0 in a run: τ does not see it)."""
+    x = rng.uniform(-0.5, 0.5, (n_runs, m))
+    beta = rng.normal(0, slope_sd, n_runs)
+    y = 0.5 + (1.0 + beta[:, None]) * x + rng.normal(0, sigma, (n_runs, m))
+    A = np.column_stack([np.ones(n_runs * m), x.ravel()])
+    clusters = [slice(i * m, (i + 1) * m) for i in range(n_runs)]
+    return A, y.ravel(), clusters
+
+
+@pytest.mark.parametrize("slope_sd, naive_max, robust_range", [
+    (0.15, 0.6, (0.9, 1.0)),    # runs disagree: the model-based interval misses, the robust covers
+    (0.0, 1.0, (0.93, 1.0)),    # the model is right: the robust interval is not narrower
+])
+def test_cluster_robust_interval_covers_when_the_runs_disagree(slope_sd, naive_max, robust_range):
+    """Eight runs whose slopes scatter about the model's (a model right only on
+    average, as a plant is never the model): the τ-corrected profile interval of the
+    slope measures the noise only and under-covers; the cluster-robust threshold
+    (runs as clusters, F(1, 7) reference) covers about 95 %.  Where every run has the
+    same slope, the robust interval is the model-based one or wider, and still a 95 %
+    interval (not blown up: at most 1.6 times as wide in the median)."""
+    rng = np.random.default_rng(11)
+    n_rep, naive_hit, robust_hit, width_ratio = 150, 0, 0, []
+    for _ in range(n_rep):
+        A, y, clusters = _runs_with_scattered_slopes(rng, 8, 40, slope_sd, 0.05)
+        u_hat = np.linalg.lstsq(A, y, rcond=None)[0]
+        r = A @ u_hat - y
+        tau = integrated_autocorr_time(r)
+        unit = scaled_deviance_unit(r, 2, tau)
+        lo, hi = np.full(2, -INF), np.full(2, INF)
+        (p,) = profile_intervals(_linear(A, y), u_hat, lo, hi, [1], unit)
+        (q,) = profile_intervals(_linear(A, y), u_hat, lo, hi, [1], unit, clusters=clusters)
+        naive_hit += p.low_u <= 1.0 <= p.high_u
+        robust_hit += q.low_u <= 1.0 <= q.high_u
+        assert q.low_u <= p.low_u + 1e-9 and q.high_u >= p.high_u - 1e-9  # never narrower
+        assert q.threshold >= CHI2_1_95
+        width_ratio.append((q.high_u - q.low_u) / (p.high_u - p.low_u))
+    assert naive_hit / n_rep <= naive_max, naive_hit
+    assert robust_range[0] <= robust_hit / n_rep <= robust_range[1], robust_hit
+    if slope_sd == 0.0:
+        assert np.median(width_ratio) < 1.6, np.median(width_ratio)
+
+
+def test_robust_threshold_matches_the_closed_form_sandwich():
+    """For a linear model the adjusted threshold is c_k F(1, G-1) with c_k the ratio of
+    the cluster sandwich's variance to the model-based one, computed here directly."""
+    from scipy.stats import f as f_dist
+
+    from hafo_id.identify.profile import robust_thresholds
+
+    rng = np.random.default_rng(12)
+    A, y, clusters = _runs_with_scattered_slopes(rng, 6, 30, 0.2, 0.05)
+    u_hat = np.linalg.lstsq(A, y, rcond=None)[0]
+    r = A @ u_hat - y
+    unit = scaled_deviance_unit(r, 2, 1.0)
+    th, notes = robust_thresholds(A, r, clusters, unit, [0, 1], [0, 1])
+    Hi = np.linalg.inv(A.T @ A)
+    meat = sum(np.outer(A[c].T @ r[c], A[c].T @ r[c]) for c in clusters) * 6 / 5
+    v = Hi @ meat @ Hi
+    c1 = v[1, 1] / (unit * Hi[1, 1])
+    assert c1 > 5  # the slopes scatter far more than the noise allows
+    assert th[1] == pytest.approx(c1 * f_dist.ppf(0.95, 1, 5), rel=1e-10)
+    assert any("cluster-robust" in n for n in notes[1])
+
+
+def test_a_lower_point_found_by_a_profile_is_returned_for_a_restart():
+    """Profiled about a point far from the optimum (a fit stopped early), with a
+    re-optimisation too short to get there: the profile finds the objective lower by
+    more than its threshold, gives no interval, and hands back the lowest point."""
+    rng = np.random.default_rng(13)
+    n = 80
+    x = np.linspace(0, 1, n)
+    A = np.column_stack([np.ones(n), x, x**2])
+    y = A @ np.array([0.3, -1.0, 2.0]) + rng.normal(0, 0.05, n)
+    u_best = np.linalg.lstsq(A, y, rcond=None)[0]
+    u_off = u_best + np.array([0.0, 0.3, -0.3])  # the two are strongly correlated
+    r_best = A @ u_best - y
+    unit = scaled_deviance_unit(r_best, 3, 1.0)
+    lo, hi = np.full(3, -INF), np.full(3, INF)
+    (p,) = profile_intervals(_linear(A, y), u_off, lo, hi, [0], unit, max_nfev=1)
+    s_off = float((A @ u_off - y) @ (A @ u_off - y))
+    assert p.rough and p.lowest_u is not None
+    s_low = float((A @ p.lowest_u - y) @ (A @ p.lowest_u - y))
+    assert (s_off - s_low) / unit > CHI2_1_95
+    # restarted from it, the profile is about the optimum again and gives an interval
+    (q,) = profile_intervals(_linear(A, y), np.linalg.lstsq(A, y, rcond=None)[0], lo, hi, [0], unit)
+    assert not q.rough and q.lowest_u is None

@@ -198,3 +198,31 @@ def test_a_limit_is_not_credited_with_a_better_basin_of_the_gains(monkeypatch):
     reached = drive.DriveFit({"controller_kp_V_s_rad": 0.1, "controller_ki_V_rad": 1.0, "current_limit_A": 3.0},
                              {}, {}, 1.0, 10, 1.0, 0.0, 1, True, True, [], 1.0, 3.4)
     assert reached.limit_reached
+
+
+def test_the_drive_fit_profiles_its_current_limit_and_covers_the_truth():
+    """Limit case: speed records of the model's own drive with a 2.5 A limit (three
+    runs that reach it, noisy monitor): the limit is selected, and its 95 % profile
+    interval (gains re-fitted along it, widened to the cluster-robust one where the
+    three runs scatter) contains the value and the truth, in each of three noise draws."""
+    from hafo_id.identify.drive import DriveRun, drive_vector, identify_drive, simulate_drive
+    from hafo_id.parameters import load_parameters
+
+    params = load_parameters("prototype")
+    for seed in range(3):
+        rng = np.random.default_rng(seed)
+        runs = []
+        for w_cmd, dp in ((146.6, 2.0e6), (209.4, 2.5e6), (209.4, 1.5e6)):
+            t = np.arange(0.0, 1.5, 0.01)
+            run = DriveRun.from_series(f"w{w_cmd:.0f}_{dp:.0f}", t, np.zeros_like(t), w_cmd, 0.2,
+                                       np.where(t > 0.2, dp, 0.0), 0.5)
+            w = simulate_drive(drive_vector(params, run, current_limit_A=2.5), run)[:, 1]
+            runs.append(DriveRun(run.name, t, w + rng.normal(0.0, 0.5, t.size), w_cmd, 0.2,
+                                 run.pump_dp_table, 0.5))
+        doc = identify_drive(params, runs)
+        assert doc["selected"] == ["motor_torque_limit"]
+        fit_with = doc["fits"]["with"]
+        low, high = fit_with["interval95"]["current_limit_A"]
+        assert low < fit_with["values"]["current_limit_A"] < high
+        assert low <= 2.5 <= high, (seed, low, high)
+        assert high - low < 0.05  # under 2 % of the limit: not a blown-up interval

@@ -330,9 +330,13 @@ def drive_identification(final, runs, doc: dict) -> dict:
         fit_with = found["fits"]["with"]
         doc.setdefault("selected_effects", []).append("motor_torque_limit")
         params_doc = doc.setdefault("final", {}).setdefault("parameters", {})
-        params_doc["motor_torque_limit.current_limit_A"] = {
+        entry = {
             "value": fit_with["values"]["current_limit_A"], "stderr": fit_with["stderr"]["current_limit_A"],
-            "unit": "A", "interval95": None, "source": "drive fit against the recorded speed"}
+            "unit": "A", "interval95": fit_with["interval95"].get("current_limit_A"),
+            "source": "drive fit against the recorded speed"}
+        if fit_with["interval_notes"].get("current_limit_A"):
+            entry["interval_notes"] = fit_with["interval_notes"]["current_limit_A"]
+        params_doc["motor_torque_limit.current_limit_A"] = entry
         found["summary"] = (f"current limit {fit_with['values']['current_limit_A']:.2f} A "
                             f"(ΔBIC {found['delta_bic']:.0f})")
     elif found["delta_bic"] >= MIN_DELTA_BIC and not found.get("limit_reached", True):

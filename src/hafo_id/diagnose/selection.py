@@ -66,7 +66,7 @@ from hafo_id.diagnose.residual_tests import residual_block
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
 from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError
-from hafo_id.identify.profile import parameters_with_intervals
+from hafo_id.identify.profile import converged_with_intervals
 from hafo_id.identify.transient import (
     ModelSpec,
     RunData,
@@ -735,10 +735,17 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     polished = refit(current.spec, max_nfev=2 * s.max_nfev)
     if polished.chisqr < current.chisqr:
         current, cur_summary = polished, held_out(polished)
-    trust = _trust(current)
     for st in steps:
         all_candidates += [dict(c, step=st["step"]) for c in st["candidates"]]
     n_fits_selection, n_sims_selection = n_fits, counter.n
+    # intervals about the optimum: a profile that finds a lower point restarts the fit
+    # there (the selected effects do not change; the values, metrics and bands that
+    # follow are the restarted fit's)
+    at_optimum, final_parameters = converged_with_intervals(
+        current, train, selected, lambda spec: refit(spec, max_nfev=2 * s.max_nfev), s.n_jobs, counter)
+    if at_optimum is not current:
+        current, cur_summary = at_optimum, held_out(at_optimum)
+    trust = _trust(current)
     # the selection is over: from here on the test runs are simulated, never fitted
     everything = train + test
     for st, spec in step_models:
@@ -824,7 +831,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         "priors": {k: {"mean": m, "sd": sd} for k, (m, sd) in sorted(priors.items())},
         "final": {"effects": selected, "metrics": final_report, "validation_metrics": cur_summary,
                   "effect_notes": _effect_notes(current, selected, everything),
-                  "parameters": parameters_with_intervals(current, train, selected, s.n_jobs, counter),
+                  "parameters": final_parameters,
                   "fit": current.fit_doc(),
                   "flags": current.flags, "prediction_band": bands["doc"]},
         "noise_floor": {"metrics": floor, "validation_metrics": floor_cv, "final_to_noise": ratio,

@@ -46,6 +46,7 @@ from hafo_id.components.motor import (
 )
 from hafo_id.effects import get_effect
 from hafo_id.identify import bound_flag
+from hafo_id.identify.profile import profile_intervals
 from hafo_id.parameters.spec import SPEC_BY_NAME
 
 # ---- parameter vector of the drive problem
@@ -262,6 +263,12 @@ class DriveFit:
     #: the highest motor current the fitted drive draws over the runs [A]: with a
     #: limit, whether the limit is ever reached (``limit_reached``)
     peak_current_A: float = float("nan")
+    #: 95 % profile-likelihood intervals (taken in the log-scaled coordinates) of the
+    #: current limit, the wider of the model-based one (τ) and the cluster-robust one,
+    #: the runs as clusters (:func:`hafo_id.identify.profile.profile_intervals`); a side
+    #: ``None`` where the profile reaches the bound; ``None`` where not estimated
+    interval95: dict[str, list[float | None] | None] = field(default_factory=dict)
+    interval_notes: dict[str, list[str]] = field(default_factory=dict)
 
     @property
     def limit_reached(self) -> bool:
@@ -369,6 +376,8 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
     bic = n_eff * math.log(chisqr / n) + k * math.log(n_eff)
     values = {nm: float(math.exp(v)) for nm, v in zip(names, best.x, strict=True)}
     stderr: dict[str, float | None] = dict.fromkeys(names)
+    intervals: dict[str, list[float | None] | None] = {}
+    iv_notes: dict[str, list[str]] = {}
     flags = []
     try:
         jac = best.jac
@@ -383,10 +392,21 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
         if side is not None:
             flags.append(bound_flag(nm, side, values[nm], units[nm]))
             stderr[nm] = None
+    if current_limit:
+        # the limit's profile (the gains re-fitted at each point), robust to runs that
+        # disagree by more than the noise
+        edges = np.cumsum([0] + [run.t_s.size for run in runs])
+        clusters = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        (prof,) = profile_intervals(lambda us: [residual(u) for u in us], best.x, lo, hi, [2],
+                                    sigma2 * tau, fd_step=1e-4, max_nfev=8, max_points=10, max_refine=3,
+                                    tol_dev=0.02, clusters=clusters)
+        intervals["current_limit_A"] = None if prof.rough else [
+            None if x is None else float(math.exp(x)) for x in (prof.low_u, prof.high_u)]
+        iv_notes["current_limit_A"] = list(prof.notes)
     rms = float(np.sqrt(np.mean((r * np.concatenate([np.full(run.t_s.size, run.noise_rad_s) for run in runs]))**2)))
     peak = float(max(np.max(y[:, 0]) for y in states(best.x)))
     return DriveFit(values, stderr, units, chisqr, n, tau, bic, int(best.nfev), bool(best.success),
-                    current_limit, flags, rms, peak)
+                    current_limit, flags, rms, peak, intervals, iv_notes)
 
 
 def identify_drive(params, runs: list[DriveRun], min_delta_bic: float = MIN_DELTA_BIC) -> dict:
@@ -420,7 +440,8 @@ def identify_drive(params, runs: list[DriveRun], min_delta_bic: float = MIN_DELT
     delta = bic0 - bic1
     doc = lambda f: {"values": f.values, "stderr": f.stderr, "units": f.units, "rms_rad_s": f.rms_rad_s,  # noqa: E731
                      "nfev": f.nfev, "success": f.success, "flags": f.flags, "tau": f.tau,
-                     "peak_current_A": f.peak_current_A}
+                     "peak_current_A": f.peak_current_A, "interval95": f.interval95,
+                     "interval_notes": f.interval_notes}
     reached = with_limit.limit_reached
     return {"selected": ["motor_torque_limit"] if delta >= min_delta_bic and reached else [],
             "delta_bic": float(delta), "limit_reached": reached,

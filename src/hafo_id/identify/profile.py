@@ -70,10 +70,23 @@ simulations each) set up again through its objective classes, and the bound case
 read back out of its result object.  The ~250 lines here reuse the fit's own
 residual function and optimiser, and cost one dependency less.
 
-What it does not see: like ``τ``, the profile measures the noise.  Where the model
-is mis-specified the fitted values move from run to run by more than that;
-``block_bootstrap`` (runs resampled, refits) sees this and is the cross-check on
-the reference data (docs/closing-the-loop.md, "Intervals").
+Runs that disagree (a model that is not the plant).  ``τ`` and the profile measure
+the noise.  Where the model is mis-specified the runs want different parameter
+values, by more than the noise allows, and an interval built from the noise alone
+is too narrow (on the Monte-Carlo benchmark at 4d10ec9, 5 of 35 intervals covered
+the plant's value).  ``robust_thresholds`` estimates the score's variance from the
+runs themselves (runs as clusters: independent between runs, any correlation
+within), and each profile's threshold becomes the wider of ``χ²₁(0.95)`` and the
+cluster-robust ``c_k F₀.₉₅(1, G−1)`` (the adjusted profile likelihood of Chandler &
+Bate 2007).  It widens an interval; it cannot move it: a bias common to every run
+stays a bias.  ``block_bootstrap`` (runs resampled, refits) is the costlier
+cross-check on the reference data (docs/closing-the-loop.md, "Intervals").
+
+A profile that finds the objective lower than the point profiled about by more than
+the threshold hands that point back (``Profile.lowest_u``); the diagnosis then fits
+again from it and profiles again (``converged_with_intervals``) rather than give no
+interval (at 4d10ec9, 180 of 321 profiled parameters of the benchmark had none
+for that reason).
 """
 
 from __future__ import annotations
@@ -121,6 +134,12 @@ class Profile:
     notes: list[str] = field(default_factory=list)
     #: the objective jumped where it should have risen by about 1: no interval
     rough: bool = False
+    #: the rise of ``D`` that bounds this interval: ``threshold``, or the wider
+    #: cluster-robust one (``robust_thresholds``)
+    threshold: float = CHI2_1_95
+    #: the lowest point any profile found, where it is lower than the point profiled
+    #: about by more than ``threshold`` (the fit is not at its optimum); else ``None``
+    lowest_u: np.ndarray | None = None
 
 
 class _Objective:
@@ -188,6 +207,7 @@ def profile_intervals(
     max_refine: int = 6,
     tol_dev: float = 1e-4,
     threshold: float = CHI2_1_95,
+    clusters: Sequence[slice] | None = None,
 ) -> list[Profile]:
     """Profile-likelihood intervals of the coordinates ``indices`` (module docstring).
 
@@ -212,6 +232,11 @@ def profile_intervals(
         within ``tol_dev`` of ``threshold``.
     threshold : float
         ``χ²₁(0.95)`` by default.
+    clusters : sequence of slice, optional
+        Row blocks of ``r`` whose residuals are independent of each other's (the
+        runs), the rows after the last (priors' penalty rows) excepted.  Given, each
+        interval is the wider of the model-based one and the cluster-robust one
+        (``robust_thresholds``).
 
     Returns
     -------
@@ -243,8 +268,14 @@ def profile_intervals(
     # coordinates on a bound at the optimum stay there to first order: the predictor
     # and the local curvature hold them (the constrained problem's active set)
     active = {j for j in range(u_hat.size) if _on_bound(centre[j], lower[j], upper[j])}
+    thresholds, robust_notes = dict.fromkeys(indices, threshold), {}
+    if clusters is not None:
+        free_all = [j for j in range(u_hat.size) if j not in active]
+        thresholds, robust_notes = robust_thresholds(J, obj.one(centre), clusters, unit, free_all,
+                                                     indices, threshold)
     walks = []
     for k in indices:
+        walker.threshold = thresholds[k]
         n0 = obj.n
         others = [j for j in range(u_hat.size) if j != k]
         free = [j for j in others if j not in active]
@@ -256,7 +287,7 @@ def profile_intervals(
             slope[[others.index(j) for j in free]] = s_free
             hkk += float(H[k, free] @ s_free)
         sd = math.sqrt(unit / hkk) if hkk > 1e-300 else math.inf
-        notes: list[str] = list(polished)
+        notes: list[str] = list(polished) + robust_notes.get(k, [])
         sides = {d: walker.walk(k, d, others, slope, sd, notes) for d in (-1.0, 1.0)}
         walks.append((k, sides, notes, obj.n - n0))
     profiles = []
@@ -265,10 +296,12 @@ def profile_intervals(
             notes.append(f"a profile found a lower objective than the point profiled about "
                          f"(ΔS / s²τ = {(walker.s_ref - s_c) / unit:.2f}): intervals from the "
                          "lowest")
-        ends = {d: _crossing(centre[k], pts, walker.s_ref, unit, threshold) if hit else None
+        ends = {d: _crossing(centre[k], pts, walker.s_ref, unit, thresholds[k]) if hit else None
                 for d, (pts, hit) in sides.items()}
         rough = any(hit is None for _, hit in sides.values())
+        lowest = None
         if (s_c - walker.s_ref) / unit > threshold:
+            lowest = walker.u_ref.copy()
             # the point profiled about is not near an optimum (a point lower by more than
             # the interval's own threshold exists): the profile is not an interval of it
             notes.append("the fit is not at its optimum (a profile found the objective lower by "
@@ -278,8 +311,89 @@ def profile_intervals(
         pts_all = {(t, s) for pts, _ in sides.values() for t, s in pts}
         pts_all = sorted(pts_all | {(centre[k], s_c)})
         profiles.append(Profile(k, float(centre[k]), ends[-1.0], ends[1.0], pts_all, n_eval, notes,
-                                rough))
+                                rough, thresholds[k], lowest))
     return profiles
+
+
+def robust_thresholds(
+    J: np.ndarray,
+    r: np.ndarray,
+    clusters: Sequence[slice],
+    unit: float,
+    free: Sequence[int],
+    indices: Sequence[int],
+    threshold: float = CHI2_1_95,
+) -> tuple[dict[int, float], dict[int, list[str]]]:
+    """Per profiled coordinate, the rise of ``D`` that bounds a 95 % interval robust
+    to a model that is not the plant's: the wider of the model-based threshold and the
+    cluster-robust (adjusted profile likelihood) one.
+
+    Runs as clusters.  ``D = ΔS / (s² τ)`` is χ²₁ when the model is right: the score
+    ``Jᵀe`` then has the variance ``s² τ JᵀJ``.  When the model is wrong, the runs
+    disagree about the parameters by more than the noise, and the score's variance is
+    larger: estimated without a model of it by the clusters' scores ``g_c = J_cᵀ r_c``
+    (independent between runs, any correlation within),
+
+        M = G/(G−1) Σ_c g_c g_cᵀ + s² τ J_pᵀ J_p,
+        V_rob = H⁻¹ M H⁻¹,   V_model = s² τ H⁻¹,   H = JᵀJ
+
+    over the coordinates off their bounds (``free``), the priors' penalty rows ``J_p``
+    (after the last cluster) counted as the Gaussian observations they are.  The
+    profile of ``u_k`` rescaled by ``c_k = [V_rob]_kk / [V_model]_kk`` is again χ²₁
+    asymptotically (Chandler & Bate 2007, Biometrika 94:167, the adjusted profile of
+    an independence likelihood); with G clusters the reference is ``F(1, G−1)``, as
+    for a cluster-robust t (Cameron & Miller 2015, J. Human Resources 50:317).  The
+    threshold is ``max(threshold, c_k F₀.₉₅(1, G−1))``: never narrower than the
+    model-based one, because the sum of ``G`` scores has rank at most ``G − 1`` and,
+    with fewer runs than parameters, is blind in some directions.
+
+    Returns ``({k: threshold_k}, {k: notes})``; fewer than 3 clusters: the
+    model-based threshold, with a note.
+    """
+    from scipy.stats import f as f_dist
+
+    out = dict.fromkeys(indices, float(threshold))
+    notes: dict[int, list[str]] = {k: [] for k in indices}
+    G = len(clusters)
+    if G < 3:
+        for k in indices:
+            notes[k].append(f"{G} runs: too few for a run-to-run (cluster-robust) check of the interval")
+        return out, notes
+    free = list(free)
+    pos = {j: i for i, j in enumerate(free)}
+    Jf = J[:, free]
+    try:
+        Hi = np.linalg.inv(Jf.T @ Jf)
+    except np.linalg.LinAlgError:
+        for k in indices:
+            notes[k].append("singular information: no cluster-robust check of the interval")
+        return out, notes
+    end = max(c.stop for c in clusters)
+    meat = np.zeros((len(free), len(free)))
+    for c in clusters:
+        g = Jf[c].T @ r[c]
+        meat += np.outer(g, g)
+    meat *= G / (G - 1)
+    Jp = Jf[end:]
+    meat += unit * (Jp.T @ Jp)
+    v_rob = Hi @ meat @ Hi
+    f95 = float(f_dist.ppf(0.95, 1, G - 1))
+    for k in indices:
+        if k not in pos:
+            continue  # on its bound: its sides are not profiled past it
+        i = pos[k]
+        c_k = float(v_rob[i, i] / (unit * Hi[i, i])) if Hi[i, i] > 0 else math.nan
+        if not math.isfinite(c_k):
+            notes[k].append("no cluster-robust check of the interval (non-finite variance)")
+            continue
+        robust = c_k * f95
+        if robust > threshold:
+            out[k] = robust
+            notes[k].append(
+                f"run-to-run check ({G} runs as clusters, F(1, {G - 1})): the runs scatter "
+                f"{math.sqrt(c_k):.2g} times as much as the noise explains; the interval is the "
+                f"cluster-robust one (D <= {robust:.3g} instead of {threshold:.3g})")
+    return out, notes
 
 
 def _bound_tol(x: float, lo: float, hi: float) -> float:
@@ -309,6 +423,12 @@ class _Walker:
     max_points: int
     max_refine: int
     tol_dev: float
+    #: the point of ``s_ref`` (the centre until a profile beats it)
+    u_ref: np.ndarray | None = None
+
+    def __post_init__(self):
+        if self.u_ref is None:
+            self.u_ref = np.asarray(self.u_hat, dtype=float).copy()
 
     def walk(self, k, d, others, slope, sd, notes) -> tuple[list[tuple[float, float]], bool | None]:
         """Profile points along one side of ``u_k``; ``(points, crossed)``, crossed
@@ -364,7 +484,7 @@ class _Walker:
         plain[k] = t
         if not others:
             r = obj.one(plain)
-            return plain, self._lower(float(r @ r))
+            return plain, self._lower(float(r @ r), plain)
         shifted = plain.copy()
         shifted[others] = np.clip(plain[others] + slope * (t - u_prev[k]), obj.lower[others],
                                   obj.upper[others])
@@ -383,10 +503,11 @@ class _Walker:
                             gtol=1e-10)
         best = min((u0, full(res.x)), key=lambda u: float(obj.one(u) @ obj.one(u)))
         r = obj.one(best)
-        return best, self._lower(float(r @ r))
+        return best, self._lower(float(r @ r), best)
 
-    def _lower(self, s: float) -> float:
-        self.s_ref = min(self.s_ref, s)
+    def _lower(self, s: float, u: np.ndarray) -> float:
+        if s < self.s_ref:
+            self.s_ref, self.u_ref = s, np.asarray(u, dtype=float).copy()
         return s
 
 
@@ -429,6 +550,7 @@ def fit_intervals(
     counter=None,
     max_nfev: int = 6,
     max_points: int = 10,
+    robust: bool = True,
 ) -> dict[str, dict]:
     """95 % profile-likelihood intervals of parameters ``keys`` of a transient fit.
 
@@ -446,14 +568,19 @@ def fit_intervals(
         Simulation processes; a ``SimulationCounter`` advanced by the simulations.
     max_nfev, max_points : optional
         Inner-fit budget and points per side (``profile_intervals``).
+    robust : bool
+        Widen an interval to the cluster-robust one, the runs as clusters, where the
+        runs disagree by more than the noise (``robust_thresholds``).
 
     Returns
     -------
     dict
-        ``key -> {"interval95": [low, high], "n_evaluations", "notes"}`` in the
-        parameter's unit; a side is ``None`` where the profile reaches the bound;
-        ``interval95`` is ``None`` where the objective is not smooth enough for a
-        profile (``ROUGH``; the notes say so).
+        ``key -> {"interval95": [low, high], "n_evaluations", "notes", "threshold",
+        "lowest_values"}`` in the parameter's unit; a side is ``None`` where the
+        profile reaches the bound; ``interval95`` is ``None`` where the objective is
+        not smooth enough for a profile (``ROUGH``) or the fit is not at its optimum
+        (the notes say so; ``lowest_values`` is then the lowest point found, every
+        free parameter's value, else ``None``).
     """
     from hafo_id.identify.transient import penalised_residuals
 
@@ -468,6 +595,10 @@ def fit_intervals(
     u_hat = np.clip(np.asarray(result.u, dtype=float), lo, hi)
     n_data, n_par = result.n_data, u_hat.size
     n_rows = sum(r.n_residuals for r in runs)
+    clusters, off = [], 0
+    for run in runs:  # residual_vector's layout: each run's rows together, in order
+        clusters.append(slice(off, off + run.n_residuals))
+        off += run.n_residuals
 
     def residuals(us):
         return penalised_residuals(spec, runs, us, result.prior_weight, n_jobs, counter)
@@ -484,6 +615,7 @@ def fit_intervals(
         max_points=max_points,
         max_refine=3,
         tol_dev=0.02,
+        clusters=clusters if robust else None,
     )
     out = {}
     for key, prof in zip(keys, profiles, strict=True):
@@ -495,6 +627,9 @@ def fit_intervals(
             "interval95": ends,
             "n_evaluations": prof.n_evaluations,
             "notes": list(prof.notes),
+            "threshold": prof.threshold,
+            "lowest_values": None if prof.lowest_u is None
+            else {f.key: float(f.from_u(x)) for f, x in zip(spec.free, prof.lowest_u, strict=True)},
         }
     log.info(
         "profile intervals of %d parameters: %d objective evaluations, %.1f s",
@@ -511,20 +646,55 @@ def interval_keys(result, effects: Sequence[str]) -> list[str]:
     return [fp.key for fp in result.spec.free if fp.effect in set(effects) or fp.hint.prior is not None]
 
 
+def _doc_with(result, ivs: dict) -> dict:
+    doc = result.parameters_doc()
+    for key, iv in ivs.items():
+        doc[key]["interval95"] = iv["interval95"]
+        if iv["notes"]:
+            doc[key]["interval_notes"] = iv["notes"]
+    return doc
+
+
 def parameters_with_intervals(
     result, runs, effects: Sequence[str], n_jobs: int = 2, counter=None
 ) -> dict:
     """``result.parameters_doc()`` with ``interval95`` (``fit_intervals``) on the
     parameters of ``effects`` and the nuisances with priors; notes of a profile, if
     any, as ``interval_notes``."""
-    doc = result.parameters_doc()
-    for key, iv in fit_intervals(
-        result, runs, interval_keys(result, effects), n_jobs, counter
-    ).items():
-        doc[key]["interval95"] = iv["interval95"]
-        if iv["notes"]:
-            doc[key]["interval_notes"] = iv["notes"]
-    return doc
+    return _doc_with(result, fit_intervals(result, runs, interval_keys(result, effects), n_jobs, counter))
+
+
+def converged_with_intervals(
+    result, runs, effects: Sequence[str], refit, n_jobs: int = 2, counter=None, max_restarts: int = 2
+):
+    """The fit at its optimum and its parameters with intervals: ``(result, doc)``.
+
+    A profile that finds the objective lower than the fit's by more than the
+    interval's own threshold shows that the fit is not at its optimum, and its
+    profiles are not intervals of any optimum.  Then the fit is made again from the
+    lowest point found (``refit(spec)``: the caller's fit, with its runs, priors and
+    prior weight) and profiled again, at most ``max_restarts`` times; the fit that
+    comes back is the one the intervals are about, so the caller reports it.  A
+    restart that does not lower the objective ends the loop (the notes keep "no
+    interval").
+    """
+    keys = interval_keys(result, effects)
+    ivs = fit_intervals(result, runs, keys, n_jobs, counter)
+    for attempt in range(max_restarts):
+        lowest = next((iv["lowest_values"] for iv in ivs.values() if iv["lowest_values"]), None)
+        if lowest is None:
+            break
+        again = refit(result.spec.with_values(lowest))
+        if not again.chisqr < result.chisqr:
+            break
+        log.info("profile found a lower objective: refitted from there (restart %d), %.6g -> %.6g",
+                 attempt + 1, result.chisqr, again.chisqr)
+        result = again
+        ivs = fit_intervals(result, runs, keys, n_jobs, counter)
+        note = (f"restart {attempt + 1}: the fit was made again from a lower point a profile found")
+        for iv in ivs.values():
+            iv["notes"].insert(0, note)
+    return result, _doc_with(result, ivs)
 
 
 def block_bootstrap(
