@@ -58,6 +58,55 @@ def test_smoothing_recovers_a_spin_up_from_a_quantised_noisy_monitor():
     assert np.all(si.at(np.array([0.0, 0.3, t_cmd])) == pytest.approx(0.0, abs=1e-3 * w_end))
 
 
+@pytest.mark.parametrize("tau", [0.015, 0.05, 0.15])
+def test_the_spin_up_is_followed_where_one_smoothing_for_the_run_blurs_it(tau, monkeypatch):
+    """A first-order spin-up (time constant 15, 50 or 150 ms) read by a quantised,
+    noisy monitor at 100 Hz: in the first 150 ms after the command the stretched
+    spline is within a few noise deviations of the true speed and, where one
+    smoothing for the whole run (no stretch) blurs the spin-up beyond the noise, at
+    most half as far off; after it, no worse.  (Measured: 15 ms 10.1 -> 0.23 rad/s,
+    50 ms 1.65 -> 0.19, 150 ms 0.25 -> 0.16 rad/s RMS in the first 150 ms, noise
+    0.25; after it 0.11 -> 0.03-0.06.)"""
+    import hafo_id.identify.speed_input as si_mod
+
+    rng = np.random.default_rng(8)
+    t = np.arange(0.0, 3.0, 0.01)
+    t_cmd, w_end = 0.5, 180.0
+
+    def truth(tt):
+        return np.where(tt >= t_cmd, w_end * (1 - np.exp(-(tt - t_cmd) / tau)), 0.0)
+
+    quantum, sd = 0.52, 0.2
+    meas = np.round((truth(t) + rng.normal(0, sd, t.size)) / quantum) * quantum
+    noise = np.hypot(sd, quantum / np.sqrt(12))
+    early = np.linspace(t_cmd, t_cmd + 0.15, 300)
+    late = np.linspace(t_cmd + 0.15, 2.99, 500)
+
+    def errors():
+        s = smoothed_speed_input(t, meas, t_cmd)
+        return [float(np.sqrt(np.mean((s.at(x) - truth(x)) ** 2))) for x in (early, late)]
+
+    stretched = errors()
+    monkeypatch.setattr(si_mod, "SPIN_UP_STRETCH", 1.0)
+    monkeypatch.setattr(si_mod.spin_up_warp, "__defaults__", (1.0,))
+    plain = errors()
+    assert stretched[0] < max(0.5 * plain[0], noise), (stretched, plain)
+    assert stretched[0] < 6 * noise, (stretched, noise)
+    assert stretched[1] < 1.2 * plain[1] + 0.02, (stretched, plain)
+
+
+def test_a_record_without_a_plateau_is_not_stretched():
+    from hafo_id.identify.speed_input import spin_up_warp
+
+    ts = np.linspace(0.5, 2.0, 50)
+    phi, dphi = spin_up_warp(ts, np.zeros_like(ts), 0.01)
+    assert np.allclose(phi(ts), ts - 0.5) and np.allclose(dphi(ts), 1.0)
+    w = np.where(ts > 0.5, 100.0, 0.0)
+    phi, dphi = spin_up_warp(ts, w, 0.01)
+    assert dphi(0.5) == pytest.approx(100.0) and dphi(2.0) == pytest.approx(1.0, abs=1e-6)
+    assert np.all(np.diff(phi(ts)) > 0)  # a stretched time, still increasing
+
+
 def test_bad_speed_records_are_named():
     t = np.arange(0, 1, 0.01)
     w = np.ones_like(t)
