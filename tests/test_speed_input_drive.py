@@ -275,3 +275,33 @@ def test_the_drive_fit_profiles_its_current_limit_and_covers_the_truth():
         assert low < fit_with["values"]["current_limit_A"] < high
         assert low <= 2.5 <= high, (seed, low, high)
         assert high - low < 0.05  # under 2 % of the limit: not a blown-up interval
+
+
+def test_a_failed_profile_leaves_the_drive_fit_without_an_interval(monkeypatch):
+    """A simulation that fails along the limit's profile costs the interval, not the
+    drive's identification: the limit is still selected, its interval is None with a
+    note that says why."""
+    from hafo_id.identify import drive
+    from hafo_id.parameters import load_parameters
+
+    params = load_parameters("prototype")
+    rng = np.random.default_rng(0)
+    runs = []
+    for w_cmd, dp in ((146.6, 2.0e6), (209.4, 2.5e6)):
+        t = np.arange(0.0, 1.5, 0.01)
+        run = drive.DriveRun.from_series(f"w{w_cmd:.0f}", t, np.zeros_like(t), w_cmd, 0.2,
+                                         np.where(t > 0.2, dp, 0.0), 0.5)
+        w = drive.simulate_drive(drive.drive_vector(params, run, current_limit_A=2.5), run)[:, 1]
+        runs.append(drive.DriveRun(run.name, t, w + rng.normal(0.0, 0.5, t.size), w_cmd, 0.2,
+                                   run.pump_dp_table, 0.5))
+
+    def failing(*args, **kwargs):
+        raise drive.DriveIdentificationError("w147: drive simulation failed at t = 0.3 s")
+
+    monkeypatch.setattr(drive, "profile_intervals", failing)
+    doc = drive.identify_drive(params, runs)
+    assert doc["selected"] == ["motor_torque_limit"]
+    fit_with = doc["fits"]["with"]
+    assert fit_with["values"]["current_limit_A"] == pytest.approx(2.5, rel=0.02)
+    assert fit_with["interval95"]["current_limit_A"] is None
+    assert "drive simulation failed" in fit_with["interval_notes"]["current_limit_A"][0]

@@ -45,7 +45,7 @@ from hafo_id.components.motor import (
     speed_rate_rad_s2,
 )
 from hafo_id.effects import get_effect
-from hafo_id.identify import bound_flag
+from hafo_id.identify import IdentificationError, bound_flag
 from hafo_id.identify.profile import profile_intervals
 from hafo_id.parameters.spec import SPEC_BY_NAME
 
@@ -397,12 +397,18 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
         # disagree by more than the noise
         edges = np.cumsum([0] + [run.t_s.size for run in runs])
         clusters = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
-        (prof,) = profile_intervals(lambda us: [residual(u) for u in us], best.x, lo, hi, [2],
-                                    sigma2 * tau, fd_step=1e-4, max_nfev=8, max_points=10, max_refine=3,
-                                    tol_dev=0.02, clusters=clusters)
-        intervals["current_limit_A"] = None if prof.rough else [
-            None if x is None else float(math.exp(x)) for x in (prof.low_u, prof.high_u)]
-        iv_notes["current_limit_A"] = list(prof.notes)
+        try:
+            (prof,) = profile_intervals(lambda us: [residual(u) for u in us], best.x, lo, hi, [2],
+                                        sigma2 * tau, fd_step=1e-4, max_nfev=8, max_points=10,
+                                        max_refine=3, tol_dev=0.02, clusters=clusters)
+        except (DriveIdentificationError, IdentificationError) as err:
+            # the fit stands; only its interval is not estimated (never a made-up one)
+            intervals["current_limit_A"] = None
+            iv_notes["current_limit_A"] = [f"no profile interval: {err}"]
+        else:
+            intervals["current_limit_A"] = None if prof.rough else [
+                None if x is None else float(math.exp(x)) for x in (prof.low_u, prof.high_u)]
+            iv_notes["current_limit_A"] = list(prof.notes)
     rms = float(np.sqrt(np.mean((r * np.concatenate([np.full(run.t_s.size, run.noise_rad_s) for run in runs]))**2)))
     peak = float(max(np.max(y[:, 0]) for y in states(best.x)))
     return DriveFit(values, stderr, units, chisqr, n, tau, bic, int(best.nfev), bool(best.success),
