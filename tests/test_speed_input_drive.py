@@ -88,8 +88,9 @@ def test_the_spin_up_is_followed_where_one_smoothing_for_the_run_blurs_it(tau, m
 
     stretched = errors()
     monkeypatch.setattr(si_mod, "SPIN_UP_STRETCH", 1.0)
-    monkeypatch.setattr(si_mod.spin_up_warp, "__defaults__", (1.0,))
     plain = errors()
+    if tau <= 0.05:
+        assert plain[0] > 4 * noise, plain  # one smoothing for the run does blur these
     assert stretched[0] < max(0.5 * plain[0], noise), (stretched, plain)
     assert stretched[0] < 6 * noise, (stretched, noise)
     assert stretched[1] < 1.2 * plain[1] + 0.02, (stretched, plain)

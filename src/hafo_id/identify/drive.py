@@ -46,7 +46,7 @@ from hafo_id.components.motor import (
 )
 from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError, bound_flag
-from hafo_id.identify.profile import profile_intervals
+from hafo_id.identify.profile import profile_intervals, row_blocks
 from hafo_id.parameters.spec import SPEC_BY_NAME
 
 # ---- parameter vector of the drive problem
@@ -395,8 +395,7 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
     if current_limit:
         # the limit's profile (the gains re-fitted at each point), robust to runs that
         # disagree by more than the noise
-        edges = np.cumsum([0] + [run.t_s.size for run in runs])
-        clusters = [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+        clusters = row_blocks([run.t_s.size for run in runs])
         try:
             (prof,) = profile_intervals(lambda us: [residual(u) for u in us], best.x, lo, hi, [2],
                                         sigma2 * tau, fd_step=1e-4, max_nfev=8, max_points=10,

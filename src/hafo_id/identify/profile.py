@@ -315,6 +315,13 @@ def profile_intervals(
     return profiles
 
 
+def row_blocks(sizes: Sequence[int]) -> list[slice]:
+    """Consecutive row blocks of the given sizes (one per run): the clusters of
+    ``robust_thresholds``."""
+    edges = np.cumsum([0, *sizes])
+    return [slice(int(a), int(b)) for a, b in zip(edges[:-1], edges[1:], strict=True)]
+
+
 def robust_thresholds(
     J: np.ndarray,
     r: np.ndarray,
@@ -595,10 +602,7 @@ def fit_intervals(
     u_hat = np.clip(np.asarray(result.u, dtype=float), lo, hi)
     n_data, n_par = result.n_data, u_hat.size
     n_rows = sum(r.n_residuals for r in runs)
-    clusters, off = [], 0
-    for run in runs:  # residual_vector's layout: each run's rows together, in order
-        clusters.append(slice(off, off + run.n_residuals))
-        off += run.n_residuals
+    clusters = row_blocks([run.n_residuals for run in runs])  # residual_vector's layout
 
     def residuals(us):
         return penalised_residuals(spec, runs, us, result.prior_weight, n_jobs, counter)

@@ -168,12 +168,14 @@ def smoothed_speed_input(t_s: np.ndarray, speed_rad_s: np.ndarray, command_start
     return SpeedInput(float(command_start_s), dt, values, slopes, float(np.sqrt(np.mean(resid**2))))
 
 
-def spin_up_warp(ts: np.ndarray, ws: np.ndarray, dt_s: float, stretch: float = SPIN_UP_STRETCH):
+def spin_up_warp(ts: np.ndarray, ws: np.ndarray, dt_s: float, stretch: float | None = None):
     """The stretched time of the smoothing (module docstring): ``(φ, φ')`` as functions
     of real time, from the samples ``ts, ws`` that start with the pinned rest point
     at the command ``ts[0]``.  ``T`` is the time the record takes to 63 % of its
     plateau (the median of its second half), at least ``dt_s``; a record without a
-    plateau (it stays at 0) is not stretched."""
+    plateau (it stays at 0) is not stretched.  ``stretch``: ``SPIN_UP_STRETCH`` by
+    default."""
+    stretch = SPIN_UP_STRETCH if stretch is None else stretch
     t0 = float(ts[0])
     tail = ws[ts >= t0 + 0.5 * (ts[-1] - t0)]
     plateau = float(np.median(tail)) if tail.size else 0.0
