@@ -161,6 +161,32 @@ def test_drive_fit_names_a_current_limit_only_where_the_plant_has_one():
     assert identify_drive(params, runs)["selected"] == []
 
 
+@pytest.mark.slow
+def test_a_drive_that_clamps_its_current_command_is_read_as_a_cascade():
+    """The plant's drive with its current limit a hard clamp on the PI's current
+    command (no droop: a servo amplifier's cascade) and limits of 2.5 and 3 A, recorded
+    through the plant's speed monitor (not the fit's drive code): the cascaded
+    architecture is chosen over the thesis's voltage-mode one, with a limit.  With the
+    plant's default proportional clamp (i <= I_lim + g e, a finite-gain limiter) the
+    voltage-mode drive, whose limiter is also of finite gain, is the closer one."""
+    from hafo_id.bench.lift_rig import Hardware
+    from hafo_id.bench.truth import MotorTruth
+    from hafo_id.identify.drive import identify_drive
+    from hafo_id.parameters import load_parameters
+
+    params = load_parameters("prototype")
+    for limit in (2.5, 3.0):
+        _, runs = _drive_runs(Hardware(motor=MotorTruth(current_limit=limit, current_limit_droop=0.0)), seed=3)
+        doc = identify_drive(params, runs)
+        assert doc["architecture"] == "current", doc["architectures"]
+        assert doc["selected"] == ["motor_torque_limit"]
+        # the load is the rod-minus-cap pressure (no pipe drop) and the pump's torque per
+        # pascal the prototype's, not the plant's: the right scale, not an unbiased value
+        assert 0.7 * limit < doc["fits"]["with"]["values"]["current_limit_A"] < 1.2 * limit
+    _, runs = _drive_runs(Hardware(motor=MotorTruth(current_limit=2.5)), seed=3)
+    assert identify_drive(params, runs)["architecture"] == "voltage"
+
+
 def test_the_model_driven_by_its_own_speed_gives_its_own_hydraulics():
     """Limit case: the hydraulic model driven by the speed its own drive produced (a
     table at 1 kHz) reproduces that simulation's pressures and stroke, and the shaft's
@@ -240,7 +266,7 @@ def test_a_limit_is_not_credited_with_a_better_basin_of_the_gains(monkeypatch):
     from hafo_id.parameters import load_parameters
 
     monkeypatch.setattr(drive, "fit_drive", fake_fit)
-    doc = drive.identify_drive(load_parameters("prototype"), [])
+    doc = drive.identify_drive(load_parameters("prototype"), [], architectures=("voltage",))
     assert doc["fits"]["without"]["values"]["controller_kp_V_s_rad"] == 0.018
     assert doc["delta_bic"] < 10 and doc["selected"] == []
     assert doc["limit_reached"] is False
@@ -271,6 +297,7 @@ def test_the_drive_fit_profiles_its_current_limit_and_covers_the_truth():
                                  run.pump_dp_table, 0.5))
         doc = identify_drive(params, runs)
         assert doc["selected"] == ["motor_torque_limit"]
+        assert doc["architecture"] == "voltage"  # the records' own: the cascade fits them worse
         fit_with = doc["fits"]["with"]
         low, high = fit_with["interval95"]["current_limit_A"]
         assert low < fit_with["values"]["current_limit_A"] < high
@@ -306,3 +333,28 @@ def test_a_failed_profile_leaves_the_drive_fit_without_an_interval(monkeypatch):
     assert fit_with["values"]["current_limit_A"] == pytest.approx(2.5, rel=0.02)
     assert fit_with["interval95"]["current_limit_A"] is None
     assert "drive simulation failed" in fit_with["interval_notes"]["current_limit_A"][0]
+
+
+def test_a_rival_architecture_widens_the_reported_limit_to_both_readings():
+    """Two readings of the drive that the speed record does not tell apart: the
+    reported interval is the hull of both; one without an interval leaves none; a rival
+    that names no limit changes nothing."""
+    from hafo_id.identify.drive import reported_limit
+
+    def fits(value, iv):
+        return {"with": {"values": {"current_limit_A": value}, "stderr": {"current_limit_A": 0.01},
+                         "interval95": {"current_limit_A": iv}, "interval_notes": {}}}
+
+    found = {"fits": fits(2.0, [1.9, 2.1]),
+             "rival": {"architecture": "current", "delta_bic_to_chosen": 3.0, "selected": ["motor_torque_limit"],
+                       "fits": fits(2.6, [2.5, 2.7])}}
+    entry = reported_limit(found)
+    assert entry["value"] == 2.0 and entry["interval95"] == [1.9, 2.7]
+    assert "current-mode drive fits the speed record nearly as well" in entry["interval_notes"][0]
+    found["rival"]["fits"] = fits(2.6, [2.5, None])  # one-sided: the hull is one-sided too
+    assert reported_limit(found)["interval95"] == [1.9, None]
+    found["rival"]["fits"] = fits(2.6, None)
+    assert reported_limit(found)["interval95"] is None
+    found["rival"]["selected"] = []
+    assert reported_limit(found)["interval95"] == [1.9, 2.1]
+    assert "interval_notes" not in reported_limit({"fits": fits(2.0, [1.9, 2.1]), "rival": None})

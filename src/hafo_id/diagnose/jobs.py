@@ -314,7 +314,13 @@ def drive_identification(final, runs, doc: dict) -> dict:
     dict
         ``diagnosis.json`` ``drive``: the selection, ΔBIC, both fits and a summary.
     """
-    from hafo_id.identify.drive import MIN_DELTA_BIC, DriveIdentificationError, drive_runs_from_fit, identify_drive
+    from hafo_id.identify.drive import (
+        MIN_DELTA_BIC,
+        DriveIdentificationError,
+        drive_runs_from_fit,
+        identify_drive,
+        reported_limit,
+    )
 
     params, _ = final.spec.realise(final.u)
     try:
@@ -322,29 +328,26 @@ def drive_identification(final, runs, doc: dict) -> dict:
     except (DriveIdentificationError, ValueError) as err:
         return {"selected": [], "error": str(err), "summary": f"not identified ({err})"}
     found["channel"] = "motor_speed"
-    found["method"] = ("the thesis's drive (PI speed loop, supply saturation, eqs 2.11-2.12) loaded by the "
-                       "fitted pump pressure difference, fitted to the recorded speed; the current limit "
-                       "kept when it lowers the BIC by 10 or more (effective samples) and the fitted drive "
-                       "reaches it; each fit also starts from the other's gains (nested models)")
+    found["method"] = ("two drive architectures loaded by the fitted pump pressure difference and fitted to "
+                       "the recorded speed: the thesis's PI commanding the voltage (eqs 2.11-2.12, supply "
+                       "saturation) and a PI commanding a clamped current (a speed loop cascaded on a current "
+                       "loop); the one of the lower BIC is kept, and its current limit when it lowers the BIC "
+                       "by 10 or more (effective samples) and the fitted drive reaches it; each fit also starts "
+                       "from the other's gains (nested models)")
     if "motor_torque_limit" in found["selected"]:
         fit_with = found["fits"]["with"]
         doc.setdefault("selected_effects", []).append("motor_torque_limit")
         params_doc = doc.setdefault("final", {}).setdefault("parameters", {})
-        entry = {
-            "value": fit_with["values"]["current_limit_A"], "stderr": fit_with["stderr"]["current_limit_A"],
-            "unit": "A", "interval95": fit_with["interval95"].get("current_limit_A"),
-            "source": "drive fit against the recorded speed"}
-        if fit_with["interval_notes"].get("current_limit_A"):
-            entry["interval_notes"] = fit_with["interval_notes"]["current_limit_A"]
+        entry = {**reported_limit(found), "unit": "A", "source": "drive fit against the recorded speed"}
         params_doc["motor_torque_limit.current_limit_A"] = entry
         found["summary"] = (f"current limit {fit_with['values']['current_limit_A']:.2f} A "
-                            f"(ΔBIC {found['delta_bic']:.0f})")
+                            f"(ΔBIC {found['delta_bic']:.0f}; {found['architecture']}-mode drive)")
     elif found["delta_bic"] >= MIN_DELTA_BIC and not found.get("limit_reached", True):
         fit_with = found["fits"]["with"]
         found["summary"] = (f"no current limit: the fitted limit ({fit_with['values']['current_limit_A']:.2f} A) "
                             f"is above every current the drive draws ({fit_with['peak_current_A']:.2f} A)")
     else:
-        found["summary"] = f"no current limit (ΔBIC {found['delta_bic']:.0f})"
+        found["summary"] = f"no current limit (ΔBIC {found['delta_bic']:.0f}; {found['architecture']}-mode drive)"
     return found
 
 

@@ -14,6 +14,21 @@ hydraulic fit (it includes the pipe's drop, which the rod transducer does not se
 or the measured rod-minus-cap pressure.  The series enters as a table
 (:mod:`hafo_id.circuit.recorded_input`).
 
+Two architectures (:data:`ARCHITECTURES`), of the same number of parameters:
+
+- ``"voltage"``: the thesis's PI commanding the motor voltage (eqs 2.11-2.12), its
+  current limit a proportional cut-back of that voltage (``motor_torque_limit``);
+- ``"current"``: a speed PI cascaded on a current loop, as in the servo amplifiers
+  such motors are sold with.  The PI (gains in A s/rad and A/rad) commands a current,
+  clamped at the limit ``I_lim`` and at what the supply can push at the speed,
+  ``(V_s - K_b w) / R``; the current follows the command with the winding's time
+  constant ``L/R`` (the inner loop is at least that fast); the integrator has
+  back-calculation anti-windup, ``dz/dt = K_I e + K_aw (i_ref - i_PI)``.
+
+The thesis's "P 0.09, I 0.75" states no units, and either reading is a drive that
+exists; a limit fitted in the wrong one is biased, since the two saturate
+differently.  :func:`identify_drive` fits both and keeps the one of the lower BIC.
+
 States ``[i, w, z]`` (motor current, speed, PI integral term); the electrical time
 constant ``L/R`` (≈ 0.7 ms) is far below the 10-ms sampling, so the system is stiff and
 is integrated by the project's compiled RODAS4 (:func:`hafo_id.solvers.make_rodas4`)
@@ -44,6 +59,7 @@ from hafo_id.components.motor import (
     pi_controller_output_V,
     speed_rate_rad_s2,
 )
+from hafo_id.components.smoothing import soft_ramp
 from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError, bound_flag
 from hafo_id.identify.profile import profile_intervals, row_blocks
@@ -141,12 +157,83 @@ def drive_jacobian(t, t_seg, y, p, dy, dfdy, dfdt):
     _drive(t, t_seg, y, p, dy, dfdy, dfdt)
 
 
+@kernel
+def _drive_current_mode(t, t_seg, y, p, dy, jac, dfdt):
+    i = y[0]
+    w = y[1]
+    z = y[2]
+    wc = p[D_COMMAND_RAD_S] if t_seg >= p[D_COMMAND_START_S] else 0.0
+    kp = p[D_KP_V_S_RAD]  # A s/rad in this architecture
+    ki = p[D_KI_V_RAD]  # A/rad
+    kaw = p[D_ANTIWINDUP_1_S]
+    res = p[D_RESISTANCE_OHM]
+    kb = p[D_BACK_EMF_V_S_RAD]
+    kt = p[D_TORQUE_CONSTANT_NM_A]
+    jm = p[D_INERTIA_KG_M2]
+    tau_c = p[D_INDUCTANCE_H] / res  # the current loop: no slower than the winding's L/R
+    width = p[D_LIMIT_SMOOTHING_A]
+    e = wc - w
+    i_pi = kp * e + z
+    # the most current the supply can push at this speed, and the limiter's clamp
+    i_v = (p[D_SUPPLY_VOLTAGE_V] - kb * w) / res
+    lim = p[D_LIMIT_A] if p[D_LIMIT_ON] > 0.5 else 1e9
+    g, dg = soft_ramp(lim - i_v, width)
+    upper = lim - g
+    dupper_dw = dg * (-kb / res)
+    a, da = soft_ramp(i_pi - (upper - 0.5 * width), width)
+    b, db = soft_ramp((-lim + 0.5 * width) - i_pi, width)
+    i_ref = i_pi - a + b
+    dr_dpi = 1.0 - da - db
+    dr_dw = dr_dpi * (-kp) + da * dupper_dw
+    dp, ddp, _ = table_input(t, p, N_DRIVE)
+    c = p[D_TORQUE_PER_PA_M3]
+    tf, dtf = friction_torque_Nm(w, p[D_FRICTION_TORQUE_NM], p[D_FRICTION_SPEED_SCALE_RAD_S])
+    dy[0] = (i_ref - i) / tau_c
+    dy[1] = speed_rate_rad_s2(i, tf, c * dp, kt, jm)
+    dy[2] = ki * e + kaw * (i_ref - i_pi)
+    if jac is not None:
+        jac[0, 0] = -1.0 / tau_c
+        jac[0, 1] = dr_dw / tau_c
+        jac[0, 2] = dr_dpi / tau_c
+        jac[1, 0] = kt / jm
+        jac[1, 1] = -dtf / jm
+        jac[1, 2] = 0.0
+        jac[2, 0] = 0.0
+        jac[2, 1] = -ki + kaw * (dr_dw + kp)
+        jac[2, 2] = kaw * (dr_dpi - 1.0)
+        dfdt[0] = 0.0
+        dfdt[1] = -c * ddp / jm
+        dfdt[2] = 0.0
+
+
+@kernel
+def drive_rhs_current_mode(t, t_seg, y, p, dy):
+    """``dy = f(t, y; p)`` of the cascaded (current-mode) drive."""
+    _drive_current_mode(t, t_seg, y, p, dy, None, None)
+
+
+@kernel
+def drive_jacobian_current_mode(t, t_seg, y, p, dy, dfdy, dfdt):
+    """``f``, ``df/dy`` and ``df/dt`` of the cascaded (current-mode) drive."""
+    _drive_current_mode(t, t_seg, y, p, dy, dfdy, dfdt)
+
+
+#: the drive's architectures (see the module docstring)
+ARCHITECTURES = ("voltage", "current")
+
+
 @cache
-def drive_integrator():
-    """The compiled RODAS4 of the drive problem (built once per process)."""
+def drive_integrator(architecture: str = "voltage"):
+    """The compiled RODAS4 of the drive problem of one architecture (built once per
+    process): ``"voltage"`` (the thesis's PI commanding the voltage) or ``"current"``
+    (the PI commanding a clamped current that an inner loop tracks)."""
     from hafo_id.solvers import make_rodas4
 
-    return make_rodas4(drive_rhs, drive_jacobian, 3)
+    if architecture == "voltage":
+        return make_rodas4(drive_rhs, drive_jacobian, 3)
+    if architecture == "current":
+        return make_rodas4(drive_rhs_current_mode, drive_jacobian_current_mode, 3)
+    raise ValueError(f"unknown drive architecture {architecture!r} (one of {ARCHITECTURES})")
 
 
 class DriveIdentificationError(RuntimeError):
@@ -196,13 +283,18 @@ class DriveRun:
 
 
 def drive_vector(params, run: DriveRun, current_limit_A: float | None = None,
-                 changes: dict[str, float] | None = None) -> np.ndarray:
+                 changes: dict[str, float] | None = None, gains: tuple[float, float] | None = None) -> np.ndarray:
     """The drive problem's parameter vector for ``params`` (a
-    :class:`~hafo_id.parameters.Parameters`), one run, and an optional current limit."""
+    :class:`~hafo_id.parameters.Parameters`), one run, and an optional current limit.
+    ``gains``: the PI's ``(K_P, K_I)`` in the architecture's own units (V s/rad and
+    V/rad commanding the voltage, A s/rad and A/rad commanding the current) in place of
+    the hardware set's."""
     base = params.replace(**changes) if changes else params
     p = np.zeros(N_DRIVE)
     for idx, name in _FROM_PARAMETERS.items():
         p[idx] = float(getattr(base, name))
+    if gains is not None:
+        p[D_KP_V_S_RAD], p[D_KI_V_RAD] = float(gains[0]), float(gains[1])
     p[D_BACK_EMF_V_S_RAD] = 1.0 / base.motor_speed_constant_rad_s_V
     eta_mech = base.pump_total_efficiency / base.pump_volumetric_efficiency
     p[D_TORQUE_PER_PA_M3] = base.pump_displacement_m3_rad / eta_mech
@@ -215,8 +307,9 @@ def drive_vector(params, run: DriveRun, current_limit_A: float | None = None,
     return np.concatenate([p, run.pump_dp_table])
 
 
-def simulate_drive(pvec: np.ndarray, run: DriveRun, rtol: float = 1e-5) -> np.ndarray:
-    """States ``[i, w, z]`` at the run's sample instants (from rest).
+def simulate_drive(pvec: np.ndarray, run: DriveRun, rtol: float = 1e-5, architecture: str = "voltage") -> np.ndarray:
+    """States ``[i, w, z]`` at the run's sample instants (from rest), for the drive of
+    ``architecture`` (:data:`ARCHITECTURES`; ``z`` in V or A).
 
     Raises
     ------
@@ -225,7 +318,7 @@ def simulate_drive(pvec: np.ndarray, run: DriveRun, rtol: float = 1e-5) -> np.nd
     """
     from hafo_id.solvers import STATUS_TEXT
 
-    integ = drive_integrator().integrate
+    integ = drive_integrator(architecture).integrate
     t = np.asarray(run.t_s, dtype=float)
     out = np.empty((t.size, 3))
     info = np.zeros(5, dtype=np.int64)
@@ -235,7 +328,7 @@ def simulate_drive(pvec: np.ndarray, run: DriveRun, rtol: float = 1e-5) -> np.nd
     t_fail = integ(pvec, np.zeros(3), t, breaks, float(rtol), atol, 1e-5, 200_000, out, info, fail)
     if info[0] != 0 or not np.all(np.isfinite(out)):
         raise DriveIdentificationError(
-            f"{run.name}: drive simulation failed at t = {t_fail:.4g} s "
+            f"{run.name}: drive simulation ({architecture} mode) failed at t = {t_fail:.4g} s "
             f"({STATUS_TEXT.get(int(info[0]), 'non-finite state')}; state i, w, z = {fail.tolist()})")
     return out
 
@@ -269,6 +362,8 @@ class DriveFit:
     #: ``None`` where the profile reaches the bound; ``None`` where not estimated
     interval95: dict[str, list[float | None] | None] = field(default_factory=dict)
     interval_notes: dict[str, list[str]] = field(default_factory=dict)
+    #: the drive's architecture (:data:`ARCHITECTURES`): what its PI commands
+    architecture: str = "voltage"
 
     @property
     def limit_reached(self) -> bool:
@@ -287,14 +382,40 @@ _GAINS = (SPEC_BY_NAME["controller_kp_V_s_rad"].varied(lower=1e-3, upper=10.0),
 _LIMIT = get_effect("motor_torque_limit").parameters[0].varied(lower=0.2, upper=60.0)
 
 
+@dataclass(frozen=True)
+class _Gain:
+    """A PI gain of the cascaded drive (no hardware-set entry: its units differ)."""
+
+    name: str
+    unit: str
+    lower: float
+    upper: float
+
+
+#: the cascaded drive's PI gains, commanding the current (bounds a decade beyond what
+#: a 0.5-ohm motor's voltage-mode gains divided by its resistance give)
+_GAINS_CURRENT = (_Gain("controller_kp_A_s_rad", "A s/rad", 1e-4, 20.0),
+                  _Gain("controller_ki_A_rad", "A/rad", 1e-4, 200.0))
+_GAINS_BY_ARCHITECTURE = {"voltage": _GAINS, "current": _GAINS_CURRENT}
+
+
 #: least BIC fall (effective samples) for which the drive's current limit is kept
 MIN_DELTA_BIC = 10.0
 
 
-def _gains(values) -> dict[str, float]:
-    """The PI gains of ``values`` (a fit's values, or the hardware set's Parameters)."""
-    get = values.get if isinstance(values, dict) else lambda name: getattr(values, name)
-    return {fp.name: float(get(fp.name)) for fp in _GAINS}
+def _gains(values, architecture: str = "voltage") -> dict[str, float]:
+    """The PI gains of ``values`` (a fit's values, or the hardware set's Parameters).
+
+    The hardware set has voltage-mode gains only; the cascaded drive's are taken from
+    them: at stall a voltage ``u`` drives the current ``u / R``, so ``K / R`` is the
+    current-mode gain of the same stiffness there (a start, not a claim)."""
+    if isinstance(values, dict):
+        return {g.name: float(values[g.name]) for g in _GAINS_BY_ARCHITECTURE[architecture]}
+    volt = {fp.name: float(getattr(values, fp.name)) for fp in _GAINS}
+    if architecture == "voltage":
+        return volt
+    r = float(values.motor_resistance_ohm)
+    return {g.name: v / r for g, v in zip(_GAINS_CURRENT, volt.values(), strict=True)}
 
 
 def _tau(r: np.ndarray) -> float:
@@ -315,7 +436,7 @@ def _tau(r: np.ndarray) -> float:
 
 def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
               limit_starts_A=(1.5, 2.5, 3.5, 5.0), max_nfev: int = 60,
-              gain_starts: list[dict[str, float]] | None = None) -> DriveFit:
+              gain_starts: list[dict[str, float]] | None = None, architecture: str = "voltage") -> DriveFit:
     """Fit the PI gains (and, with ``current_limit``, the current limit) to the
     recorded speed of ``runs``.
 
@@ -330,8 +451,12 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
     max_nfev : int
         Budget of residual evaluations per start.
     gain_starts : list of dict, optional
-        Starting PI gains (``controller_kp_V_s_rad``, ``controller_ki_V_rad``); by
-        default the hardware set's.  Every one is tried (with every limit start).
+        Starting PI gains (``controller_kp_V_s_rad``, ``controller_ki_V_rad``; for the
+        cascaded drive ``controller_kp_A_s_rad``, ``controller_ki_A_rad``); by default
+        the hardware set's (:func:`_gains`).  Every one is tried (with every limit start).
+    architecture : str
+        What the PI commands (:data:`ARCHITECTURES`): ``"voltage"`` (eqs 2.11-2.12) or
+        ``"current"`` (the cascade).
 
     Returns
     -------
@@ -339,25 +464,25 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
     """
     from scipy.optimize import least_squares
 
-    free = [*_GAINS, _LIMIT] if current_limit else list(_GAINS)
+    gains = _GAINS_BY_ARCHITECTURE[architecture]
+    free = [*gains, _LIMIT] if current_limit else list(gains)
     names = [fp.name for fp in free]
     units = {fp.name: fp.unit for fp in free}
     lo = np.log([fp.lower for fp in free])
     hi = np.log([fp.upper for fp in free])
-    gain_starts = gain_starts or [_gains(params)]
+    gain_starts = gain_starts or [_gains(params, architecture)]
 
     def states(x):
         kp, ki = math.exp(x[0]), math.exp(x[1])
         lim = math.exp(x[2]) if current_limit else None
-        return [simulate_drive(drive_vector(params, run, lim, {"controller_kp_V_s_rad": kp,
-                                                               "controller_ki_V_rad": ki}), run)
+        return [simulate_drive(drive_vector(params, run, lim, gains=(kp, ki)), run, architecture=architecture)
                 for run in runs]
 
     def residual(x):
         return np.concatenate([(y[:, 1] - run.speed_rad_s) / run.noise_rad_s
                                for y, run in zip(states(x), runs, strict=True)])
 
-    bases = [[float(g[fp.name]) for fp in _GAINS] for g in gain_starts]
+    bases = [[float(g[fp.name]) for fp in gains] for g in gain_starts]
     starts = ([np.log(b + [s]) for b in bases for s in limit_starts_A] if current_limit
               else [np.log(b) for b in bases])
     best = None
@@ -411,48 +536,130 @@ def fit_drive(params, runs: list[DriveRun], current_limit: bool = False,
     rms = float(np.sqrt(np.mean((r * np.concatenate([np.full(run.t_s.size, run.noise_rad_s) for run in runs]))**2)))
     peak = float(max(np.max(y[:, 0]) for y in states(best.x)))
     return DriveFit(values, stderr, units, chisqr, n, tau, bic, int(best.nfev), bool(best.success),
-                    current_limit, flags, rms, peak, intervals, iv_notes)
+                    current_limit, flags, rms, peak, intervals, iv_notes, architecture)
 
 
-def identify_drive(params, runs: list[DriveRun], min_delta_bic: float = MIN_DELTA_BIC) -> dict:
-    """Fit the drive without and with the current limit and keep the limit only when
-    it lowers the BIC by at least ``min_delta_bic`` (effective samples) and the fitted
-    drive reaches it.
+def _nested_pair(params, runs: list[DriveRun], architecture: str) -> tuple[DriveFit, DriveFit]:
+    """The drive of one architecture fitted without and with the current limit, each
+    also started from the other's gains (nested models: a limit above every current
+    drawn is the model without it, so a better basin of the gains that the limited
+    fit finds is searched without the limit too)."""
+    own = _gains(params, architecture)
+    without = fit_drive(params, runs, current_limit=False, architecture=architecture)
+    with_limit = fit_drive(params, runs, current_limit=True, architecture=architecture,
+                           gain_starts=[own, _gains(without.values, architecture)])
+    if with_limit.chisqr < without.chisqr:
+        again = fit_drive(params, runs, current_limit=False, architecture=architecture,
+                          gain_starts=[_gains(with_limit.values, architecture)])
+        if again.chisqr < without.chisqr:
+            without = again
+    return without, with_limit
 
-    The models are nested: a limit above every current drawn is the model without
-    it.  So each fit also starts from the other's gains (the fit with the limit from
-    the gains fitted without it; the fit without it again from the gains fitted with
-    it), and a gain the limited fit finds in another basin of the PI gains is not
-    credited to the limit.
+
+def _fit_doc(f: DriveFit) -> dict:
+    return {"values": f.values, "stderr": f.stderr, "units": f.units, "rms_rad_s": f.rms_rad_s,
+            "nfev": f.nfev, "success": f.success, "flags": f.flags, "tau": f.tau,
+            "peak_current_A": f.peak_current_A, "interval95": f.interval95,
+            "interval_notes": f.interval_notes, "architecture": f.architecture}
+
+
+def identify_drive(params, runs: list[DriveRun], min_delta_bic: float = MIN_DELTA_BIC,
+                   architectures: tuple[str, ...] = ARCHITECTURES) -> dict:
+    """Fit the drive without and with the current limit, for each architecture, and
+    keep the limit only when it lowers the BIC by at least ``min_delta_bic``
+    (effective samples) and the fitted drive reaches it.
+
+    Architectures (:data:`ARCHITECTURES`).  The thesis's drive is a PI commanding the
+    motor voltage (eqs 2.11-2.12), its limit a proportional cut-back of the voltage.
+    The servo amplifiers such motors are sold with (a speed loop cascaded on a current
+    loop, with the current limit a clamp on the current command) are the other
+    reading of the same "P 0.09, I 0.75", and their limit saturates differently: the
+    voltage-mode limiter lets the current overshoot the limit by what the supply's
+    headroom and the limiter's gain allow, the clamp does not.  A limit fitted in the
+    wrong architecture is biased (the quick benchmark's voltage-mode limits were
+    0.51-0.87 of the plant's).  Both have the same number of parameters, so the
+    architecture is the one of the lower BIC, and the limit is then judged within it.
+
+    Each architecture's pair is fitted by :func:`_nested_pair` (nested starts).  When
+    another architecture's best BIC is within ``min_delta_bic`` of the chosen one's,
+    the speed record does not tell them apart: it is returned as ``rival``, with its
+    fits, and the caller says so (a limit read in either is the honest range).
 
     Returns
     -------
     dict
-        ``{"selected": ["motor_torque_limit"] or [], "fits": {"without": ..., "with": ...},
-        "delta_bic": float, "limit_reached": bool}`` with each fit's values, stderr,
-        units, rms, flags and peak current.
+        ``{"selected": ["motor_torque_limit"] or [], "architecture": str,
+        "fits": {"without": ..., "with": ...}, "delta_bic": float,
+        "limit_reached": bool, "architectures": {name: {"bic_without": ..., ...}},
+        "architecture_delta_bic": float, "rival": None or {...}}``
+        with the chosen architecture's fits (values, stderr, units, rms, flags and
+        peak current).
     """
-    without = fit_drive(params, runs, current_limit=False)
-    with_limit = fit_drive(params, runs, current_limit=True, gain_starts=[_gains(params), _gains(without.values)])
-    if with_limit.chisqr < without.chisqr:
-        again = fit_drive(params, runs, current_limit=False, gain_starts=[_gains(with_limit.values)])
-        if again.chisqr < without.chisqr:
-            without = again
-    # compare on one residual scale: both BICs use the same n and tau (the simpler model's)
-    n_eff = without.n_data / without.tau
-    bic0 = n_eff * math.log(without.chisqr / without.n_data) + 2 * math.log(n_eff)
-    bic1 = n_eff * math.log(with_limit.chisqr / with_limit.n_data) + 3 * math.log(n_eff)
-    delta = bic0 - bic1
-    doc = lambda f: {"values": f.values, "stderr": f.stderr, "units": f.units, "rms_rad_s": f.rms_rad_s,  # noqa: E731
-                     "nfev": f.nfev, "success": f.success, "flags": f.flags, "tau": f.tau,
-                     "peak_current_A": f.peak_current_A, "interval95": f.interval95,
-                     "interval_notes": f.interval_notes}
+    pairs = {a: _nested_pair(params, runs, a) for a in architectures}
+    # compare on one residual scale: every BIC uses the same n and tau (those of the
+    # first architecture's simpler model)
+    ref = pairs[architectures[0]][0]
+    n_eff = ref.n_data / ref.tau
+
+    def bic(f: DriveFit) -> float:
+        return n_eff * math.log(f.chisqr / f.n_data) + len(f.values) * math.log(n_eff)
+
+    summary = {}
+    for a, (without, with_limit) in pairs.items():
+        b0, b1 = bic(without), bic(with_limit)
+        keep = (b0 - b1) >= min_delta_bic and with_limit.limit_reached
+        summary[a] = {"bic_without": float(b0), "bic_with": float(b1), "delta_bic": float(b0 - b1),
+                      "limit_reached": with_limit.limit_reached, "best_bic": float(b1 if keep else b0),
+                      "rms_rad_s": float((with_limit if keep else without).rms_rad_s)}
+    chosen = min(architectures, key=lambda a: summary[a]["best_bic"])
+    without, with_limit = pairs[chosen]
+    delta = summary[chosen]["delta_bic"]
     reached = with_limit.limit_reached
-    return {"selected": ["motor_torque_limit"] if delta >= min_delta_bic and reached else [],
-            "delta_bic": float(delta), "limit_reached": reached,
-            "fits": {"without": doc(without), "with": doc(with_limit)}}
+    out = {"selected": ["motor_torque_limit"] if delta >= min_delta_bic and reached else [],
+           "architecture": chosen, "delta_bic": float(delta), "limit_reached": reached,
+           "fits": {"without": _fit_doc(without), "with": _fit_doc(with_limit)},
+           "architectures": summary, "rival": None}
+    others = [a for a in architectures if a != chosen]
+    if others:
+        other = min(others, key=lambda a: summary[a]["best_bic"])
+        gap = summary[other]["best_bic"] - summary[chosen]["best_bic"]
+        out["architecture_delta_bic"] = float(gap)
+        if gap < min_delta_bic:
+            # the speed record does not tell the architectures apart: the other one is a
+            # rival, with its own fits (and its own reading of the limit)
+            o_without, o_with = pairs[other]
+            o_keep = summary[other]["delta_bic"] >= min_delta_bic and o_with.limit_reached
+            out["rival"] = {"architecture": other, "delta_bic_to_chosen": float(gap),
+                            "selected": ["motor_torque_limit"] if o_keep else [],
+                            "fits": {"without": _fit_doc(o_without), "with": _fit_doc(o_with)}}
+    return out
 
 
+def reported_limit(found: dict) -> dict:
+    """The current limit as the diagnosis reports it, from :func:`identify_drive`'s
+    document: ``{"value", "stderr", "interval95", "interval_notes"}`` of the chosen
+    architecture's fit.  When a rival architecture (one the speed record does not tell
+    apart) also names a limit, the interval spans both readings' intervals (``None``
+    when either has none), and a note says so."""
+    fit_with = found["fits"]["with"]
+    entry = {"value": fit_with["values"]["current_limit_A"], "stderr": fit_with["stderr"]["current_limit_A"],
+             "interval95": fit_with["interval95"].get("current_limit_A"),
+             "interval_notes": list(fit_with["interval_notes"].get("current_limit_A") or [])}
+    rival = found.get("rival")
+    if rival and rival["selected"]:
+        r_with = rival["fits"]["with"]
+        ivs = [entry["interval95"], r_with["interval95"].get("current_limit_A")]
+        entry["interval95"] = None if any(iv is None for iv in ivs) else [
+            None if any(iv[0] is None for iv in ivs) else min(iv[0] for iv in ivs),
+            None if any(iv[1] is None for iv in ivs) else max(iv[1] for iv in ivs)]
+        entry["interval_notes"].insert(0, (
+            f"the {rival['architecture']}-mode drive fits the speed record nearly as well (ΔBIC "
+            f"{rival['delta_bic_to_chosen']:.1f}) with a limit of {r_with['values']['current_limit_A']:.2f} A: "
+            "the record does not tell the drive's architecture apart, and the interval spans both readings"
+            + ("" if entry["interval95"] else " (one of them has none, so none is given)")))
+    if not entry["interval_notes"]:
+        del entry["interval_notes"]
+    return entry
 
 
 def drive_runs_from_fit(spec, u: np.ndarray, runs) -> list[DriveRun]:
@@ -470,11 +677,18 @@ def drive_runs_from_fit(spec, u: np.ndarray, runs) -> list[DriveRun]:
         Runs with a speed input (``prepare_runs(..., speed_input=True)``) and their
         ``measured["motor_speed_rad_s"]``.
     """
+    params, effects = spec.realise(u)
+    return drive_runs_for(params, effects, 1.0 + spec.sensor(u).get("speed_gain_error", 0.0), runs)
+
+
+def drive_runs_for(params, effects, speed_gain: float, runs) -> list[DriveRun]:
+    """:func:`drive_runs_from_fit` for a hydraulic model given as its parameters,
+    effects and the speed monitor's gain (e.g. read back from a ``transient.json`` by
+    :func:`hafo_id.circuit.model_file.read_model`)."""
     from hafo_id.circuit.simulation import simulate_batch
     from hafo_id.identify.speed_input import smoothed_speed_input
 
-    params, effects = spec.realise(u)
-    gain = 1.0 + spec.sensor(u).get("speed_gain_error", 0.0)
+    gain = float(speed_gain)
     sims = simulate_batch([params] * len(runs), [r.experiment for r in runs], [effects or None] * len(runs))
     out = []
     for r, res in zip(runs, sims, strict=True):
@@ -488,5 +702,6 @@ def drive_runs_from_fit(spec, u: np.ndarray, runs) -> list[DriveRun]:
     return out
 
 
-__all__ = ["MIN_DELTA_BIC", "DriveFit", "DriveIdentificationError", "DriveRun", "drive_integrator",
-           "drive_runs_from_fit", "drive_vector", "fit_drive", "identify_drive", "simulate_drive"]
+__all__ = ["ARCHITECTURES", "MIN_DELTA_BIC", "DriveFit", "DriveIdentificationError", "DriveRun", "drive_integrator",
+           "drive_runs_for", "drive_runs_from_fit", "drive_vector", "fit_drive", "identify_drive", "reported_limit",
+           "simulate_drive"]

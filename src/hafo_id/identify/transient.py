@@ -547,6 +547,11 @@ def _with_priors(spec: ModelSpec, u: np.ndarray, r_data: np.ndarray, weight: flo
     return np.concatenate([r_data, prior_residuals(spec, u, weight)])
 
 
+#: forward-difference step of the fit's Jacobian, in the fitted coordinates (log of
+#: positive quantities: a relative step); read at each call
+FD_STEP_U = 1e-3
+
+
 def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 2,
         progress=None, simulations: SimulationCounter | None = None,
         prior_weight: float | None = None) -> FitResult:
@@ -642,7 +647,7 @@ def fit(spec: ModelSpec, runs: list[RunData], max_nfev: int = 40, n_jobs: int = 
         return cache[key]
 
     def jac(u):
-        h = np.full(u.size, 1e-3)  # forward-difference step in the fitted (log/linear) units
+        h = np.full(u.size, FD_STEP_U)  # forward-difference step in the fitted (log/linear) units
         pts = []
         for j in range(u.size):
             uj = u.copy()
