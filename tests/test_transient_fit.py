@@ -18,7 +18,7 @@ NOISE_M = 2e-6        # position noise (std)
 WINDOW_S = 0.25
 
 
-def _runs(seed: int) -> list[RunData]:
+def _runs(seed: int, noise_scale: float = 1.0) -> list[RunData]:
     p = load_parameters("prototype", {"cylinder_stroke_m": 0.0508, **TRUTH})
     rng = np.random.default_rng(seed)
     out = []
@@ -26,11 +26,11 @@ def _runs(seed: int) -> list[RunData]:
         exp = LiftExperiment.from_test_point(rpm, lbf, duration_s=1.6, sample_rate_Hz=100.0)
         r = simulate(p, exp)
         t = r.time_s
-        x = r["position_m"] + rng.normal(0, NOISE_M, t.size)
-        pr = r["pressure_rod_Pa"] + rng.normal(0, NOISE_PA, t.size)
+        x = r["position_m"] + rng.normal(0, NOISE_M * noise_scale, t.size)
+        pr = r["pressure_rod_Pa"] + rng.normal(0, NOISE_PA * noise_scale, t.size)
         keep = t >= exp.command_start_s - 0.1
         out.append(RunData("synthetic", f"s{rpm}_l{lbf}", exp, t[keep], differentiate(t, x, WINDOW_S)[keep],
-                           pr[keep], float(rpm), exp.load_N, WINDOW_S, NOISE_M, t))
+                           pr[keep], float(rpm), exp.load_N, WINDOW_S, NOISE_M * noise_scale, t))
     return out
 
 
@@ -51,6 +51,24 @@ def test_fit_recovers_the_truth_within_its_stated_uncertainty(seed):
     assert "cylinder_leak_area_m2~fluid_bulk_modulus_Pa" in res.correlations
     assert res.tau_int >= 1.0 and res.n_eff <= res.n_data
     assert "lmfit" in res.fit_doc()["method"]
+
+
+def test_the_integrator_tolerance_follows_the_records_precision():
+    """The integrator's error is part of the objective: negligible against the
+    noise of ordinary records (the loosest tolerance is kept), not against records a
+    thousand times more precise (a tighter one is chosen, and at it the integrator's
+    part is within the bar).  The integrator's part shrinks as the tolerance does."""
+    from hafo_id.identify.transient import MAX_SOLVER_ERROR_S2TAU, solver_tolerance
+
+    runs = _runs(1)
+    rtol, doc = solver_tolerance(fit(_spec(), runs, max_nfev=40), runs, n_jobs=1)
+    assert rtol == 1e-6, doc
+    runs = _runs(1, noise_scale=1e-3)
+    rtol, doc = solver_tolerance(fit(_spec(), runs, max_nfev=40), runs, n_jobs=1)
+    noise = doc["noise_s2tau"]
+    assert rtol < 1e-6 and noise["1e-06"] > MAX_SOLVER_ERROR_S2TAU, doc
+    assert noise[f"{rtol:g}"] <= MAX_SOLVER_ERROR_S2TAU or rtol == 1e-8
+    assert noise["1e-06"] > noise["1e-07"] > noise["1e-08"] == 0.0
 
 
 def test_a_parameter_the_data_cannot_see_is_flagged():

@@ -68,6 +68,8 @@ from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError
 from hafo_id.identify.profile import converged_with_intervals
 from hafo_id.identify.transient import (
+    FIT_RTOLS,
+    MAX_SOLVER_ERROR_S2TAU,
     ModelSpec,
     RunData,
     SimulationCounter,
@@ -80,6 +82,7 @@ from hafo_id.identify.transient import (
     residual_vector,
     run_metrics,
     simulate_runs,
+    solver_tolerance,
 )
 
 #: the final held-out error counts as explained when it is within this factor of
@@ -449,7 +452,23 @@ def _extend(spec: ModelSpec, effect: str, values: dict, runs: list[RunData]) -> 
     fixed = fixed_parameters(effect, runs)
     if fixed:
         effects[effect] = {**effects.get(effect, {}), **fixed}
-    return ModelSpec(spec.base, effects, free)
+    return ModelSpec(spec.base, effects, free, spec.rtol)
+
+
+def _at_solver_tolerance(current, runs: list[RunData], refit, n_jobs: int, counter, say):
+    """``(fit, doc)``: ``current``, or its refit at a tighter integrator tolerance when
+    the integrator's error varies its objective by more than the data allow
+    (:func:`hafo_id.identify.transient.solver_tolerance`).  Specs derived from the
+    returned fit keep its tolerance."""
+    rtol, doc = solver_tolerance(current, runs, n_jobs, counter)
+    if rtol >= current.spec.rtol:
+        return current, doc
+    was = current.spec.rtol
+    again = refit(dataclasses.replace(current.spec, rtol=rtol))
+    say(f"integrator tolerance {was:g} -> {rtol:g}: at {was:g} its error varies the objective by "
+        f"{doc['noise_s2tau'][f'{was:g}']:.2g} s²τ (S {current.chisqr:.6g} -> {again.chisqr:.6g})")
+    doc["refit_chisqr"] = [float(current.chisqr), float(again.chisqr)]
+    return again, doc
 
 
 def _without(spec: ModelSpec, effect: str, values: dict) -> ModelSpec:
@@ -457,7 +476,7 @@ def _without(spec: ModelSpec, effect: str, values: dict) -> ModelSpec:
     spec = spec.with_values(values)
     free = tuple(fp for fp in spec.free if fp.effect != effect)
     effects = {k: dict(v) for k, v in spec.effects.items() if k != effect}
-    return ModelSpec(spec.base, effects, free)
+    return ModelSpec(spec.base, effects, free, spec.rtol)
 
 
 def _param_doc(result, effect: str) -> dict:
@@ -612,6 +631,9 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         current = refit(current.spec)
     elif r_base is not None:
         current = refit(current.spec)
+    # the integrator's tolerance from the data's noise: every fit from here on (the
+    # candidates' specs derive from this one) simulates at it
+    current, solver_doc = _at_solver_tolerance(current, train, refit, s.n_jobs, counter, say)
     baseline_fit = current
     base_summary = held_out(current)
     selected: list[str] = []
@@ -735,6 +757,12 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     polished = refit(current.spec, max_nfev=2 * s.max_nfev)
     if polished.chisqr < current.chisqr:
         current, cur_summary = polished, held_out(polished)
+    # the selected model's effects may switch (a regulating valve, friction): its
+    # objective may be rougher than the baseline's at the same tolerance
+    at_tol, solver_final = _at_solver_tolerance(current, train, lambda spec: refit(spec, max_nfev=2 * s.max_nfev),
+                                                s.n_jobs, counter, say)
+    if at_tol is not current:
+        current, cur_summary = at_tol, held_out(at_tol)
     for st in steps:
         all_candidates += [dict(c, step=st["step"]) for c in st["candidates"]]
     n_fits_selection, n_sims_selection = n_fits, counter.n
@@ -807,6 +835,12 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                      "max_delta_bic": s.max_delta_bic,
                      "force_in": list(s.force_in), "force_out": list(s.force_out), "split": s.split,
                      "fold_max_nfev": s.fold_max_nfev},
+        "solver": {"baseline": solver_doc, "final": solver_final, "rtol": current.spec.rtol, "method": (
+            "the integrator's relative tolerance, chosen at the baseline's optimum (for every fit after it) and "
+            f"again at the selected model's: the loosest of {', '.join(f'{t:g}' for t in FIT_RTOLS)} at which "
+            "the integrator's error varies the objective by at most "
+            f"{MAX_SOLVER_ERROR_S2TAU:g} s²τ (standard deviation over the optimum and ±0.5 standard errors "
+            "along each parameter; identify.transient.solver_tolerance)")},
         "metrics_note": f"baseline.metrics and final.metrics: {metrics_words}; steps and candidates: "
                         "cross-validated on the selection runs",
         "baseline": {"effects": [], "metrics": base_report, "validation_metrics": base_summary,

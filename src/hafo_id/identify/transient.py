@@ -278,6 +278,9 @@ class ModelSpec:
     base: object  # hafo_id.parameters.Parameters
     effects: dict[str, dict[str, float]] = field(default_factory=dict)
     free: tuple[Parameter, ...] = BASELINE_FREE
+    #: the integrator's relative tolerance in the fit's simulations
+    #: (:func:`solver_tolerance` chooses it from the data's noise)
+    rtol: float = 1e-6
 
     def values(self, u: np.ndarray) -> dict[str, float]:
         return {fp.key: fp.from_u(float(x)) for fp, x in zip(self.free, u, strict=True)}
@@ -309,12 +312,12 @@ class ModelSpec:
             dataclasses.replace(fp, value=float(np.clip(values.get(fp.key, fp.value), fp.lower, fp.upper)))
             for fp in self.free
         )
-        return ModelSpec(self.base, self.effects, free)
+        return ModelSpec(self.base, self.effects, free, self.rtol)
 
     def with_priors(self, priors: dict[str, tuple[float, float]]) -> ModelSpec:
         """The same spec with ``priors`` (key -> (mean, sd)) on the named free parameters."""
         free = tuple(fp.with_prior(priors.get(fp.key, fp.hint.prior)) for fp in self.free)
-        return ModelSpec(self.base, self.effects, free)
+        return ModelSpec(self.base, self.effects, free, self.rtol)
 
 
 def simulated_grid(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData], n_jobs: int = 2,
@@ -337,7 +340,8 @@ def simulated_grid(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData
             xlist.append(_speed_read_with_gain(r.experiment, speed_gain))
     # the supply current is a derived signal: computed in the batch's threads
     signals = any(r.current_A is not None for r in runs)
-    results = simulate_batch(plist, xlist, elist, n_jobs=n_jobs, raise_on_error=False, signals=signals)
+    results = simulate_batch(plist, xlist, elist, rtol=spec.rtol, n_jobs=n_jobs, raise_on_error=False,
+                             signals=signals)
     if counter is not None:
         counter.add(len(results))
     out = []
@@ -545,6 +549,76 @@ def _with_priors(spec: ModelSpec, u: np.ndarray, r_data: np.ndarray, weight: flo
     if not any(fp.hint.prior is not None for fp in spec.free):
         return r_data
     return np.concatenate([r_data, prior_residuals(spec, u, weight)])
+
+
+#: the integrator tolerances :func:`solver_tolerance` chooses from, loosest first
+FIT_RTOLS = (1e-6, 1e-7, 1e-8)
+#: the most the integrator's error may move the objective, in units of the residual
+#: variance times its autocorrelation time (the profiles' unit: an interval's
+#: threshold is 3.84 of them)
+MAX_SOLVER_ERROR_S2TAU = 0.1
+
+
+def solver_tolerance(result, runs: list[RunData], n_jobs: int = 2, counter: SimulationCounter | None = None,
+                     tolerances: tuple[float, ...] = FIT_RTOLS,
+                     max_error_s2tau: float = MAX_SOLVER_ERROR_S2TAU, step_sd: float = 0.5) -> tuple[float, dict]:
+    """The loosest integrator tolerance at which the objective near ``result`` is the
+    data's, not the integrator's: ``(rtol, doc)``.
+
+    An adaptive integrator's error changes with its step sequence, and the step
+    sequence changes in jumps as the parameters move, so the objective carries a rough
+    "noise" of the size of the integrator's error.  Where the records are precise (a
+    residual variance ``s^2`` of 3e-5 on a plant scenario against 1.4e-3 on the bundled
+    lift test) and a switching effect is in the model (a check valve that regulates),
+    that noise at ``rtol = 1e-6`` is 0.6-0.7 ``s^2 tau`` RMS along a parameter: the fit
+    stops in a dip of it (its own restart does not move it), and a profile's many
+    evaluations find points lower by more than an interval's threshold.
+
+    So the objective is evaluated at ``result.u`` and at ``±step_sd`` standard errors
+    along each fitted coordinate, at each tolerance; the integrator's part of it at a
+    tolerance is its difference from the tightest's.  Its spread over the points (its
+    mean, a bias common to all, moves no optimum) is the noise; the loosest tolerance
+    whose noise is within ``max_error_s2tau`` is taken (the tightest when none is).
+
+    Returns
+    -------
+    rtol : float
+    doc : dict
+        ``{"rtol", "noise_s2tau": {rtol: spread / s^2 tau}, "bias_s2tau": {rtol: mean /
+        s^2 tau}, "max_error_s2tau", "s2tau", "n_points"}``.
+    """
+    import dataclasses as _dc
+
+    u0 = np.asarray(result.u, dtype=float)
+    dof = max(result.n_data - len(result.values), 1)
+    s2tau = float(result.chisqr) / dof * max(float(result.tau_int), 1.0)
+    pts = [u0]
+    J = None if result.jacobian is None else np.asarray(result.jacobian, dtype=float)
+    if J is not None and J.shape[1] == u0.size:
+        try:
+            sd = np.sqrt(np.clip(np.diag(np.linalg.pinv(J.T @ J)) * s2tau, 0.0, None))
+        except np.linalg.LinAlgError:
+            sd = np.zeros(u0.size)
+        lo, hi = np.array([fp.bounds_u() for fp in result.spec.free]).T
+        for k in range(u0.size):
+            for sign in (-1.0, 1.0):
+                if sd[k] > 0:
+                    u = u0.copy()
+                    u[k] = float(np.clip(u[k] + sign * step_sd * sd[k], lo[k], hi[k]))
+                    pts.append(u)
+    S = {}
+    for rtol in tolerances:
+        spec = _dc.replace(result.spec, rtol=float(rtol))
+        rows = simulate_runs(spec, pts, runs, n_jobs, counter)
+        S[rtol] = np.array([float(np.sum(residual_vector(row, runs) ** 2)) for row in rows])
+    ref = S[tolerances[-1]]
+    noise = {rtol: float(np.std(S[rtol] - ref)) / s2tau for rtol in tolerances}
+    bias = {rtol: float(np.mean(S[rtol] - ref)) / s2tau for rtol in tolerances}
+    chosen = next((t for t in tolerances[:-1] if noise[t] <= max_error_s2tau), tolerances[-1])
+    return float(chosen), {
+        "rtol": float(chosen), "max_error_s2tau": max_error_s2tau, "s2tau": s2tau, "n_points": len(pts),
+        "noise_s2tau": {f"{k:g}": v for k, v in noise.items()},
+        "bias_s2tau": {f"{k:g}": v for k, v in bias.items()}}
 
 
 #: forward-difference step of the fit's Jacobian, in the fitted coordinates (log of
