@@ -358,3 +358,33 @@ def test_a_rival_architecture_widens_the_reported_limit_to_both_readings():
     found["rival"]["selected"] = []
     assert reported_limit(found)["interval95"] == [1.9, 2.1]
     assert "interval_notes" not in reported_limit({"fits": fits(2.0, [1.9, 2.1]), "rival": None})
+
+
+@pytest.mark.parametrize("architecture", ["voltage", "current"])
+@pytest.mark.parametrize("limit_A", [None, 2.0])
+def test_the_drive_jacobians_match_central_differences(architecture, limit_A):
+    """The analytic Jacobians the stiff integrator uses, against central differences of
+    the right-hand side, at states inside and at the limiter's and integrator's corners."""
+    from hafo_id.identify import drive as d
+    from hafo_id.parameters import load_parameters
+
+    t = np.linspace(0.0, 1.0, 101)
+    run = d.DriveRun.from_series("j", t, np.zeros_like(t), 150.0, 0.1, 2e6 * np.clip((t - 0.1) / 0.3, 0.0, 1.0))
+    gains = (0.15, 1.3) if architecture == "current" else (0.09, 0.75)
+    p = d.drive_vector(load_parameters("prototype"), run, limit_A, gains=gains)
+    kern = d._drive_current_mode if architecture == "current" else d._drive
+    for y in ([1.0, 50.0, 0.5], [2.1, 20.0, 3.0], [1.95, 100.0, 1.9], [0.5, 140.0, -0.2]):
+        y = np.array(y)
+        dy, jac, dfdt = np.zeros(3), np.zeros((3, 3)), np.zeros(3)
+        kern(0.3, 0.3, y, p, dy, jac, dfdt)
+        num = np.zeros((3, 3))
+        for k in range(3):
+            h = 1e-6 * max(1.0, abs(y[k]))
+            up, dn = y.copy(), y.copy()
+            up[k] += h
+            dn[k] -= h
+            a, b = np.zeros(3), np.zeros(3)
+            kern(0.3, 0.3, up, p, a, None, None)
+            kern(0.3, 0.3, dn, p, b, None, None)
+            num[:, k] = (a - b) / (2 * h)
+        np.testing.assert_allclose(jac, num, rtol=1e-5, atol=1e-6 * np.max(np.abs(num)))

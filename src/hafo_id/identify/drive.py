@@ -106,6 +106,18 @@ LIMIT_REACHED_MARGIN_A = 3 * LIMIT_SMOOTHING_A
 
 
 @kernel
+def _speed_rows(jac, dfdt, kt, jm, dtf, c, ddp):
+    """The speed equation's Jacobian row and ``df/dt`` (eq. 2.12, either architecture;
+    only the load table depends on time)."""
+    jac[1, 0] = kt / jm
+    jac[1, 1] = -dtf / jm
+    jac[1, 2] = 0.0
+    dfdt[0] = 0.0
+    dfdt[1] = -c * ddp / jm
+    dfdt[2] = 0.0
+
+
+@kernel
 def _drive(t, t_seg, y, p, dy, jac, dfdt):
     i = y[0]
     w = y[1]
@@ -134,15 +146,10 @@ def _drive(t, t_seg, y, p, dy, jac, dfdt):
         jac[0, 0] = (dv_di - res) / ind
         jac[0, 1] = (dv_dw - kb) / ind
         jac[0, 2] = dv_du / ind
-        jac[1, 0] = kt / jm
-        jac[1, 1] = -dtf / jm
-        jac[1, 2] = 0.0
+        _speed_rows(jac, dfdt, kt, jm, dtf, c, ddp)
         jac[2, 0] = kaw * dv_di
         jac[2, 1] = -ki + kaw * (dv_dw + kp)
         jac[2, 2] = kaw * (dv_du - 1.0)
-        dfdt[0] = 0.0
-        dfdt[1] = -c * ddp / jm
-        dfdt[2] = 0.0
 
 
 @kernel
@@ -195,15 +202,10 @@ def _drive_current_mode(t, t_seg, y, p, dy, jac, dfdt):
         jac[0, 0] = -1.0 / tau_c
         jac[0, 1] = dr_dw / tau_c
         jac[0, 2] = dr_dpi / tau_c
-        jac[1, 0] = kt / jm
-        jac[1, 1] = -dtf / jm
-        jac[1, 2] = 0.0
+        _speed_rows(jac, dfdt, kt, jm, dtf, c, ddp)
         jac[2, 0] = 0.0
         jac[2, 1] = -ki + kaw * (dr_dw + kp)
         jac[2, 2] = kaw * (dr_dpi - 1.0)
-        dfdt[0] = 0.0
-        dfdt[1] = -c * ddp / jm
-        dfdt[2] = 0.0
 
 
 @kernel
