@@ -1,6 +1,7 @@
-"""Benchmark: the drive's current limit read in one architecture or in two.
+"""Benchmark: the drive's current limit read in one architecture or in two, or under
+two load laws.
 
-    python benchmarks/bench_drive_architecture.py WORK_DIR [--limit N]
+    python benchmarks/bench_drive_architecture.py WORK_DIR [--limit N] [--compare load]
 
 ``WORK_DIR`` is a Monte-Carlo benchmark's work directory (``benchmarks/diagnosis_mc``,
 ``work_dir``): one folder per scenario with the plant's ``truth.json``, the processed
@@ -20,6 +21,13 @@ the 95 % interval covers the plant's value; the architecture chosen; seconds per
 identification.  The hydraulic model is the diagnosis's as it stands in ``WORK_DIR``
 (the drive's inputs are the same for both readings: a paired comparison).  The JSON
 goes to ``benchmarks/results/drive_architecture.json``.
+
+``--compare load``: both architectures each time, the load read two ways
+(``benchmarks/results/drive_load.json``):
+
+* ``nominal``: eq. (2.16) with the nominal mechanical efficiency (before 2026-12-24);
+* ``characterised``: the pump stage's torque law at the run's oil, the motor stage's
+  viscous drag added (``hafo_id.identify.drive.load_torque_terms``).
 """
 
 from __future__ import annotations
@@ -68,7 +76,7 @@ def scenario_inputs(folder: Path):
     test = set(split.get("test") or [])
     runs = [r for r in runs if r.name not in test]  # the selection runs, as in the diagnosis
     term = truth["lift_truth"]["registry_terms"]["drive_current_limit"]
-    return term, params, effects, 1.0 + float(nuisances.get("sensor.speed_gain_error", 0.0)), runs
+    return term, params, effects, 1.0 + float(nuisances.get("sensor.speed_gain_error", 0.0)), runs, current
 
 
 def score(doc: dict, term: dict) -> dict:
@@ -110,7 +118,12 @@ def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("work_dir", type=Path)
     ap.add_argument("--limit", type=int, default=0)
+    ap.add_argument("--compare", choices=("architecture", "load"), default="architecture")
     a = ap.parse_args()
+    if a.compare == "load":
+        readings = (("nominal", ("voltage", "current"), False), ("characterised", ("voltage", "current"), True))
+    else:
+        readings = (("voltage", ("voltage",), False), ("both", ("voltage", "current"), False))
     folders = sorted(p for p in a.work_dir.glob("*/mc-*") if p.is_dir())
     if a.limit:
         folders = folders[: a.limit]
@@ -119,19 +132,19 @@ def main() -> None:
         got = scenario_inputs(folder)
         if got is None:
             continue
-        term, params, effects, gain, runs = got
-        druns = drive_runs_for(params, effects, gain, runs)
+        term, params, effects, gain, runs, current = got
+        druns = {law: drive_runs_for(params, effects, gain, runs, current if law else None) for law in (False, True)}
         row = {"scenario": folder.name.split("-")[0] + "-" + folder.name.split("-")[1], "status": term["status"],
                "truth_A": (term.get("parameters") or {}).get(KEY)}
-        for reading, archs in (("voltage", ("voltage",)), ("both", ("voltage", "current"))):
+        for reading, archs, law in readings:
             t0 = time.perf_counter()
-            doc = identify_drive(params, druns, architectures=archs)
+            doc = identify_drive(params, druns[law], architectures=archs)
             row[reading] = {**score(doc, term), "seconds": time.perf_counter() - t0}
         rows.append(row)
         print(json.dumps(row), flush=True)
     result = {"work_dir": str(a.work_dir), "n_scenarios": len(rows),
-              "voltage": summarise(rows, "voltage"), "both": summarise(rows, "both"), "rows": rows}
-    report("drive_architecture", result)
+              **{r[0]: summarise(rows, r[0]) for r in readings}, "rows": rows}
+    report("drive_architecture" if a.compare == "architecture" else "drive_load", result)
 
 
 if __name__ == "__main__":

@@ -95,7 +95,9 @@ def test_seal_friction_left_out_is_a_constant_or_sign_term_near_the_truth(diagno
     assert entry["balance"] == "piston_force"
     level = [t["coefficient"] for t in entry["terms"] if t["key"] in ("const", "sign_v")]
     assert level, entry["terms"]
-    true_N = truth["mechanisms"]["seal_friction"]["parameters"]["seal_friction.F_coulomb_N"]
+    from hafo_id.bench.mapping import steady_friction_N
+
+    true_N = steady_friction_N(truth["lift_truth"])
     assert -sum(level) == pytest.approx(true_N, rel=0.5), (level, true_N)
 
 

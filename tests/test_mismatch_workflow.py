@@ -77,16 +77,21 @@ def test_a_control_selects_nothing_beyond_neutral_effects(tmp_path):
 
 def test_friction_is_found_when_speed_and_current_are_recorded(tmp_path):
     """Seal friction of 21 % of the load force (floor 4 %), every channel recorded: the
-    seal family is selected and its preload is on the plant's steady friction's
-    scale (the plant's friction has pressure-proportional and Stribeck parts the
-    preload partly stands in for)."""
+    seal family is selected, and the fitted friction law, evaluated where the lifts
+    run (the plant's steady pressures and speeds), gives the plant's friction there
+    within 35 % (the plant's law has two seal pressure coefficients and a Stribeck
+    part where the registry's has one coefficient)."""
+    from hafo_id.bench.mapping import plant_friction_at_steady_N, registry_friction_at_steady_N
+
     sc, truth, doc = _diagnose(tmp_path, "mc-062")
     assert sc.channel_set == "all" and sc.mechanisms == ("seal_friction",)
     assert {"motor_speed", "current"} <= set(doc["channels_used"])
     assert "seal_friction" in doc["selected_effects"]
-    true = truth["mechanisms"]["seal_friction"]["parameters"]["seal_friction.F_coulomb_N"]
-    fitted = doc["final"]["parameters"]["seal_friction.F_coulomb_N"]["value"]
-    assert fitted == pytest.approx(true, rel=0.35)
+    fit = {k: doc["final"]["parameters"][f"seal_friction.{k}"]["value"]
+           for k in ("F_coulomb_N", "pressure_coefficient_m2", "viscous_N_s_m")}
+    fitted = registry_friction_at_steady_N(truth["lift_truth"], fit["F_coulomb_N"], fit["pressure_coefficient_m2"],
+                                           fit["viscous_N_s_m"])
+    assert fitted == pytest.approx(plant_friction_at_steady_N(truth["lift_truth"]), rel=0.35), fit
     extra = set(doc["selected_effects"]) - {"seal_friction"} - _neutral_effects(truth)
     assert not extra, extra
 

@@ -162,3 +162,28 @@ def test_oil_warming_changes_viscosity_run_to_run():
                            protocol=LiftProtocol(speeds_rpm=(800,), loads_lbf=(55, 80, 105), duration_s=1.0))
     temps = [r["temperature_degC"] for r in rec.truth["runs"]]
     assert temps[-1] - temps[0] > 3.0
+
+
+def test_seal_friction_truth_is_the_registry_law_closest_to_the_plant():
+    """Limit case with a closed form: a plant whose seal friction is in the registry's
+    family (one pressure coefficient for both seals, no Stribeck rise, no viscous
+    part) projects onto exactly its own preload and coefficient; with the plant's
+    two coefficients the projection's F_C is not the preload, and the projected law
+    reproduces the plant's friction at the steady points on average."""
+    from hafo_id.bench.mapping import _friction_projection, plant_friction_at_steady_N, registry_friction_at_steady_N
+
+    proto = LiftProtocol(speeds_rpm=(800, 2000), loads_lbf=(15, 80), duration_s=1.6)
+    rig = dataclasses.replace(LiftRigTruth(), friction_preload_N=6.0, friction_piston_seal_m2=3e-6,
+                              friction_rod_seal_m2=3e-6, friction_breakaway_ratio=1.0, friction_viscous_N_s_m=0.0)
+    doc = record_lift_test("lift-x", Hardware(rig=rig), seed=3, protocol=proto).truth
+    f_c, c_p, b = _friction_projection(doc)
+    assert f_c == pytest.approx(6.0, rel=1e-6) and c_p == pytest.approx(3e-6, rel=1e-6)
+    assert b == pytest.approx(0.0, abs=1e-6)
+    terms = classify(doc, doc["nominal"])["seal_friction"]["parameters"]
+    assert terms["seal_friction.F_coulomb_N"] == f_c and terms["seal_friction.pressure_coefficient_m2"] == c_p
+    two = dataclasses.replace(rig, friction_rod_seal_m2=1e-6, friction_viscous_N_s_m=60.0)
+    doc2 = record_lift_test("lift-x", Hardware(rig=two), seed=3, protocol=proto).truth
+    f_c2, c_p2, b2 = _friction_projection(doc2)
+    assert abs(f_c2 - 6.0) > 0.1 and 1e-6 < c_p2 < 3e-6
+    assert registry_friction_at_steady_N(doc2, f_c2, c_p2, b2) == pytest.approx(plant_friction_at_steady_N(doc2),
+                                                                                 rel=1e-9)

@@ -362,14 +362,18 @@ def test_a_rival_architecture_widens_the_reported_limit_to_both_readings():
 
 @pytest.mark.parametrize("architecture", ["voltage", "current"])
 @pytest.mark.parametrize("limit_A", [None, 2.0])
-def test_the_drive_jacobians_match_central_differences(architecture, limit_A):
+@pytest.mark.parametrize("pump_law", [False, True])
+def test_the_drive_jacobians_match_central_differences(architecture, limit_A, pump_law):
     """The analytic Jacobians the stiff integrator uses, against central differences of
-    the right-hand side, at states inside and at the limiter's and integrator's corners."""
+    the right-hand side, at states inside and at the limiter's and integrator's corners,
+    with the load of eq. (2.16) and with the characterised pump's torque law."""
     from hafo_id.identify import drive as d
     from hafo_id.parameters import load_parameters
 
     t = np.linspace(0.0, 1.0, 101)
-    run = d.DriveRun.from_series("j", t, np.zeros_like(t), 150.0, 0.1, 2e6 * np.clip((t - 0.1) / 0.3, 0.0, 1.0))
+    terms = (0.01, 4e-5, 0.275, 0.65, 73.0) if pump_law else None
+    run = d.DriveRun.from_series("j", t, np.zeros_like(t), 150.0, 0.1, 2e6 * np.clip((t - 0.1) / 0.3, 0.0, 1.0),
+                                 load_torque_terms=terms)
     gains = (0.15, 1.3) if architecture == "current" else (0.09, 0.75)
     p = d.drive_vector(load_parameters("prototype"), run, limit_A, gains=gains)
     kern = d._drive_current_mode if architecture == "current" else d._drive
@@ -388,3 +392,7 @@ def test_the_drive_jacobians_match_central_differences(architecture, limit_A):
             kern(0.3, 0.3, dn, p, b, None, None)
             num[:, k] = (a - b) / (2 * h)
         np.testing.assert_allclose(jac, num, rtol=1e-5, atol=1e-6 * np.max(np.abs(num)))
+        a, b = np.zeros(3), np.zeros(3)  # df/dt: the load table is the only time dependence
+        kern(0.3 + 1e-6, 0.3 + 1e-6, y, p, a, None, None)
+        kern(0.3 - 1e-6, 0.3 - 1e-6, y, p, b, None, None)
+        np.testing.assert_allclose(dfdt, (a - b) / 2e-6, rtol=1e-5, atol=1e-6 * max(1.0, np.max(np.abs(dfdt))))

@@ -83,6 +83,99 @@ def steady_friction_N(doc: dict) -> float:
     return sum(out) / len(out)
 
 
+#: a steady point slides (its friction is kinetic) above this speed
+SLIDING_SPEED_M_S = 1e-3
+
+
+def _friction_points(doc: dict) -> tuple[list[list[float]], list[float]]:
+    """At each run's steady point while it slides up: the registry's seal-friction
+    regressors ``[1, |p_R - p_C| + |p_R|, v]`` and the plant's kinetic friction (N)."""
+    preload = _hw(doc, "rig", "friction_preload_N")
+    c_piston, c_rod = _hw(doc, "rig", "friction_piston_seal_m2"), _hw(doc, "rig", "friction_rod_seal_m2")
+    ratio, v_s = _hw(doc, "rig", "friction_breakaway_ratio"), _hw(doc, "rig", "friction_stribeck_speed_m_s")
+    visc, nu_ref = _hw(doc, "rig", "friction_viscous_N_s_m"), _hw(doc, "pump", "viscosity_ref")
+    rows, target = [], []
+    for r in doc["runs"]:
+        s = r["steady"]
+        p_r, p_c, v = s["pressure_rod_Pa"], s["pressure_cap_Pa"], s["velocity_m_s"]
+        if v <= SLIDING_SPEED_M_S:
+            continue
+        level = preload + c_piston * abs(p_r - p_c) + c_rod * max(p_r, 0.0)
+        stribeck = 1.0 + (ratio - 1.0) * math.exp(-((v / v_s) ** 2))
+        nu = _viscosity(doc, r["temperature_degC"])
+        target.append(level * stribeck + visc * nu / nu_ref * v)
+        rows.append([1.0, abs(p_r - p_c) + abs(p_r), v])
+    if not rows:
+        raise ValueError(f"{doc.get('dataset', 'lift truth')}: no run slides at its steady point; the plant's "
+                         "kinetic seal friction is not defined there")
+    return rows, target
+
+
+@cache
+def _friction_projection_cached(key: str) -> tuple[float, float, float] | tuple[None, None, None]:
+    import json
+
+    import numpy as np
+    from scipy.optimize import nnls
+
+    rows, target = _friction_points(json.loads(key))
+    if len(rows) < 3:  # three terms: fewer points do not determine them
+        return None, None, None
+    a = np.asarray(rows)
+    scale = np.linalg.norm(a, axis=0)
+    x, _ = nnls(a / scale, np.asarray(target))
+    f_c, c_p, b = (x / scale).tolist()
+    return f_c, c_p, b
+
+
+def _friction_projection(doc: dict) -> tuple[float, float, float] | tuple[None, None, None]:
+    """The registry's seal friction closest to the plant's at the runs' steady points:
+    the non-negative least-squares fit of ``F_C + c_p (|p_R - p_C| + |p_R|) + b v``
+    (``effects/seal_friction.py`` while sliding up at a steady speed, where its tanh is
+    1 and it has no Stribeck part) to the plant's kinetic friction there (preload and
+    its two pressure-proportional seal parts times the Stribeck factor, plus the
+    viscous part at the run's viscosity).  A misspecified fit converges to this
+    projection (the pseudo-true parameters), not to any one of the plant's own
+    numbers: the plant's rod and piston seals have two pressure coefficients where the
+    registry has one, so the plant's preload alone is not the registry's ``F_C``.
+    ``None`` each (no truth to cover) with fewer than three sliding steady points."""
+    import json
+
+    keep = {k: doc[k] for k in ("dataset", "hardware", "runs") if k in doc}
+    return _friction_projection_cached(json.dumps(keep, sort_keys=True))
+
+
+def plant_friction_at_steady_N(doc: dict) -> float:
+    """The plant's kinetic seal friction, viscous part included, mean over the steady
+    points where the runs slide (the projection's target)."""
+    target = _friction_points(doc)[1]
+    return sum(target) / len(target)
+
+
+def registry_friction_at_steady_N(doc: dict, coulomb_N: float, pressure_coefficient_m2: float,
+                                  viscous_N_s_m: float) -> float:
+    """The registry's seal friction with the given parameters at the same steady points
+    (the plant's pressures and speeds), mean: what a fitted friction law says the
+    plant's friction is where the lifts run."""
+    rows = _friction_points(doc)[0]
+    return sum(coulomb_N + pressure_coefficient_m2 * s + viscous_N_s_m * v for _, s, v in rows) / len(rows)
+
+
+def friction_coulomb_projected_N(doc: dict) -> float | None:
+    """``seal_friction.F_coulomb_N`` of the projection (:func:`_friction_projection`)."""
+    return _friction_projection(doc)[0]
+
+
+def friction_pressure_coefficient_projected_m2(doc: dict) -> float | None:
+    """``seal_friction.pressure_coefficient_m2`` of the projection (N/Pa)."""
+    return _friction_projection(doc)[1]
+
+
+def friction_viscous_projected_N_s_m(doc: dict) -> float | None:
+    """``seal_friction.viscous_N_s_m`` of the projection (it replaces the damping D)."""
+    return _friction_projection(doc)[2]
+
+
 def mean_gas_fraction(doc: dict) -> float:
     g = [r["free_gas_fraction"] for r in doc["runs"]]
     return sum(g) / len(g)
@@ -123,7 +216,9 @@ def film_conductance_per_speed(doc: dict) -> float:
     return sum(vals) / len(vals)
 
 
-MAPPINGS = {f.__name__: f for f in (steady_friction_N, mean_gas_fraction, bypass_conductance_m3_s_Pa,
+MAPPINGS = {f.__name__: f for f in (steady_friction_N, friction_coulomb_projected_N,
+                                     friction_pressure_coefficient_projected_m2, friction_viscous_projected_N_s_m,
+                                     mean_gas_fraction, bypass_conductance_m3_s_Pa,
                                      carryover_fraction, cap_cracking_Pa, motor_current_limit_A,
                                      film_conductance_per_speed)}
 

@@ -18,7 +18,9 @@ mechanisms:
     plant: "seal preload + pressure-proportional piston/rod seal parts + Stribeck breakaway + viscous (LiftRigTruth.friction_*)"
     registry: [seal_friction]
     parameters:
-      seal_friction.F_coulomb_N: steady_friction_N
+      seal_friction.F_coulomb_N: friction_coulomb_projected_N
+      seal_friction.pressure_coefficient_m2: friction_pressure_coefficient_projected_m2
+      seal_friction.viscous_N_s_m: friction_viscous_projected_N_s_m
     magnitude: steady friction at the session's mean steady lifting point / mean load force
     floor: 0.04
     balance: piston_force

@@ -20,6 +20,8 @@ displacement flow.
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 
 from hafo_id._jit import kernel
@@ -54,6 +56,31 @@ def pump_flow_m3_s(speed_rad_s, pressure_difference_Pa, displacement_m3_rad,
 def pump_torque_Nm(pressure_difference_Pa, displacement_m3_rad, mechanical_efficiency):
     """Eq. (2.16): shaft torque ``D_p dp / eta_mech``."""
     return displacement_m3_rad * pressure_difference_Pa / mechanical_efficiency
+
+
+@kernel
+def pump_torque_characterised_Nm(pressure_difference_Pa, speed_rad_s, displacement_m3_rad, coulomb_Nm,
+                                 viscous_Nm_s_rad, pressure_friction_inf, pressure_friction_stribeck,
+                                 stribeck_speed_rad_s, speed_scale_rad_s):
+    """The pump stage's torque law (``identify/pump.py`` joint model, the
+    speed-dependent form of eq. 2.16's ``1/eta_mech``):
+
+    ``T = T_C tanh(w/w_0) + b w + D_p dp (1 + f_inf + f_s exp(-|w|/w_s))``
+
+    Coulomb drag ``T_C`` (``tanh`` regularises its sign at rest, with the motor's
+    friction corner ``w_0``), viscous drag ``b`` (at the oil's viscosity), and a
+    pressure-proportional friction that rises towards low speed (mixed lubrication
+    of the slippers and valve plate; ``f_s`` is 0 when the stand ran fewer than three
+    speeds).  Returns ``(T, dT/dw, dT/d dp)``."""
+    th = math.tanh(speed_rad_s / speed_scale_rad_s)
+    ex = math.exp(-abs(speed_rad_s) / stribeck_speed_rad_s)
+    f = 1.0 + pressure_friction_inf + pressure_friction_stribeck * ex
+    sgn = 1.0 if speed_rad_s > 0.0 else (-1.0 if speed_rad_s < 0.0 else 0.0)
+    t = coulomb_Nm * th + viscous_Nm_s_rad * speed_rad_s + displacement_m3_rad * pressure_difference_Pa * f
+    dt_dw = (coulomb_Nm * (1.0 - th * th) / speed_scale_rad_s + viscous_Nm_s_rad
+             - displacement_m3_rad * pressure_difference_Pa * pressure_friction_stribeck * ex * sgn
+             / stribeck_speed_rad_s)
+    return t, dt_dw, displacement_m3_rad * f
 
 
 def pump_speed_for_flow_rad_s(flow_m3_s, pressure_difference_Pa, displacement_m3_rad,

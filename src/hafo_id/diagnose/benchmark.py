@@ -121,10 +121,13 @@ def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None)
     ``diagnosis.json`` (``None`` when the chain did not get that far); ``run``: the
     per-scenario job's record (``completed``, ``stages``, ``core_seconds``, ...).
     """
-    from hafo_id.bench.mapping import effect_sets
+    from hafo_id.bench.mapping import classify, effect_sets
 
     run = dict(run or {})
-    mechs = truth["mechanisms"]
+    # the mapping is the scorer's: classified again from the plant's own truth document
+    # where the scenario kept it, so a corrected mapping needs no new records
+    lift_truth = truth.get("lift_truth")
+    mechs = classify(lift_truth, lift_truth.get("nominal")) if lift_truth else truth["mechanisms"]
     sets = effect_sets(mechs)
     completed = bool(run.get("completed", diagnosis is not None)) and diagnosis is not None
     entry: dict[str, Any] = {

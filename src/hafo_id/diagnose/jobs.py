@@ -304,10 +304,12 @@ def channels_report(ds, runs) -> dict:
     return out
 
 
-def drive_identification(final, runs, doc: dict) -> dict:
+def drive_identification(final, runs, doc: dict, current_output=None) -> dict:
     """The drive identified on its own against the recorded speed (``identify.drive``),
-    loaded by the final hydraulic model's pump pressure difference; a current limit it
-    selects joins ``selected_effects`` with its parameter, marked as found from the speed.
+    loaded by the final hydraulic model's pump pressure difference through the
+    characterised pump's torque law where the pump stage has one (``current_output``,
+    :func:`hafo_id.identify.drive.load_torque_terms`); a current limit it selects joins
+    ``selected_effects`` with its parameter, marked as found from the speed.
 
     Returns
     -------
@@ -324,10 +326,14 @@ def drive_identification(final, runs, doc: dict) -> dict:
 
     params, _ = final.spec.realise(final.u)
     try:
-        found = identify_drive(params, drive_runs_from_fit(final.spec, final.u, runs))
+        drive_runs = drive_runs_from_fit(final.spec, final.u, runs, current_output)
+        found = identify_drive(params, drive_runs)
     except (DriveIdentificationError, ValueError) as err:
         return {"selected": [], "error": str(err), "summary": f"not identified ({err})"}
     found["channel"] = "motor_speed"
+    found["load"] = ("the pump stage's torque law (Coulomb and viscous drag, pressure friction rising towards low "
+                     "speed) at the fitted pump pressure difference" if drive_runs[0].load_torque_terms is not None
+                     else "eq. (2.16) with the nominal mechanical efficiency at the fitted pump pressure difference")
     found["method"] = ("two drive architectures loaded by the fitted pump pressure difference and fitted to "
                        "the recorded speed: the thesis's PI commanding the voltage (eqs 2.11-2.12, supply "
                        "saturation) and a PI commanding a clamped current (a speed loop cascaded on a current "
@@ -387,7 +393,7 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
     if driven and final_fit is not None:
         # on the selection runs the final model was fitted on: the test runs take part in
         # no choice, and adding the drive's limit is one
-        doc["drive"] = drive_identification(final_fit[0], final_fit[1], doc)
+        doc["drive"] = drive_identification(final_fit[0], final_fit[1], doc, current_output)
         progress(f"drive identified against the recorded speed: {doc['drive']['summary']}")
     doc.update(channels_report(ds, runs))
     per_run = pd.DataFrame(doc.pop("per_run"))

@@ -59,6 +59,7 @@ from hafo_id.components.motor import (
     pi_controller_output_V,
     speed_rate_rad_s2,
 )
+from hafo_id.components.pump import pump_torque_characterised_Nm
 from hafo_id.components.smoothing import soft_ramp
 from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError, bound_flag
@@ -85,7 +86,16 @@ D_LIMIT_SMOOTHING_A = 15
 D_COMMAND_RAD_S = 16
 D_COMMAND_START_S = 17
 D_TORQUE_PER_PA_M3 = 18
-N_DRIVE = 19  # the load table follows
+#: the characterised pump's torque law (``components.pump.pump_torque_characterised_Nm``)
+#: in place of ``D_TORQUE_PER_PA_M3`` when ``D_PUMP_LAW_ON`` is 1
+D_PUMP_LAW_ON = 19
+D_PUMP_COULOMB_NM = 20
+D_PUMP_VISCOUS_NM_S_RAD = 21
+D_PUMP_FRICTION_INF = 22
+D_PUMP_FRICTION_STRIBECK = 23
+D_PUMP_STRIBECK_SPEED_RAD_S = 24
+D_PUMP_DISPLACEMENT_M3_RAD = 25
+N_DRIVE = 26  # the load table follows
 
 #: parameters of :class:`hafo_id.parameters.Parameters` the drive problem reads
 _FROM_PARAMETERS = {
@@ -108,13 +118,28 @@ LIMIT_REACHED_MARGIN_A = 3 * LIMIT_SMOOTHING_A
 @kernel
 def _speed_rows(jac, dfdt, kt, jm, dtf, c, ddp):
     """The speed equation's Jacobian row and ``df/dt`` (eq. 2.12, either architecture;
-    only the load table depends on time)."""
+    only the load table depends on time).  ``dtf``: d(drag + load torque)/dw; ``c``:
+    d(load torque)/d dp."""
     jac[1, 0] = kt / jm
     jac[1, 1] = -dtf / jm
     jac[1, 2] = 0.0
     dfdt[0] = 0.0
     dfdt[1] = -c * ddp / jm
     dfdt[2] = 0.0
+
+
+@kernel
+def _load_torque(w, dp, p):
+    """The pump's shaft torque at speed ``w`` and pressure difference ``dp``: eq. (2.16)
+    with the nominal ``eta_mech``, or the characterised pump's law.  Returns
+    ``(T, dT/dw, dT/d dp)``."""
+    if p[D_PUMP_LAW_ON] > 0.5:
+        return pump_torque_characterised_Nm(dp, w, p[D_PUMP_DISPLACEMENT_M3_RAD], p[D_PUMP_COULOMB_NM],
+                                            p[D_PUMP_VISCOUS_NM_S_RAD], p[D_PUMP_FRICTION_INF],
+                                            p[D_PUMP_FRICTION_STRIBECK], p[D_PUMP_STRIBECK_SPEED_RAD_S],
+                                            p[D_FRICTION_SPEED_SCALE_RAD_S])
+    c = p[D_TORQUE_PER_PA_M3]
+    return c * dp, 0.0, c
 
 
 @kernel
@@ -136,17 +161,17 @@ def _drive(t, t_seg, y, p, dy, jac, dfdt):
     volt, dv_du, dv_di = drive_voltage_V(u, i, p[D_SUPPLY_VOLTAGE_V], p[D_SATURATION_SMOOTHING_V],
                                          p[D_LIMIT_ON], p[D_LIMIT_A], p[D_LIMIT_GAIN_V_A], p[D_LIMIT_SMOOTHING_A])
     dp, ddp, _ = table_input(t, p, N_DRIVE)
-    c = p[D_TORQUE_PER_PA_M3]
+    tl, dtl_dw, dtl_ddp = _load_torque(w, dp, p)
     tf, dtf = friction_torque_Nm(w, p[D_FRICTION_TORQUE_NM], p[D_FRICTION_SPEED_SCALE_RAD_S])
     dy[0] = current_rate_A_s(volt, w, i, res, ind, kb)
-    dy[1] = speed_rate_rad_s2(i, tf, c * dp, kt, jm)
+    dy[1] = speed_rate_rad_s2(i, tf, tl, kt, jm)
     dy[2] = integrator_rate_V_s(e, u, volt, ki, kaw)
     if jac is not None:
         dv_dw = -dv_du * kp
         jac[0, 0] = (dv_di - res) / ind
         jac[0, 1] = (dv_dw - kb) / ind
         jac[0, 2] = dv_du / ind
-        _speed_rows(jac, dfdt, kt, jm, dtf, c, ddp)
+        _speed_rows(jac, dfdt, kt, jm, dtf + dtl_dw, dtl_ddp, ddp)
         jac[2, 0] = kaw * dv_di
         jac[2, 1] = -ki + kaw * (dv_dw + kp)
         jac[2, 2] = kaw * (dv_du - 1.0)
@@ -193,16 +218,16 @@ def _drive_current_mode(t, t_seg, y, p, dy, jac, dfdt):
     dr_dpi = 1.0 - da - db
     dr_dw = dr_dpi * (-kp) + da * dupper_dw
     dp, ddp, _ = table_input(t, p, N_DRIVE)
-    c = p[D_TORQUE_PER_PA_M3]
+    tl, dtl_dw, dtl_ddp = _load_torque(w, dp, p)
     tf, dtf = friction_torque_Nm(w, p[D_FRICTION_TORQUE_NM], p[D_FRICTION_SPEED_SCALE_RAD_S])
     dy[0] = (i_ref - i) / tau_c
-    dy[1] = speed_rate_rad_s2(i, tf, c * dp, kt, jm)
+    dy[1] = speed_rate_rad_s2(i, tf, tl, kt, jm)
     dy[2] = ki * e + kaw * (i_ref - i_pi)
     if jac is not None:
         jac[0, 0] = -1.0 / tau_c
         jac[0, 1] = dr_dw / tau_c
         jac[0, 2] = dr_dpi / tau_c
-        _speed_rows(jac, dfdt, kt, jm, dtf, c, ddp)
+        _speed_rows(jac, dfdt, kt, jm, dtf + dtl_dw, dtl_ddp, ddp)
         jac[2, 0] = 0.0
         jac[2, 1] = -ki + kaw * (dr_dw + kp)
         jac[2, 2] = kaw * (dr_dpi - 1.0)
@@ -259,6 +284,12 @@ class DriveRun:
         (:mod:`hafo_id.circuit.recorded_input`); :meth:`from_series` smooths a series.
     noise_rad_s : float
         The monitor's noise (standard deviation) used to scale the residual.
+    load_torque_terms : tuple of 5 floats, optional
+        The characterised pump's torque law at the run's oil
+        (``components.pump.pump_torque_characterised_Nm``): Coulomb drag [N m],
+        viscous drag [N m s/rad] (the pump's at the run's viscosity plus the motor
+        stage's), ``f_inf``, ``f_s`` and ``w_s`` [rad/s].  ``None``: eq. (2.16) with the
+        nominal ``eta_mech`` of the parameter set.
     """
 
     name: str
@@ -268,10 +299,12 @@ class DriveRun:
     command_start_s: float
     pump_dp_table: np.ndarray
     noise_rad_s: float = 0.3
+    load_torque_terms: tuple[float, float, float, float, float] | None = None
 
     @classmethod
     def from_series(cls, name: str, t_s, speed_rad_s, speed_command_rad_s: float, command_start_s: float,
-                    pump_dp_Pa, noise_rad_s: float = 0.3) -> DriveRun:
+                    pump_dp_Pa, noise_rad_s: float = 0.3,
+                    load_torque_terms: tuple[float, float, float, float, float] | None = None) -> DriveRun:
         """A run whose pump pressure difference is a sampled series (measured or simulated
         at ``t_s``), smoothed into the load table like the speed record
         (:func:`hafo_id.identify.speed_input.smoothed_speed_input`)."""
@@ -281,7 +314,8 @@ class DriveRun:
         load = smoothed_speed_input(t, np.asarray(pump_dp_Pa, dtype=float), command_start_s,
                                     where=f"{name} (pump pressure difference)")
         return cls(name, t, np.asarray(speed_rad_s, dtype=float), float(speed_command_rad_s),
-                   float(command_start_s), load.table(), float(noise_rad_s))
+                   float(command_start_s), load.table(), float(noise_rad_s),
+                   None if load_torque_terms is None else tuple(float(x) for x in load_torque_terms))
 
 
 def drive_vector(params, run: DriveRun, current_limit_A: float | None = None,
@@ -300,6 +334,11 @@ def drive_vector(params, run: DriveRun, current_limit_A: float | None = None,
     p[D_BACK_EMF_V_S_RAD] = 1.0 / base.motor_speed_constant_rad_s_V
     eta_mech = base.pump_total_efficiency / base.pump_volumetric_efficiency
     p[D_TORQUE_PER_PA_M3] = base.pump_displacement_m3_rad / eta_mech
+    if run.load_torque_terms is not None:
+        p[D_PUMP_LAW_ON] = 1.0
+        (p[D_PUMP_COULOMB_NM], p[D_PUMP_VISCOUS_NM_S_RAD], p[D_PUMP_FRICTION_INF], p[D_PUMP_FRICTION_STRIBECK],
+         p[D_PUMP_STRIBECK_SPEED_RAD_S]) = run.load_torque_terms
+        p[D_PUMP_DISPLACEMENT_M3_RAD] = base.pump_displacement_m3_rad
     p[D_LIMIT_ON] = 0.0 if current_limit_A is None else 1.0
     p[D_LIMIT_A] = 1e9 if current_limit_A is None else float(current_limit_A)
     p[D_LIMIT_GAIN_V_A] = LIMIT_GAIN_V_A
@@ -664,7 +703,7 @@ def reported_limit(found: dict) -> dict:
     return entry
 
 
-def drive_runs_from_fit(spec, u: np.ndarray, runs) -> list[DriveRun]:
+def drive_runs_from_fit(spec, u: np.ndarray, runs, current_output=None) -> list[DriveRun]:
     """The drive problem's runs from a hydraulic fit driven by the recorded speed: each
     run's speed record, and as the load the pump's pressure difference (pipe drop
     included) that the fitted hydraulic model gives at the record's instants.
@@ -678,12 +717,37 @@ def drive_runs_from_fit(spec, u: np.ndarray, runs) -> list[DriveRun]:
     runs : list of RunData
         Runs with a speed input (``prepare_runs(..., speed_input=True)``) and their
         ``measured["motor_speed_rad_s"]``.
+    current_output : hafo_id.identify.transient.CurrentOutput, optional
+        The characterised parts' drag and pump torque law: with the pump stage's
+        torque terms, the drive is loaded by them (:func:`load_torque_terms`)
+        instead of eq. (2.16)'s nominal ``eta_mech``.
     """
     params, effects = spec.realise(u)
-    return drive_runs_for(params, effects, 1.0 + spec.sensor(u).get("speed_gain_error", 0.0), runs)
+    return drive_runs_for(params, effects, 1.0 + spec.sensor(u).get("speed_gain_error", 0.0), runs,
+                          current_output)
 
 
-def drive_runs_for(params, effects, speed_gain: float, runs) -> list[DriveRun]:
+def load_torque_terms(current_output, params, viscosity_m2_s: float | None):
+    """The drive's load law for one run from the characterised parts
+    (:class:`~hafo_id.identify.transient.CurrentOutput`): the pump stage's torque
+    terms with its viscous drag at the run's oil (``b nu / nu_nom``, as the supply
+    current's output equation takes it) plus the motor stage's viscous drag; ``None``
+    when the pump stage has no torque law (then eq. 2.16 with the nominal
+    ``eta_mech``).
+
+    At the start of a lift the pump turns slowly under a rising pressure, where its
+    pressure-proportional friction is far above the nominal point's (the stand's
+    ``f_s exp(-w/w_s)``): a drive loaded by the nominal ``eta_mech`` accelerates too fast
+    there, and a current limit fitted to it is biased low."""
+    if current_output is None or current_output.pump_torque is None:
+        return None
+    tc, b, f_inf, f_s, w_s = current_output.pump_torque
+    nu = viscosity_m2_s or params.fluid_viscosity_m2_s
+    return (tc, b * nu / params.pump_nominal_viscosity_m2_s + current_output.motor_viscous_drag_Nm_s_rad,
+            f_inf, f_s, w_s)
+
+
+def drive_runs_for(params, effects, speed_gain: float, runs, current_output=None) -> list[DriveRun]:
     """:func:`drive_runs_from_fit` for a hydraulic model given as its parameters,
     effects and the speed monitor's gain (e.g. read back from a ``transient.json`` by
     :func:`hafo_id.circuit.model_file.read_model`)."""
@@ -699,11 +763,12 @@ def drive_runs_for(params, effects, speed_gain: float, runs) -> list[DriveRun]:
         dp = np.interp(t, res.time_s, res["pump_pressure_difference_Pa"])
         noise = smoothed_speed_input(t, w, r.experiment.command_start_s,
                                      where=f"{r.dataset}/{r.name}").residual_rms_rad_s
+        terms = load_torque_terms(current_output, params, r.experiment.fluid_viscosity_m2_s)
         out.append(DriveRun.from_series(f"{r.dataset}/{r.name}", t, w, r.experiment.speed_command_rad_s,
-                                        r.experiment.command_start_s, dp, max(noise, 1e-3)))
+                                        r.experiment.command_start_s, dp, max(noise, 1e-3), terms))
     return out
 
 
 __all__ = ["ARCHITECTURES", "MIN_DELTA_BIC", "DriveFit", "DriveIdentificationError", "DriveRun", "drive_integrator",
-           "drive_runs_for", "drive_runs_from_fit", "drive_vector", "fit_drive", "identify_drive", "reported_limit",
-           "simulate_drive"]
+           "drive_runs_for", "drive_runs_from_fit", "drive_vector", "fit_drive", "identify_drive", "load_torque_terms",
+           "reported_limit", "simulate_drive"]
