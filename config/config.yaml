@@ -20,7 +20,7 @@ diagnosis:
   fold_max_nfev: 0
   min_improvement: 0.10
   min_improvement_to_keep: 0.05
-  held_out_test: bar
+  held_out_test: paired
   paired_alpha: 0.01
   paired_alpha_to_keep: 0.05
   max_delta_bic: -10.0

@@ -42,15 +42,16 @@ def _neutral_effects(truth) -> set[str]:
     return {e for m in truth["mechanisms"].values() if m["status"] == "neutral" for e in m["registry"]}
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured at 269f465: the loss is fitted at 0.056 (plant 0.077, ΔBIC -330) but lowers the "
-    "held-out error by 4.2 %, under the 10 % bar, and the potentiometer's gain stays on its bound "
-    "(-6 prior sd), so neither the bar nor the prior route passes it; two 2000 rpm runs are now "
-    "censored at their end, where the model may reach the stop (io.censoring.stroke_end_s); it "
-    "passed at 91b42d3"))
 def test_a_flow_loss_is_found_when_the_motor_speed_is_recorded(tmp_path):
     """Manifold carry-over of 7.7 % of the displaced volume (floor 2 %): with the
-    recorded speed driving the pump, the loss cannot hide in the drive's gains."""
+    recorded speed driving the pump, the loss cannot hide in the drive's gains.
+
+    A strict xfail until 2026-12-24 (under the 10 % bar the loss lowered the held-out
+    error by 2.5-4.2 % only, ΔBIC -330 to -720, and was never added).  Measured with
+    the paired fold test, the default since: the neutral cracking (8.2 %) and friction
+    (8.1 %) at steps 1-2, the loss at step 3 (2.5 %, every fold lower, ΔBIC -720),
+    fitted 0.081 (95 % 0.068-0.094, the plant's 0.077); test-run velocity NRMSE 0.081
+    -> 0.020."""
     sc, truth, doc = _diagnose(tmp_path, "mc-113")
     assert sc.channel_set == "all" and sc.mechanisms == ("manifold_carryover",)
     assert "motor_speed" in doc["channels_used"]

@@ -124,7 +124,7 @@ properties:
       held_out_test:
         type: string
         enum: [bar, paired]
-        default: bar
+        default: paired
         description: >-
           The held-out criterion: bar (the held-out error falls by min_improvement,
           to stay by min_improvement_to_keep) or paired (a one-sided paired t test

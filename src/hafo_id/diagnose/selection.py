@@ -123,7 +123,7 @@ class Settings:
     #: the held-out criterion: "bar" (the held-out error falls by ``min_improvement``)
     #: or "paired" (the folds' held-out objectives fall in a one-sided paired t test on
     #: their log ratio at ``paired_alpha``; ``paired_fold_p``)
-    held_out_test: str = "bar"
+    held_out_test: str = "paired"
     paired_alpha: float = 0.01
     #: the backward step's level for "paired" (above ``paired_alpha``: easier to stay)
     paired_alpha_to_keep: float = 0.05
