@@ -18,6 +18,7 @@ diagnosis:
   split: load+speed
   speed_input: true
   fold_max_nfev: 0
+  fold_gn_steps: 1
   min_improvement: 0.10
   min_improvement_to_keep: 0.05
   held_out_test: paired

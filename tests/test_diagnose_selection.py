@@ -189,7 +189,8 @@ def _baseline():
 def test_the_gauss_newton_fold_step_agrees_with_refitting_each_fold():
     """The default fold refit (one Gauss-Newton step from the fit on every selection
     run) against least-squares refits of every fold, for a baseline that lacks the gas
-    in the records (so that the fold models do move): the held-out errors agree."""
+    in the records (so that the fold models do move): the held-out errors agree, and
+    more chord steps (``fold_gn_steps``) agree better."""
     from hafo_id.diagnose.selection import cross_validate, plan_split
     from hafo_id.identify.transient import fit
 
@@ -203,6 +204,15 @@ def test_the_gauss_newton_fold_step_agrees_with_refitting_each_fold():
     for name, m in refits["folds"].items():
         for key in ("velocity_nrmse", "pressure_nrmse"):
             assert one_step["folds"][name][key] == pytest.approx(m[key], rel=0.15), (name, key)
+    # chord steps (the same Jacobian, the fold's residuals at each new point) come
+    # closer to the refits (measured: worst fold 7.5 % off with one step, 2.9 % with four)
+    chord = cross_validate(res, plan.folds, plan.selection, 2, fold_gn_steps=4)
+
+    def worst(cv):
+        return max(abs(cv["folds"][n][k] / m[k] - 1) for n, m in refits["folds"].items()
+                   for k in ("velocity_nrmse", "pressure_nrmse"))
+
+    assert worst(chord) < 0.05 and worst(chord) < 0.7 * worst(one_step), (worst(chord), worst(one_step))
 
 
 def _nuisance_fit(values: dict, on_bound: dict | None = None):

@@ -104,6 +104,14 @@ properties:
         description: >-
           Fold refits: 0 = one Gauss-Newton step from the fit on all selection runs;
           n > 0 = a warm-started least-squares refit with n residual evaluations.
+      fold_gn_steps:
+        type: integer
+        minimum: 1
+        default: 1
+        description: >-
+          With fold_max_nfev 0: Gauss-Newton steps of each fold's refit from the fit on
+          all selection runs, every step with that fit's Jacobian (a chord iteration:
+          one simulation of the fold's runs per step); 1 = the single step.
       min_improvement:
         type: number
         minimum: 0

@@ -135,6 +135,9 @@ class Settings:
     #: fold refits: 0 = one Gauss-Newton step from the full fit (``cross_validate``);
     #: n > 0 = a warm-started least-squares fit with a budget of n residual evaluations
     fold_max_nfev: int = 0
+    #: with ``fold_max_nfev`` 0: Gauss-Newton steps of each fold's refit, all with the
+    #: full fit's Jacobian (a chord iteration: one simulation of the fold per step)
+    fold_gn_steps: int = 1
     #: the residuals' error model: "phase" (a variance per run, output and phase, set
     #: at the baseline's optimum; :mod:`hafo_id.diagnose.error_model`) or "none"
     error_model: str = "phase"
@@ -161,6 +164,8 @@ class Settings:
                 f"diagnosis.paired_alpha ({out.paired_alpha}) and paired_alpha_to_keep "
                 f"({out.paired_alpha_to_keep}) must satisfy 0 < paired_alpha <= paired_alpha_to_keep < 1: "
                 "a level to stay below the level to enter would let an effect be added and dropped in turn")
+        if int(out.fold_gn_steps) < 1:
+            raise IdentificationError(f"diagnosis.fold_gn_steps is {out.fold_gn_steps}; at least 1")
         if out.error_model not in ("phase", "none"):
             raise IdentificationError(f"diagnosis.error_model is {out.error_model!r}; one of 'phase', 'none'")
         return out
@@ -302,7 +307,7 @@ def _blocks(runs: list[RunData]) -> list[int]:
 
 def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int,
                    counter: SimulationCounter | None = None, fold_max_nfev: int = 0,
-                   refit=None) -> dict:
+                   refit=None, fold_gn_steps: int = 1) -> dict:
     """Cross-validated error of the model of fit ``res`` (fitted on ``selection``).
 
     Each fold's model is the fit refitted without the fold's held-out runs, warm-started
@@ -316,7 +321,11 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
     projected on the bounds; the step is kept if it lowers the fold's objective (else a
     quarter of it, else none).  For a model linear in its parameters that is the exact
     leave-group-out refit; near the full fit it is the first iteration of the refit.
-    ``fold_max_nfev = n > 0``: a least-squares refit (``refit(spec, runs, n)``) instead.
+    ``fold_gn_steps = k > 1``: up to ``k`` such steps, each from the last accepted point
+    with the same Jacobian and the fold's residuals there (a chord iteration: one
+    simulation of the fold per step), until a step lowers the fold's objective by less
+    than 1e-4 of it.  ``fold_max_nfev = n > 0``: a least-squares refit
+    (``refit(spec, runs, n)``) instead.
 
     Returns ``{"velocity_nrmse", "pressure_nrmse"}`` (means over the folds of each fold's
     mean over its held-out runs), ``folds`` (the same per fold, by name) and ``per_run``
@@ -364,17 +373,26 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
                 Jf, rf = np.vstack([Jf, Jp]), np.concatenate([rf, rp0])
             A = Jf.T @ Jf
             A = A + 1e-3 * np.diag(np.maximum(np.diag(A), 1e-12 * max(float(np.max(np.diag(A))), 1e-300)))
-            du = np.linalg.solve(A, -Jf.T @ rf)
-            cost0 = float(rf @ rf)
+            x_cur, r_cur, cost_cur = u, rf, float(rf @ rf)
             chosen = None
-            for scale in (1.0, 0.25):
-                x = np.clip(u + scale * du, lo, hi)
-                row = simulate_runs(spec, [x], f.train + f.held, n_jobs, counter)[0]
-                rt = residual_vector(row[:len(f.train)], f.train)
-                if w:
-                    rt = np.concatenate([rt, prior_residuals(spec, x, w)])
-                if all(sim is not None for sim in row) and float(rt @ rt) < cost0:
-                    chosen = _held_rows(row[len(f.train):], f.held)
+            for _ in range(max(int(fold_gn_steps), 1)):
+                du = np.linalg.solve(A, -Jf.T @ r_cur)
+                moved = False
+                for scale in (1.0, 0.25):
+                    x = np.clip(x_cur + scale * du, lo, hi)
+                    row = simulate_runs(spec, [x], f.train + f.held, n_jobs, counter)[0]
+                    if not all(sim is not None for sim in row):
+                        continue
+                    rt = residual_vector(row[:len(f.train)], f.train)
+                    if w:
+                        rt = np.concatenate([rt, prior_residuals(spec, x, w)])
+                    if float(rt @ rt) < cost_cur:
+                        gain = 1.0 - float(rt @ rt) / cost_cur
+                        x_cur, r_cur, cost_cur = x, rt, float(rt @ rt)
+                        chosen = _held_rows(row[len(f.train):], f.held)
+                        moved = gain > 1e-4
+                        break
+                if not moved:
                     break
             fold_rows.append(chosen if chosen is not None else at_full(f.held))
     per_fold = {f.name: _summary(rows) for f, rows in zip(folds, fold_rows, strict=True)}
@@ -587,7 +605,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                    simulations=counter, prior_weight=prior_weight)
 
     def cv(res) -> dict:
-        return cross_validate(res, folds, train, s.n_jobs, counter, s.fold_max_nfev, refit)
+        return cross_validate(res, folds, train, s.n_jobs, counter, s.fold_max_nfev, refit, s.fold_gn_steps)
 
     cv_done: dict[int, tuple] = {}  # id(fit) -> (fit, its cross-validation): per-run rows for the table
 
@@ -834,7 +852,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                      "paired_alpha": s.paired_alpha, "paired_alpha_to_keep": s.paired_alpha_to_keep,
                      "max_delta_bic": s.max_delta_bic,
                      "force_in": list(s.force_in), "force_out": list(s.force_out), "split": s.split,
-                     "fold_max_nfev": s.fold_max_nfev},
+                     "fold_max_nfev": s.fold_max_nfev, "fold_gn_steps": s.fold_gn_steps},
         "solver": {"baseline": solver_doc, "final": solver_final, "rtol": current.spec.rtol, "method": (
             "the integrator's relative tolerance, chosen at the baseline's optimum (for every fit after it) and "
             f"again at the selected model's: the loosest of {', '.join(f'{t:g}' for t in FIT_RTOLS)} at which "
