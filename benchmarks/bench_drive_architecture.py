@@ -103,12 +103,18 @@ def summarise(rows: list[dict], reading: str) -> dict:
     false = sum(r[reading]["named"] for r in absent)
     ratios = [r[reading]["ratio"] for r in truth if r[reading]["named"]]
     cov = [r[reading]["covered"] for r in truth if r[reading]["named"] and r[reading].get("covered") is not None]
+    every = [r[reading]["limit_A"] / r["truth_A"] for r in rows
+             if r[reading]["named"] and r.get("truth_A") and r[reading].get("limit_A")]
     return {
         "recall": f"{named}/{len(truth)}", "recall_wilson95": wilson95(named, len(truth)),
         "false_named": f"{false}/{len(absent)}", "false_wilson95": wilson95(false, len(absent)),
         "limit_ratio_median": float(np.median(ratios)) if ratios else None,
         "limit_ratio_range": [float(min(ratios)), float(max(ratios))] if ratios else None,
         "coverage95": f"{sum(cov)}/{len(cov)}", "coverage_wilson95": wilson95(sum(cov), len(cov)),
+        # every scenario with a plant limit (the nominal clamp of the neutral ones too)
+        "limit_ratio_all_median": float(np.median(every)) if every else None,
+        "limit_ratio_all_range": [float(min(every)), float(max(every))] if every else None,
+        "n_all": len(every),
         "architectures": {a: sum(r[reading]["architecture"] == a for r in rows) for a in ("voltage", "current")},
         "seconds_mean": float(np.mean([r[reading]["seconds"] for r in rows])),
     }
