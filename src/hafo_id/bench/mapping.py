@@ -68,18 +68,22 @@ def _areas(doc: dict) -> tuple[float, float]:
     return a_c, a_c - math.pi * rod**2 / 4
 
 
+def _kinetic_level_N(doc: dict, p_r: float, p_c: float, v: float) -> float:
+    """The plant's seal friction while sliding, viscous part excluded: preload and its
+    pressure-proportional piston and rod seal parts times the Stribeck factor at ``v``
+    (``LiftRig.friction_kinetic_N``)."""
+    f_c = (_hw(doc, "rig", "friction_preload_N") + _hw(doc, "rig", "friction_piston_seal_m2") * abs(p_r - p_c)
+           + _hw(doc, "rig", "friction_rod_seal_m2") * max(p_r, 0.0))
+    return f_c * (1 + (_hw(doc, "rig", "friction_breakaway_ratio") - 1) * math.exp(
+        -((v / _hw(doc, "rig", "friction_stribeck_speed_m_s")) ** 2)))
+
+
 def steady_friction_N(doc: dict) -> float:
     """Kinetic seal friction (preload + pressure parts + Stribeck at the steady speed),
     mean over the runs' steady lifting points; the viscous part excluded (the model
     has its own damping D)."""
-    out = []
-    for s in _steady(doc):
-        p_r, p_c, v = s["pressure_rod_Pa"], s["pressure_cap_Pa"], max(s["velocity_m_s"], 0.0)
-        f_c = (_hw(doc, "rig", "friction_preload_N") + _hw(doc, "rig", "friction_piston_seal_m2") * abs(p_r - p_c)
-               + _hw(doc, "rig", "friction_rod_seal_m2") * max(p_r, 0.0))
-        st = 1 + (_hw(doc, "rig", "friction_breakaway_ratio") - 1) * math.exp(
-            -((v / _hw(doc, "rig", "friction_stribeck_speed_m_s")) ** 2))
-        out.append(f_c * st)
+    out = [_kinetic_level_N(doc, s["pressure_rod_Pa"], s["pressure_cap_Pa"], max(s["velocity_m_s"], 0.0))
+           for s in _steady(doc)]
     return sum(out) / len(out)
 
 
@@ -90,9 +94,6 @@ SLIDING_SPEED_M_S = 1e-3
 def _friction_points(doc: dict) -> tuple[list[list[float]], list[float]]:
     """At each run's steady point while it slides up: the registry's seal-friction
     regressors ``[1, |p_R - p_C| + |p_R|, v]`` and the plant's kinetic friction (N)."""
-    preload = _hw(doc, "rig", "friction_preload_N")
-    c_piston, c_rod = _hw(doc, "rig", "friction_piston_seal_m2"), _hw(doc, "rig", "friction_rod_seal_m2")
-    ratio, v_s = _hw(doc, "rig", "friction_breakaway_ratio"), _hw(doc, "rig", "friction_stribeck_speed_m_s")
     visc, nu_ref = _hw(doc, "rig", "friction_viscous_N_s_m"), _hw(doc, "pump", "viscosity_ref")
     rows, target = [], []
     for r in doc["runs"]:
@@ -100,32 +101,13 @@ def _friction_points(doc: dict) -> tuple[list[list[float]], list[float]]:
         p_r, p_c, v = s["pressure_rod_Pa"], s["pressure_cap_Pa"], s["velocity_m_s"]
         if v <= SLIDING_SPEED_M_S:
             continue
-        level = preload + c_piston * abs(p_r - p_c) + c_rod * max(p_r, 0.0)
-        stribeck = 1.0 + (ratio - 1.0) * math.exp(-((v / v_s) ** 2))
         nu = _viscosity(doc, r["temperature_degC"])
-        target.append(level * stribeck + visc * nu / nu_ref * v)
+        target.append(_kinetic_level_N(doc, p_r, p_c, v) + visc * nu / nu_ref * v)
         rows.append([1.0, abs(p_r - p_c) + abs(p_r), v])
     if not rows:
         raise ValueError(f"{doc.get('dataset', 'lift truth')}: no run slides at its steady point; the plant's "
                          "kinetic seal friction is not defined there")
     return rows, target
-
-
-@cache
-def _friction_projection_cached(key: str) -> tuple[float, float, float] | tuple[None, None, None]:
-    import json
-
-    import numpy as np
-    from scipy.optimize import nnls
-
-    rows, target = _friction_points(json.loads(key))
-    if len(rows) < 3:  # three terms: fewer points do not determine them
-        return None, None, None
-    a = np.asarray(rows)
-    scale = np.linalg.norm(a, axis=0)
-    x, _ = nnls(a / scale, np.asarray(target))
-    f_c, c_p, b = (x / scale).tolist()
-    return f_c, c_p, b
 
 
 def _friction_projection(doc: dict) -> tuple[float, float, float] | tuple[None, None, None]:
@@ -139,10 +121,17 @@ def _friction_projection(doc: dict) -> tuple[float, float, float] | tuple[None, 
     numbers: the plant's rod and piston seals have two pressure coefficients where the
     registry has one, so the plant's preload alone is not the registry's ``F_C``.
     ``None`` each (no truth to cover) with fewer than three sliding steady points."""
-    import json
+    import numpy as np
+    from scipy.optimize import nnls
 
-    keep = {k: doc[k] for k in ("dataset", "hardware", "runs") if k in doc}
-    return _friction_projection_cached(json.dumps(keep, sort_keys=True))
+    rows, target = _friction_points(doc)
+    if len(rows) < 3:  # three terms: fewer points do not determine them
+        return None, None, None
+    a = np.asarray(rows)
+    scale = np.linalg.norm(a, axis=0)
+    x, _ = nnls(a / scale, np.asarray(target))
+    f_c, c_p, b = (x / scale).tolist()
+    return f_c, c_p, b
 
 
 def plant_friction_at_steady_N(doc: dict) -> float:
