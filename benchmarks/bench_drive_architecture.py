@@ -48,11 +48,14 @@ from _results import report  # noqa: E402
 
 from hafo_id.circuit.model_file import read_model  # noqa: E402
 from hafo_id.diagnose.benchmark import wilson95  # noqa: E402
+from hafo_id.diagnose.jobs import PUMP_TORQUE_PARTS, characterised_parts  # noqa: E402
 from hafo_id.identify.drive import drive_runs_for, identify_drive, reported_limit  # noqa: E402
 from hafo_id.identify.transient import CurrentOutput, prepare_runs  # noqa: E402
 from hafo_id.io.dataset import load_processed  # noqa: E402
 
 KEY = "motor_torque_limit.current_limit_A"
+#: the lift model's drag-law parameters (``diagnose.jobs.PUMP_TORQUE_PARTS`` and the motor's viscous drag)
+LAW = (*(name for _, name in PUMP_TORQUE_PARTS), "motor_friction_viscous_Nm_s_rad")
 
 
 def scenario_inputs(folder: Path):
@@ -65,12 +68,21 @@ def scenario_inputs(folder: Path):
     ds = load_processed(lift)
     pump = next(iter(glob.glob(str(folder / "processed" / "identified" / "pump" / "*.json"))), None)
     motor = next(iter(glob.glob(str(folder / "processed" / "identified" / "motor" / "*.json"))), None)
-    current = CurrentOutput.from_stages(json.loads(Path(pump).read_text()) if pump else None,
-                                        json.loads(Path(motor).read_text()) if motor else None)
+    pump_doc = json.loads(Path(pump).read_text()) if pump else None
+    motor_doc = json.loads(Path(motor).read_text()) if motor else None
+    current = CurrentOutput.from_stages(pump_doc, motor_doc)
     runs = prepare_runs([ds], 0.25, current_output=current, speed_input=True)
     if not runs or any(r.experiment.speed_input is None for r in runs):
         return None
+    # the characterised shaft load (pump torque law, motor viscous drag) the lift model
+    # takes from the stages; a chain diagnosed before the lift model carried it has
+    # none in its model block, so it is taken from the stage documents
+    parts = characterised_parts(pump_doc, motor_doc)["parameters"]
+    law = {k: {f: parts[k][f] for f in ("value", "stderr", "allowance", "flags", "source")}
+           for k in (*LAW, "pump_total_efficiency") if k in parts}
     params, effects, nuisances = read_model(model)
+    if not any(getattr(params, k) for k in LAW):
+        params, effects, nuisances = read_model(model, law)
     effects.pop("motor_torque_limit", None)  # the hydraulic fit is driven by the speed: no drive in it
     split = json.loads(Path(model).read_text()).get("split") or {}
     test = set(split.get("test") or [])
@@ -139,7 +151,7 @@ def main() -> None:
         if got is None:
             continue
         term, params, effects, gain, runs, current = got
-        druns = {law: drive_runs_for(params, effects, gain, runs, current if law else None) for law in (False, True)}
+        druns = {law: drive_runs_for(params, effects, gain, runs, law) for law in (False, True)}
         row = {"scenario": folder.name.split("-")[0] + "-" + folder.name.split("-")[1], "status": term["status"],
                "truth_A": (term.get("parameters") or {}).get(KEY)}
         for reading, archs, law in readings:

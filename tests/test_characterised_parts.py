@@ -6,6 +6,7 @@ datasheet copies and no efficiency above 1."""
 from __future__ import annotations
 
 import json
+import math
 from types import SimpleNamespace
 
 import pytest
@@ -90,3 +91,40 @@ def test_an_efficiency_above_one_is_clipped_and_flagged_or_refused():
     params = lift_parameters(META_SI, pump)
     assert params.pump_volumetric_efficiency == 1.0
     assert any("parameter pump_volumetric_efficiency clipped" in f for f in params.flags)
+
+
+def test_the_pump_stages_torque_law_is_the_lift_models_shaft_load():
+    """A pump stage with its whole torque law (``T = T_c + b w + D p (1 + f_inf + f_s
+    exp(-w/w_s))``): its drag terms and low-speed friction are lift-model parameters,
+    eq. 2.16's eta_mech is the law's high-speed pressure part 1/(1 + f_inf) (its stderr
+    propagated), and a drag term a hair below 0 (noise) is clipped to 0 and flagged."""
+    law = {"torque_coulomb": {"value": 0.0073, "stderr": 1.8e-3},
+           "torque_viscous": {"value": -2e-6, "stderr": 1.3e-5},
+           "friction_pressure_inf": {"value": 0.27, "stderr": 5.6e-3},
+           "friction_pressure_stribeck": {"value": 0.63, "stderr": 1e-2},
+           "friction_stribeck_speed": {"value": 76.7, "stderr": 3.2}}
+    pump = {"stage": "pump", "datasets": ["pump-x"], "parameters": {
+        "eta_vol_nominal": {"value": 0.984, "stderr": 1e-3}, "eta_mech_nominal": {"value": 0.762, "stderr": 1.4e-3},
+        **law}}
+    parts = characterised_parts(pump, None)
+    params = lift_parameters(META_SI, pump)
+    assert params.pump_torque_coulomb_Nm == 0.0073
+    assert params.pump_torque_viscous_Nm_s_rad == 0.0  # clipped: within 3 stderr of 0
+    assert any("pump_torque_viscous_Nm_s_rad" in f and "clipped" in f for f in params.flags)
+    assert (params.pump_pressure_friction_stribeck, params.pump_friction_stribeck_speed_rad_s) == (0.63, 76.7)
+    eta_mech = params.pump_total_efficiency / params.pump_volumetric_efficiency
+    assert eta_mech == pytest.approx(1.0 / 1.27, rel=1e-12)
+    tot = parts["parameters"]["pump_total_efficiency"]
+    assert tot["eta_mech"]["stderr"] == pytest.approx(5.6e-3 / 1.27**2, rel=1e-12)
+    assert tot["eta_mech"]["entry"] == "1/(1 + friction_pressure_inf)"
+    # at the stand's nominal speed the law's pressure part is the stage's eta_mech_nominal
+    w_nom = params.pump_nominal_speed_rad_s
+    f_nom = 1.0 / eta_mech + 0.63 * math.exp(-w_nom / 76.7)
+    assert 1.0 / f_nom == pytest.approx(0.762, abs=2e-3)
+    # an incomplete law: eq. 2.16 with the nominal efficiency, and said
+    del pump["parameters"]["friction_stribeck_speed"]
+    parts = characterised_parts(pump, None)
+    assert "pump stage torque law" in parts["not_taken"]
+    params = lift_parameters(META_SI, pump)
+    assert params.pump_torque_coulomb_Nm == 0.0
+    assert params.pump_total_efficiency == pytest.approx(0.984 * 0.762)

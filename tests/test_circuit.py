@@ -89,8 +89,12 @@ def _trapz(y, t):
     return float(np.sum(0.5 * (y[1:] + y[:-1]) * np.diff(t)))
 
 
-def test_mass_and_energy_balance(lift):
-    r = simulate(P, EXP.replace(sample_rate_Hz=20000.0, duration_s=2.0), rtol=1e-8)
+@pytest.mark.parametrize("params", [P, P.replace(
+    pump_torque_coulomb_Nm=0.008, pump_torque_viscous_Nm_s_rad=5e-5, pump_pressure_friction_stribeck=0.63,
+    pump_friction_stribeck_speed_rad_s=77.0, motor_friction_viscous_Nm_s_rad=5e-6)],
+    ids=["eq2.16", "characterised-shaft-load"])
+def test_mass_and_energy_balance(params):
+    r = simulate(params, EXP.replace(sample_rate_Hz=20000.0, duration_s=2.0), rtol=1e-8)
     t = r["time_s"]
     e = P.fluid_bulk_modulus_Pa
     # volume: flow in = piston displacement + compression, each chamber
@@ -180,3 +184,31 @@ def test_batched_signal_pass_equals_the_pass_on_request():
     for a, b in zip(batched, lazy, strict=True):
         assert a._table is not None and b._table is None
         np.testing.assert_array_equal(a.frame.to_numpy(), b.frame.to_numpy())
+
+
+def test_the_shaft_load_is_eq_2_16_or_the_characterised_law_in_closed_form():
+    """The pump's torque in the circuit: ``D_p dp / eta_mech`` (eq. 2.16) with the
+    thesis's set; with the pump stage's drag terms ``T_c tanh(w/w_0) + b_p (nu/nu_nom) w
+    + D_p dp (1/eta_mech + f_s exp(-w/w_s))``, the viscous drag at the run's oil; the
+    motor's drag ``T_f tanh(w/w_0) + b_m w``."""
+    exp = LiftExperiment.from_test_point(800, 55, duration_s=1.0, fluid_viscosity_m2_s=60e-6)
+    eta = P.pump_total_efficiency / P.pump_volumetric_efficiency
+    r = simulate(P, exp)
+    w, dp = r["motor_speed_rad_s"], r["pump_pressure_difference_Pa"]
+    assert np.allclose(r["pump_torque_Nm"], P.pump_displacement_m3_rad * dp / eta, rtol=1e-12, atol=1e-15)
+    q = P.replace(pump_torque_coulomb_Nm=0.008, pump_torque_viscous_Nm_s_rad=5e-5,
+                  pump_pressure_friction_stribeck=0.63, pump_friction_stribeck_speed_rad_s=77.0,
+                  motor_friction_viscous_Nm_s_rad=5e-6)
+    r = simulate(q, exp.replace(sample_rate_Hz=20000.0))
+    w, dp = r["motor_speed_rad_s"], r["pump_pressure_difference_Pa"]
+    w0 = q.motor_friction_speed_scale_rad_s
+    law = (0.008 * np.tanh(w / w0) + 5e-5 * 60e-6 / q.pump_nominal_viscosity_m2_s * w
+           + q.pump_displacement_m3_rad * dp * (1.0 / eta + 0.63 * np.exp(-np.abs(w) / 77.0)))
+    assert np.allclose(r["pump_torque_Nm"], law, rtol=1e-12, atol=1e-12)
+    motor = q.motor_friction_torque_Nm * np.tanh(w / w0) + 5e-6 * w
+    assert np.allclose(r["motor_friction_torque_Nm"], motor, rtol=1e-12, atol=1e-15)
+    # the motor current carries the whole shaft load (eq. 2.12: K_t i = J dw/dt + T_f + T_p)
+    tail = r.time_s > 0.6
+    acc = np.gradient(w, r.time_s)
+    i_shaft = (q.motor_inertia_kg_m2 * acc + law + motor)[tail] / q.motor_torque_constant_Nm_A
+    assert np.allclose(r["motor_current_A"][tail], i_shaft, rtol=1e-3)

@@ -14,15 +14,18 @@ from hafo_id.circuit import LiftExperiment, simulate
 from hafo_id.identify.transient import CurrentOutput
 from hafo_id.parameters import load_parameters
 
-OUTPUT = CurrentOutput(quiescent_current_A=0.06, motor_viscous_drag_Nm_s_rad=5e-6,
-                       pump_torque=(0.008, 5e-5, 0.27, 0.63, 77.0))
+OUTPUT = CurrentOutput(quiescent_current_A=0.06)
+#: a characterised pump and motor: the lift model's shaft load (the pump stage's torque law)
+DRAG = {"pump_torque_coulomb_Nm": 0.008, "pump_torque_viscous_Nm_s_rad": 5e-5, "pump_total_efficiency": 0.99 / 1.27,
+        "pump_pressure_friction_stribeck": 0.63, "pump_friction_stribeck_speed_rad_s": 77.0,
+        "motor_friction_viscous_Nm_s_rad": 5e-6}
 
 
 def _steady(params, effects=None):
     exp = LiftExperiment.from_test_point(1400, 80, duration_s=2.5)
     res = simulate(params, exp, effects)
     tail = res.time_s > 2.0
-    cur = OUTPUT.supply_current_A(res, params, exp)
+    cur = OUTPUT.supply_current_A(res)
     return {k: float(np.mean(v[tail])) for k, v in (
         ("p_rod", res["pressure_rod_Pa"]), ("p_cap", res["pressure_cap_Pa"]),
         ("dp_pump", res["pump_pressure_difference_Pa"]), ("current", cur),
@@ -30,7 +33,7 @@ def _steady(params, effects=None):
 
 
 def test_friction_and_cracking_shift_with_one_rod_pressure_draw_different_currents():
-    p = load_parameters("prototype")
+    p = load_parameters("prototype", DRAG)
     a_r, a_c = p.cylinder_area_rod_m2, p.cylinder_area_cap_m2
     base = _steady(p)
     friction_N = 60.0

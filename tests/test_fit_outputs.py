@@ -35,11 +35,16 @@ from hafo_id.parameters import load_parameters
 RAW = Path(__file__).resolve().parents[1] / "data" / "raw"
 
 #: the lift model that makes the synthetic records (the "right model" of the fit)
+#: a characterised drive and pump (the lift model's shaft load: the pump stage's torque
+#: law with eta_mech = 1/(1 + f_inf), the motor's viscous drag)
 TRUTH = load_parameters("prototype", {"cylinder_leak_area_m2": 5e-8, "fluid_bulk_modulus_Pa": 1.3e9,
-                                      "controller_kp_V_s_rad": 0.4, "controller_ki_V_rad": 4.0})
-#: a characterised drive and pump: the current's output equation
+                                      "controller_kp_V_s_rad": 0.4, "controller_ki_V_rad": 4.0,
+                                      "pump_torque_coulomb_Nm": 0.008, "pump_torque_viscous_Nm_s_rad": 5e-5,
+                                      "pump_total_efficiency": 0.99 / 1.27, "pump_pressure_friction_stribeck": 0.63,
+                                      "pump_friction_stribeck_speed_rad_s": 77.0,
+                                      "motor_friction_viscous_Nm_s_rad": 5e-6})
+#: the current's output equation: the drive's quiescent current and the stages' uncertainty
 OUTPUT = CurrentOutput(quiescent_current_A=0.06, quiescent_current_sd_A=0.003,
-                       motor_viscous_drag_Nm_s_rad=5e-6, pump_torque=(0.008, 5e-5, 0.27, 0.63, 77.0),
                        torque_rel_sd=0.002, drag_coulomb_sd_Nm=5e-4, drag_viscous_sd_Nm_s_rad=1e-6)
 #: the instruments' white noise (the plant's lift-rig classes, docs/bench.md)
 NOISE = {"position_m": 2e-6, "pressure_rod_Pa": 1500.0, "pressure_cap_Pa": 1500.0, "current_A": 0.008,
@@ -60,7 +65,7 @@ def synthetic_dataset(channels=("pressure_cap", "current", "temperature"), seed=
         t = exp.sample_times_s()
         sig = {"position_m": res["position_m"], "pressure_rod_Pa": res["pressure_rod_Pa"],
                "pressure_cap_Pa": res["pressure_cap_Pa"],
-               "current_A": OUTPUT.supply_current_A(res, TRUTH, exp),
+               "current_A": OUTPUT.supply_current_A(res),
                "temperature_degC": np.full(res.time_s.size, temp)}
         frame = {"time_s": t}
         for k, y in sig.items():
@@ -199,7 +204,7 @@ def test_plant_record_with_every_channel(plant, tmp_path):
         ("dynamometer", names["motor"]), ("pump_stand", names["pump"]))}, "lift-all": "lift_test"}))
     params = lift_parameters(ds.metadata_si, pump, motor)
     output = CurrentOutput.from_stages(pump, motor)
-    assert output.pump_torque is not None and output.quiescent_current_A > 0
+    assert params.pump_torque_coulomb_Nm > 0 and output.quiescent_current_A > 0
     runs = prepare_runs([ds], 0.25, current_output=output)
     report = channels_report(ds, runs)
     assert report["channels_used"] == ["position", "pressure_rod", "temperature", "pressure_cap", "current"]
@@ -214,13 +219,18 @@ def test_plant_record_with_every_channel(plant, tmp_path):
     from hafo_id.circuit.simulation import simulate_batch
 
     bare = CurrentOutput()
+    # the thesis's lossless drive: eq. 2.16 with the stage's nominal eta_mech, no drag terms
+    eta_nom = pump["parameters"]["eta_mech_nominal"]["value"]
+    thesis_params = spec_params.replace(pump_torque_coulomb_Nm=0.0, pump_torque_viscous_Nm_s_rad=0.0,
+                                        pump_pressure_friction_stribeck=0.0, motor_friction_viscous_Nm_s_rad=0.0,
+                                        pump_total_efficiency=spec_params.pump_volumetric_efficiency * eta_nom)
     for sim, r in zip(sims, runs, strict=True):
         tail = r.t_s > r.t_s[-1] - 0.6
         e = (sim.extra["current_A"] - r.current_A)[tail]
         white = np.median(np.abs(np.diff(r.current_A)[tail[1:]])) * 1.4826 / math.sqrt(2.0)
         assert np.std(e) == pytest.approx(white, rel=0.5), r.name
         assert abs(np.mean(e)) < 0.05, r.name  # measured: 35-44 mA of 0.6-1.1 A
-        res_b = simulate_batch([spec_params], [r.experiment], [effects or None], n_jobs=1)[0]
-        thesis = np.interp(r.t_s, res_b.time_s, bare.supply_current_A(res_b, spec_params, r.experiment))
+        res_b = simulate_batch([thesis_params], [r.experiment], [effects or None], n_jobs=1)[0]
+        thesis = np.interp(r.t_s, res_b.time_s, bare.supply_current_A(res_b))
         off = abs(np.mean((thesis - r.current_A)[tail]))
         assert off > 0.2 * np.mean(r.current_A[tail]) and abs(np.mean(e)) < 0.25 * off, r.name

@@ -32,10 +32,18 @@ STATES = [np.array([3.0, 150.0, 5.0, 1.5e6, 0.8e6, 0.05, 0.01]),
           np.array([5.0, 200.0, 10.0, 3e6, 8.62e5 + 2e3, 0.1, 0.0])]      # valve corner, v = 0
 
 
+#: a characterised shaft load: the pump stage's torque law (Coulomb and viscous drag,
+#: pressure friction rising towards low speed) and the motor's viscous drag
+P_DRAG = P.replace(pump_torque_coulomb_Nm=0.008, pump_torque_viscous_Nm_s_rad=5e-5,
+                   pump_pressure_friction_stribeck=0.63, pump_friction_stribeck_speed_rad_s=77.0,
+                   motor_friction_viscous_Nm_s_rad=5e-6)
+
+
 @pytest.mark.parametrize("relief", ["check_valve", "tank", "blocked"])
 @pytest.mark.parametrize("effects", [None, ALL_ON])
-def test_analytic_jacobian_matches_finite_differences(relief, effects):
-    p = pack(P, EXP.replace(cap_relief=relief), effects)
+@pytest.mark.parametrize("params", [P, P_DRAG], ids=["eq2.16", "characterised"])
+def test_analytic_jacobian_matches_finite_differences(relief, effects, params):
+    p = pack(params, EXP.replace(cap_relief=relief), effects)
     dy, d1, d2 = np.empty(7), np.empty(7), np.empty(7)
     jac = np.empty((7, 7))
     for y in STATES:

@@ -2,7 +2,8 @@
 
 ``pack`` is the only place where named SI parameters, switched-on effects and the
 experiment become the float64 vector the compiled model reads; derived quantities
-(K_b, k_leak of eqs. 2.14-2.15, eta_mech, the moving mass) are computed here.  The
+(K_b, k_leak of eqs. 2.14-2.15, eta_mech, the pump's viscous drag at the run's oil,
+the moving mass) are computed here.  The
 vector's layout is that of the registered term effects
 (:func:`hafo_id.circuit.layout.model_layout`); every value an effect holds when it is
 off comes from its declaration (a term effect's block) or from the base layout
@@ -63,6 +64,8 @@ def base_slots(params: Parameters, layout: L.ModelLayout | None = None,
         params.pump_nominal_viscosity_m2_s, params.fluid_density_kg_m3, params.pump_nominal_pressure_Pa)
     s["pump_leakage_coefficient_m3_s_Pa"] = leakage_coefficient_m3_s_Pa(k_hp, nu, params.fluid_density_kg_m3)
     s["pump_mechanical_efficiency"] = params.pump_total_efficiency / params.pump_volumetric_efficiency
+    # the pump's viscous drag at the run's oil (Petroff: proportional to the viscosity)
+    s["pump_torque_viscous_Nm_s_rad"] = params.pump_torque_viscous_Nm_s_rad * nu / params.pump_nominal_viscosity_m2_s
     # effects off: the thesis's values of the re-parameterised base slots, the blocks off
     s.update(L.THESIS_VALUES)
     s.update(_INPUTS)

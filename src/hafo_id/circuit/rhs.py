@@ -129,6 +129,7 @@ from hafo_id.circuit.layout import (
     P_MOTOR_BACK_EMF_CONSTANT_V_S_RAD,
     P_MOTOR_FRICTION_SPEED_SCALE_RAD_S,
     P_MOTOR_FRICTION_TORQUE_NM,
+    P_MOTOR_FRICTION_VISCOUS_NM_S_RAD,
     P_MOTOR_INDUCTANCE_H,
     P_MOTOR_INERTIA_KG_M2,
     P_MOTOR_RESISTANCE_OHM,
@@ -141,9 +142,13 @@ from hafo_id.circuit.layout import (
     P_PIPE_REYNOLDS_TURBULENT,
     P_POLYTROPIC_INDEX,
     P_PUMP_DISPLACEMENT_M3_RAD,
+    P_PUMP_FRICTION_STRIBECK_SPEED_RAD_S,
     P_PUMP_LEAKAGE_COEFFICIENT_M3_S_PA,
     P_PUMP_MECHANICAL_EFFICIENCY,
+    P_PUMP_PRESSURE_FRICTION_STRIBECK,
     P_PUMP_SPEED_LOSS_FRACTION,
+    P_PUMP_TORQUE_COULOMB_NM,
+    P_PUMP_TORQUE_VISCOUS_NM_S_RAD,
     P_SPEED_COMMAND_RAD_S,
     P_SPEED_INPUT_ON,
     P_SPEED_INPUT_TABLE_INDEX,
@@ -172,7 +177,7 @@ from hafo_id.components.motor import (
     speed_rate_rad_s2,
 )
 from hafo_id.components.pipe import pipe_pressure_drop_Pa
-from hafo_id.components.pump import pump_flow_m3_s, pump_torque_Nm
+from hafo_id.components.pump import pump_flow_m3_s, pump_torque_characterised_Nm
 from hafo_id.components.supply import electrical_power_W, supply_current_A
 from hafo_id.components.valves import check_valve_flow_m3_s, orifice_flow_m3_s
 
@@ -408,8 +413,16 @@ def make_circuit(layout: ModelLayout) -> Circuit:
         dpp = p[P_PUMP_DISPLACEMENT_M3_RAD]
         eta = p[P_PUMP_MECHANICAL_EFFICIENCY]
         dp_pump = pr - pc + drop
-        tp = pump_torque_Nm(dp_pump, dpp, eta)
-        tf, dtf = friction_torque_Nm(w, p[P_MOTOR_FRICTION_TORQUE_NM], p[P_MOTOR_FRICTION_SPEED_SCALE_RAD_S])
+        # the pump's torque: eq. (2.16) D_p dp / eta_mech, plus the pump stage's drag and
+        # low-speed pressure friction where it characterised them (0 in the thesis's set)
+        w0 = p[P_MOTOR_FRICTION_SPEED_SCALE_RAD_S]
+        tp, dtp_dw, dtp_ddp = pump_torque_characterised_Nm(
+            dp_pump, w, dpp, p[P_PUMP_TORQUE_COULOMB_NM], p[P_PUMP_TORQUE_VISCOUS_NM_S_RAD], 1.0 / eta - 1.0,
+            p[P_PUMP_PRESSURE_FRICTION_STRIBECK], p[P_PUMP_FRICTION_STRIBECK_SPEED_RAD_S], w0)
+        # the motor's drag: eq. (2.12)'s Coulomb term plus the motor stage's viscous drag
+        tf, dtf = friction_torque_Nm(w, p[P_MOTOR_FRICTION_TORQUE_NM], w0)
+        tf += p[P_MOTOR_FRICTION_VISCOUS_NM_S_RAD] * w
+        dtf += p[P_MOTOR_FRICTION_VISCOUS_NM_S_RAD]
         dy[1] = speed_rate_rad_s2(i, tf, tp, kt, jm)
         i_drive = i
         if speed_in:
@@ -499,9 +512,9 @@ def make_circuit(layout: ModelLayout) -> Circuit:
             ddp_dpr = 1.0 + ddrop * dq_dpr
             ddp_dpc = -1.0 + ddrop * dq_dpc
             jac[1, 0] = kt / jm
-            jac[1, 1] = (-dtf - dpp / eta * ddp_dw) / jm
-            jac[1, 3] = -dpp / eta * ddp_dpr / jm
-            jac[1, 4] = -dpp / eta * ddp_dpc / jm
+            jac[1, 1] = (-dtf - dtp_dw - dtp_ddp * ddp_dw) / jm
+            jac[1, 3] = -dtp_ddp * ddp_dpr / jm
+            jac[1, 4] = -dtp_ddp * ddp_dpc / jm
             jac[2, 0] = kaw * dv_di
             jac[2, 1] = -ki + kaw * (dv_dw + kp)
             jac[2, 2] = kaw * (dv_du - 1.0)

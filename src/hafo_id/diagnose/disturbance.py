@@ -442,7 +442,7 @@ def _companion(phi: np.ndarray) -> np.ndarray:
 
 
 def _current_of(run, res, params):
-    return np.asarray(run.current_output.supply_current_A(res, params, run.experiment), float)
+    return np.asarray(run.current_output.supply_current_A(res), float)
 
 
 class _ShiftedDrive:

@@ -38,12 +38,13 @@ def lift_parameters(meta_si: dict, pump_doc: dict | None = None, motor_doc: dict
 
     Geometry, fluid and valves come from the lift test's ``dataset.yaml``; the parts
     the dataset's ``characterization`` names come from their stages (issue #14 item 2,
-    :func:`characterised_parts`): the motor's resistance, torque constant and Coulomb
-    friction (eqs 2.11-2.12) from the motor stage, the pump's volumetric and
-    mechanical efficiencies at nominal conditions (eqs 2.13-2.16) from the pump stage;
-    the rest from the datasheets (Table 2.3, Appendix C).  An efficiency above 1 that
-    noise explains is clipped to 1 and flagged (``Parameters.flags``); farther out it
-    is refused.
+    :func:`characterised_parts`): the motor's resistance, torque constant, Coulomb and
+    viscous drag (eqs 2.11-2.12) from the motor stage, the pump's volumetric efficiency
+    at nominal conditions and its torque law (eqs 2.13-2.16: drag terms and pressure
+    friction, else the mechanical efficiency at nominal conditions) from the pump
+    stage; the rest from the datasheets (Table 2.3, Appendix C).  An efficiency above 1
+    (or a drag below 0) that noise explains is clipped and flagged
+    (``Parameters.flags``); farther out it is refused.
     """
     from hafo_id.parameters import load_parameters
 
@@ -57,12 +58,20 @@ def lift_parameters(meta_si: dict, pump_doc: dict | None = None, motor_doc: dict
     return load_parameters("prototype", o)
 
 
-#: motor stage entry -> lift-model parameter (eqs 2.11-2.12); the motor stage's viscous
-#: drag and quiescent current have no parameter in the lift model: the current output
-#: equation of the transient fit takes them (``identify.transient.CurrentOutput``)
+#: motor stage entry -> lift-model parameter (eqs 2.11-2.12, plus the viscous drag); the
+#: motor stage's quiescent current has no parameter in the lift model: the current
+#: output equation of the transient fit takes it (``identify.transient.CurrentOutput``)
 MOTOR_PARTS = (("resistance", "motor_resistance_ohm"),
                ("torque_constant", "motor_torque_constant_Nm_A"),
-               ("friction_coulomb", "motor_friction_torque_Nm"))
+               ("friction_coulomb", "motor_friction_torque_Nm"),
+               ("friction_viscous", "motor_friction_viscous_Nm_s_rad"))
+#: the pump stage's torque law (``identify/pump.py``: ``T = T_c + b w + D p (1 + f_inf +
+#: f_s exp(-w/w_s))``) -> the lift model's drag terms; its ``f_inf`` enters as the
+#: mechanical efficiency at high speed, ``1/(1 + f_inf)`` (eq. 2.16's ``eta_mech``)
+PUMP_TORQUE_PARTS = (("torque_coulomb", "pump_torque_coulomb_Nm"),
+                     ("torque_viscous", "pump_torque_viscous_Nm_s_rad"),
+                     ("friction_pressure_stribeck", "pump_pressure_friction_stribeck"),
+                     ("friction_stribeck_speed", "pump_friction_stribeck_speed_rad_s"))
 #: pump stage entries, preferred first: the efficiencies at nominal speed and pressure
 #: (eq. 2.15), else the thesis's slope estimates (an older pump document)
 PUMP_PARTS = (("pump_volumetric_efficiency", ("eta_vol_nominal", "eta_vol")),
@@ -95,7 +104,11 @@ def characterised_parts(pump_doc: dict | None, motor_doc: dict | None,
         ``unit``; ``not_taken``: parameter or stage entry -> why the lift model does
         not take it; ``flags``: a document of another dataset than the one named.
         The pump's mechanical efficiency enters as ``pump_total_efficiency`` =
-        eta_vol eta_mech (eq. 2.16), its stderr propagated.
+        eta_vol eta_mech (eq. 2.16), its stderr propagated.  Where the pump stage
+        gives its whole torque law, its drag terms and low-speed pressure friction are
+        parameters of the lift model (:data:`PUMP_TORQUE_PARTS`) and eta_mech is the
+        law's high-speed pressure part ``1/(1 + f_inf)``; else eta_mech is the stage's
+        efficiency at nominal conditions.
     """
     from hafo_id.identify import DEFAULT_GAIN_ACCURACY
 
@@ -132,10 +145,9 @@ def characterised_parts(pump_doc: dict | None, motor_doc: dict | None,
                     "allowance": 0.0, "flags": [], "unit": "rad/s/V", "stage": "motor",
                     "entry": "1/torque_constant", "dataset": (motor_doc.get("datasets") or [None])[0],
                     "source": f"{src}: 1/k, the back-EMF constant its resistance was fitted with"}
-        for entry in ("friction_viscous", "quiescent_current"):
-            if isinstance(mp.get(entry), dict):
-                out["not_taken"][f"motor stage {entry}"] = (
-                    "no lift-model parameter: used by the transient fit's current output equation")
+        if isinstance(mp.get("quiescent_current"), dict):
+            out["not_taken"]["motor stage quiescent_current"] = (
+                "no lift-model parameter: used by the transient fit's current output equation")
     if pump_doc:
         pp = pump_doc.get("parameters", {})
         src = _stage_source(pump_doc, "pump")
@@ -148,6 +160,23 @@ def characterised_parts(pump_doc: dict | None, motor_doc: dict | None,
                 if isinstance(e, dict) and e.get("value") is not None:
                     got[name] = (entry, e)
                     break
+        law = {name: pp.get(entry) for entry, name in PUMP_TORQUE_PARTS}
+        f_inf = pp.get("friction_pressure_inf")
+        has_law = all(isinstance(e, dict) and e.get("value") is not None for e in [*law.values(), f_inf])
+        if has_law:
+            for entry, name in PUMP_TORQUE_PARTS:
+                out["parameters"][name] = _part(law[name], src, "pump", entry, pump_doc, acc["eta_mech"])
+            # eq. 2.16's eta_mech: the pressure friction's high-speed part (the drag terms
+            # and the low-speed rise are the parameters above)
+            f, se_f = float(f_inf["value"]), f_inf.get("stderr")
+            got["pump_mechanical_efficiency"] = ("1/(1 + friction_pressure_inf)", {
+                "value": 1.0 / (1.0 + f), "stderr": se_f / (1.0 + f) ** 2 if se_f is not None else None,
+                "flags": f_inf.get("flags")})
+        elif pump_doc.get("stage") == "pump" or any(isinstance(e, dict) for e in law.values()):
+            out["not_taken"]["pump stage torque law"] = (
+                "the pump stage gives no complete torque law (torque_coulomb, torque_viscous, "
+                "friction_pressure_inf, friction_pressure_stribeck, friction_stribeck_speed): "
+                "eq. 2.16 with its nominal mechanical efficiency")
         if "pump_volumetric_efficiency" in got:
             entry, vol = got["pump_volumetric_efficiency"]
             out["parameters"]["pump_volumetric_efficiency"] = _part(
@@ -304,11 +333,11 @@ def channels_report(ds, runs) -> dict:
     return out
 
 
-def drive_identification(final, runs, doc: dict, current_output=None) -> dict:
+def drive_identification(final, runs, doc: dict) -> dict:
     """The drive identified on its own against the recorded speed (``identify.drive``),
-    loaded by the final hydraulic model's pump pressure difference through the
-    characterised pump's torque law where the pump stage has one (``current_output``,
-    :func:`hafo_id.identify.drive.load_torque_terms`); a current limit it selects joins
+    loaded by the final hydraulic model's pump pressure difference through the lift
+    model's shaft load (the characterised pump's torque law where the pump stage has
+    one, :func:`hafo_id.identify.drive.load_torque_terms`); a current limit it selects joins
     ``selected_effects`` with its parameter, marked as found from the speed.
 
     Returns
@@ -326,7 +355,7 @@ def drive_identification(final, runs, doc: dict, current_output=None) -> dict:
 
     params, _ = final.spec.realise(final.u)
     try:
-        drive_runs = drive_runs_from_fit(final.spec, final.u, runs, current_output)
+        drive_runs = drive_runs_from_fit(final.spec, final.u, runs)
         found = identify_drive(params, drive_runs)
     except (DriveIdentificationError, ValueError) as err:
         return {"selected": [], "error": str(err), "summary": f"not identified ({err})"}
@@ -393,7 +422,7 @@ def run_diagnosis_stage(processed_dataset_dir, pump_json, motor_json, leakage_js
     if driven and final_fit is not None:
         # on the selection runs the final model was fitted on: the test runs take part in
         # no choice, and adding the drive's limit is one
-        doc["drive"] = drive_identification(final_fit[0], final_fit[1], doc, current_output)
+        doc["drive"] = drive_identification(final_fit[0], final_fit[1], doc)
         progress(f"drive identified against the recorded speed: {doc['drive']['summary']}")
     doc.update(channels_report(ds, runs))
     per_run = pd.DataFrame(doc.pop("per_run"))

@@ -386,7 +386,7 @@ def simulate_channels(spec, runs, n_jobs: int = 2, counter=None) -> list[dict[st
                 # parts); without it the diagnosis does not model the current
                 if getattr(run, "current_output", None) is None:
                     continue
-                y = run.current_output.supply_current_A(res, res.params, run.experiment)
+                y = run.current_output.supply_current_A(res)
             else:
                 y = res[simulated]
             sig[measured] = gain.get(simulated, 1.0) * np.interp(tf, res.time_s, y)

@@ -703,7 +703,7 @@ def reported_limit(found: dict) -> dict:
     return entry
 
 
-def drive_runs_from_fit(spec, u: np.ndarray, runs, current_output=None) -> list[DriveRun]:
+def drive_runs_from_fit(spec, u: np.ndarray, runs, load_law: bool = True) -> list[DriveRun]:
     """The drive problem's runs from a hydraulic fit driven by the recorded speed: each
     run's speed record, and as the load the pump's pressure difference (pipe drop
     included) that the fitted hydraulic model gives at the record's instants.
@@ -717,37 +717,42 @@ def drive_runs_from_fit(spec, u: np.ndarray, runs, current_output=None) -> list[
     runs : list of RunData
         Runs with a speed input (``prepare_runs(..., speed_input=True)``) and their
         ``measured["motor_speed_rad_s"]``.
-    current_output : hafo_id.identify.transient.CurrentOutput, optional
-        The characterised parts' drag and pump torque law: with the pump stage's
-        torque terms, the drive is loaded by them (:func:`load_torque_terms`)
-        instead of eq. (2.16)'s nominal ``eta_mech``.
+    load_law : bool
+        Load the drive by the parameter set's torque law (:func:`load_torque_terms`:
+        the characterised pump's and motor's drag where the stages gave them); False:
+        eq. (2.16) with the nominal ``eta_mech`` whatever the set holds (the
+        benchmark's comparison).
     """
     params, effects = spec.realise(u)
-    return drive_runs_for(params, effects, 1.0 + spec.sensor(u).get("speed_gain_error", 0.0), runs,
-                          current_output)
+    return drive_runs_for(params, effects, 1.0 + spec.sensor(u).get("speed_gain_error", 0.0), runs, load_law)
 
 
-def load_torque_terms(current_output, params, viscosity_m2_s: float | None):
-    """The drive's load law for one run from the characterised parts
-    (:class:`~hafo_id.identify.transient.CurrentOutput`): the pump stage's torque
-    terms with its viscous drag at the run's oil (``b nu / nu_nom``, as the supply
-    current's output equation takes it) plus the motor stage's viscous drag; ``None``
-    when the pump stage has no torque law (then eq. 2.16 with the nominal
-    ``eta_mech``).
+def load_torque_terms(params, viscosity_m2_s: float | None):
+    """The drive's load law for one run, the lift model's shaft load (``circuit/rhs.py``):
+    the pump's Coulomb drag, its viscous drag at the run's oil (``b nu / nu_nom``) plus
+    the motor's viscous drag, ``f_inf = 1/eta_mech - 1`` and the low-speed pressure
+    friction ``f_s``, ``w_s`` of the parameter set (the pump and motor stages' where
+    they characterised them, ``diagnose.jobs.characterised_parts``); ``None`` when the
+    set has no drag law (then eq. 2.16 with its ``eta_mech``, which the same law with
+    zero drag equals).
 
     At the start of a lift the pump turns slowly under a rising pressure, where its
     pressure-proportional friction is far above the nominal point's (the stand's
     ``f_s exp(-w/w_s)``): a drive loaded by the nominal ``eta_mech`` accelerates too fast
     there, and a current limit fitted to it is biased low."""
-    if current_output is None or current_output.pump_torque is None:
+    drag = (params.pump_torque_coulomb_Nm, params.pump_torque_viscous_Nm_s_rad,
+            params.pump_pressure_friction_stribeck, params.motor_friction_viscous_Nm_s_rad)
+    if not any(drag):
         return None
-    tc, b, f_inf, f_s, w_s = current_output.pump_torque
     nu = viscosity_m2_s or params.fluid_viscosity_m2_s
-    return (tc, b * nu / params.pump_nominal_viscosity_m2_s + current_output.motor_viscous_drag_Nm_s_rad,
-            f_inf, f_s, w_s)
+    eta_mech = params.pump_total_efficiency / params.pump_volumetric_efficiency
+    return (params.pump_torque_coulomb_Nm,
+            params.pump_torque_viscous_Nm_s_rad * nu / params.pump_nominal_viscosity_m2_s
+            + params.motor_friction_viscous_Nm_s_rad,
+            1.0 / eta_mech - 1.0, params.pump_pressure_friction_stribeck, params.pump_friction_stribeck_speed_rad_s)
 
 
-def drive_runs_for(params, effects, speed_gain: float, runs, current_output=None) -> list[DriveRun]:
+def drive_runs_for(params, effects, speed_gain: float, runs, load_law: bool = True) -> list[DriveRun]:
     """:func:`drive_runs_from_fit` for a hydraulic model given as its parameters,
     effects and the speed monitor's gain (e.g. read back from a ``transient.json`` by
     :func:`hafo_id.circuit.model_file.read_model`)."""
@@ -763,7 +768,7 @@ def drive_runs_for(params, effects, speed_gain: float, runs, current_output=None
         dp = np.interp(t, res.time_s, res["pump_pressure_difference_Pa"])
         noise = smoothed_speed_input(t, w, r.experiment.command_start_s,
                                      where=f"{r.dataset}/{r.name}").residual_rms_rad_s
-        terms = load_torque_terms(current_output, params, r.experiment.fluid_viscosity_m2_s)
+        terms = load_torque_terms(params, r.experiment.fluid_viscosity_m2_s) if load_law else None
         out.append(DriveRun.from_series(f"{r.dataset}/{r.name}", t, w, r.experiment.speed_command_rad_s,
                                         r.experiment.command_start_s, dp, max(noise, 1e-3), terms))
     return out

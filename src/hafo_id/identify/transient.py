@@ -853,21 +853,14 @@ class SimulatedRun(tuple):
 class CurrentOutput:
     """The drive's supply current as an output of the lift model (issue #14 item 1).
 
-    The lift model's shaft carries the motor's Coulomb drag (eq. 2.12) and the pump's
-    torque ``D dp / eta_mech`` (eq. 2.16); its lossless drive draws ``V_m i / V_s``
-    from the supply (``components.supply``).  The characterised parts add what that
-    shaft and drive lack:
-
-    * the motor's viscous drag ``b_m w`` (motor stage ``friction_viscous``);
-    * the pump's torque as the pump stage models it, ``T_p = T_c tanh(w/w_f) +
-      b_p (nu/nu_nom) w + D dp (1 + f_inf + f_s exp(-w/w_s))``, in place of eq. 2.16
-      (its viscous drag scaled with the run's oil viscosity, Petroff), when the pump
-      stage gives those terms;
-    * the drive's quiescent current ``I_q`` (motor stage ``quiescent_current``).
-
-    The speed controller holds the speed, so the extra torque ``dT`` costs ``di =
-    dT / k_t`` more motor current and ``R di`` more terminal voltage:
-    ``I_s = I_q + (V_m + R di) (i + di) / V_s``.
+    The lift model's shaft carries the motor's drag (eq. 2.12's Coulomb term plus the
+    motor stage's viscous drag) and the pump's torque (eq. 2.16, or the pump stage's
+    law ``T_p = T_c tanh(w/w_f) + b_p (nu/nu_nom) w + D dp (1/eta_mech + f_s
+    exp(-w/w_s))`` where the stage characterised it: ``circuit/rhs.py``); its lossless
+    drive draws ``V_m i / V_s`` from the supply (``components.supply``, the circuit's
+    ``supply_current_A``).  The output adds the drive's quiescent current ``I_q``
+    (motor stage ``quiescent_current``), which has no place in the circuit:
+    ``I_s = I_q + V_m i / V_s``.
 
     The pump's torque is the current's largest term and follows the pump's pressure
     difference ``p_R - p_C + drop``: cylinder friction raises it by ``F_f / A_R``, a
@@ -879,13 +872,9 @@ class CurrentOutput:
 
     quiescent_current_A: float = 0.0
     quiescent_current_sd_A: float = 0.0
-    motor_viscous_drag_Nm_s_rad: float = 0.0
-    #: the pump stage's torque terms (T_c [N m], b_p [N m s/rad], f_inf, f_s, w_s [rad/s]);
-    #: None: eq. 2.16 with the lift model's eta_mech
-    pump_torque: tuple[float, float, float, float, float] | None = None
     torque_rel_sd: float = 0.0
-    #: stderr of the shaft's drag the output adds or the model takes from the stages:
-    #: Coulomb terms [N m] and viscous terms [N m s/rad] of motor and pump, in quadrature
+    #: stderr of the shaft's drag the model takes from the stages: Coulomb terms [N m]
+    #: and viscous terms [N m s/rad] of motor and pump, in quadrature
     drag_coulomb_sd_Nm: float = 0.0
     drag_viscous_sd_Nm_s_rad: float = 0.0
     source: str = ""
@@ -903,11 +892,9 @@ class CurrentOutput:
         Returns
         -------
         CurrentOutput or None
-            The motor stage's ``quiescent_current`` and ``friction_viscous``, the pump
-            stage's torque terms (``torque_coulomb``, ``torque_viscous``,
-            ``friction_pressure_inf``, ``friction_pressure_stribeck``,
-            ``friction_stribeck_speed``; all or none), ``sd(eta_mech)/eta_mech`` of
-            ``eta_mech_nominal`` (else ``eta_mech``) and the drag terms' stderr.
+            The motor stage's ``quiescent_current``, ``sd(eta_mech)/eta_mech`` of the
+            pump stage's ``eta_mech_nominal`` (else ``eta_mech``) and the stderr of the
+            drag terms the lift model takes (``diagnose.jobs.characterised_parts``).
             ``None`` when neither document is given: the datasheet model's current
             lacks the real parts' drag and quiescent current, so it is not compared.
         """
@@ -923,7 +910,7 @@ class CurrentOutput:
 
         names = ("torque_coulomb", "torque_viscous", "friction_pressure_inf",
                  "friction_pressure_stribeck", "friction_stribeck_speed")
-        terms = [val(pp, k) for k in names]
+        has_law = all(val(pp, k) is not None for k in names)
         mech = next((k for k in ("eta_mech_nominal", "eta_mech") if val(pp, k) is not None), None)
         rel = 0.0
         if mech is not None and val(pp, mech, "stderr") is not None:
@@ -933,46 +920,26 @@ class CurrentOutput:
             src.append(f"motor stage (dataset {', '.join(motor_doc.get('datasets') or [])})")
         if pump_doc:
             src.append(f"pump stage (dataset {', '.join(pump_doc.get('datasets') or [])})")
-        pump_torque = tuple(terms) if all(v is not None for v in terms) else None
 
         def sd(*pairs):
             return math.hypot(*[val(b, k, "stderr") or 0.0 for b, k in pairs]) if pairs else 0.0
 
-        coulomb = [(mp, "friction_coulomb")] + ([(pp, "torque_coulomb")] if pump_torque else [])
-        viscous = [(mp, "friction_viscous")] + ([(pp, "torque_viscous")] if pump_torque else [])
+        coulomb = [(mp, "friction_coulomb")] + ([(pp, "torque_coulomb")] if has_law else [])
+        viscous = [(mp, "friction_viscous")] + ([(pp, "torque_viscous")] if has_law else [])
         return cls(quiescent_current_A=val(mp, "quiescent_current") or 0.0,
                    quiescent_current_sd_A=val(mp, "quiescent_current", "stderr") or 0.0,
-                   motor_viscous_drag_Nm_s_rad=val(mp, "friction_viscous") or 0.0,
-                   pump_torque=pump_torque, torque_rel_sd=rel, drag_coulomb_sd_Nm=sd(*coulomb),
+                   torque_rel_sd=rel, drag_coulomb_sd_Nm=sd(*coulomb),
                    drag_viscous_sd_Nm_s_rad=sd(*viscous), source="; ".join(src))
 
-    def supply_current_A(self, res, params, experiment) -> np.ndarray:
-        """The supply current [A] at the result's instants (see the class docstring).
-
-        Parameters
-        ----------
-        res : hafo_id.circuit.SimulationResult
-            A simulated lift test.
-        params : hafo_id.parameters.Parameters
-            The parameter set it was simulated with.
-        experiment : hafo_id.circuit.LiftExperiment
-            Its experiment (the run's oil viscosity).
-        """
-        # the drive's motor current: its state, or with the recorded speed as the input
-        # the current the shaft's torque balance requires (circuit aux drive_current_A)
-        i, w = res["drive_current_A"], res["motor_speed_rad_s"]
-        dT = self.motor_viscous_drag_Nm_s_rad * w
-        if self.pump_torque is not None:
-            tc, b, f_inf, f_s, w_s = self.pump_torque
-            nu = experiment.fluid_viscosity_m2_s or params.fluid_viscosity_m2_s
-            dp = res["pump_pressure_difference_Pa"]
-            t_pump = (tc * np.tanh(w / params.motor_friction_speed_scale_rad_s)
-                      + b * nu / params.pump_nominal_viscosity_m2_s * w
-                      + params.pump_displacement_m3_rad * dp * (1.0 + f_inf + f_s * np.exp(-np.abs(w) / w_s)))
-            dT = dT + t_pump - res["pump_torque_Nm"]
-        di = dT / params.motor_torque_constant_Nm_A
-        vm = res["motor_voltage_V"] + params.motor_resistance_ohm * di
-        return self.quiescent_current_A + vm * (i + di) / params.supply_voltage_V
+    def supply_current_A(self, res) -> np.ndarray:
+        """The supply current [A] at the instants of ``res`` (a simulated lift test,
+        :class:`hafo_id.circuit.SimulationResult`, whose parameters carry the
+        characterised drag): the circuit's lossless drive's (its motor current at the
+        drive's voltage, or with the recorded speed as the input the current the
+        shaft's torque balance requires) plus ``I_q``."""
+        vm, i = np.asarray(res["motor_voltage_V"], float), np.asarray(res["drive_current_A"], float)
+        # the lossless drive's power balance V_s i_s = V_m i (components.supply)
+        return self.quiescent_current_A + vm * i / res.params.supply_voltage_V
 
     def sigma_A(self, current_A: np.ndarray, noise_A: float, accuracy_rel: float,
                 speed_rad_s: np.ndarray, supply_voltage_V: float) -> np.ndarray:
@@ -1116,7 +1083,7 @@ def _extra_outputs(res, run: RunData) -> dict[str, np.ndarray]:
     if run.pressure_cap_Pa is not None:
         out["pressure_cap_Pa"] = np.interp(run.t_s, res.time_s, res["pressure_cap_Pa"])
     if run.current_A is not None:
-        cur = run.current_output.supply_current_A(res, res.params, run.experiment)
+        cur = run.current_output.supply_current_A(res)
         out["current_A"] = np.interp(run.t_s, res.time_s, cur)
     return out
 

@@ -15,6 +15,7 @@ parameters:
   motor_speed_constant_rad_s_V: {value: 28.064894, unit: rad/s/V, source: "§3.1: 370426 speed constant 268 rpm/V (= 28.06 rad/s/V; K_b = 0.03563 V s/rad). NOT Table 2.3's '600 rpm/V', which is the drive's set-value scale (App. C line 38)"}
   motor_friction_torque_Nm: {value: 6.8544e-3, unit: Nm, source: "App. C line 3: no-load current 192 mA x K_t 35.7 mNm/A"}
   motor_friction_speed_scale_rad_s: {value: 1.0, unit: rad/s, source: "assumed (tanh regularisation of the drag)"}
+  motor_friction_viscous_Nm_s_rad: {value: 0.0, unit: Nm s/rad, source: "eq. (2.12): the thesis's motor has Coulomb drag only (the motor stage's friction_viscous sets it)"}
   motor_setpoint_scale_rad_s_V: {value: 62.831853, unit: rad/s/V, source: "App. C line 38: scale speed set value input 600 rpm/V (listed as 'speed constant' in Table 2.3); informational, not used by the model"}
 
   controller_kp_V_s_rad: {value: 0.09, unit: V s/rad, source: "Table 2.3 / §2.4.1: P constant 0.09 (units not stated; read as V per rad/s)"}
@@ -28,6 +29,12 @@ parameters:
   pump_nominal_speed_rad_s: {value: 209.43951, unit: rad/s, source: "§3.3.1: nominal (maximum) speed 2000 rpm; App. C TFH-040 max 2000 rpm"}
   pump_nominal_pressure_Pa: {value: 1.3789515e7, unit: Pa, source: "§3.3.1: nominal pressure 2000 psi (App. C max 14 MPa)"}
   pump_nominal_viscosity_m2_s: {value: 4.0e-5, unit: m2/s, source: "eq. (2.15) nu_nom = the oil's 40 cSt (Table 2.3)"}
+  # the pump's torque law T = T_c tanh(w/w_0) + b_p (nu/nu_nom) w + D_p dp (1/eta_mech + f_s exp(-|w|/w_s));
+  # with T_c = b_p = f_s = 0 it is eq. (2.16).  The pump stage's characterisation sets them.
+  pump_torque_coulomb_Nm: {value: 0.0, unit: Nm, source: "eq. (2.16): constant mechanical efficiency, no drag term"}
+  pump_torque_viscous_Nm_s_rad: {value: 0.0, unit: Nm s/rad, source: "eq. (2.16): constant mechanical efficiency, no drag term"}
+  pump_pressure_friction_stribeck: {value: 0.0, unit: "1", source: "eq. (2.16): constant mechanical efficiency"}
+  pump_friction_stribeck_speed_rad_s: {value: 50.0, unit: rad/s, source: "assumed (inactive while pump_pressure_friction_stribeck = 0)"}
 
   pipe_diameter_m: {value: 2.4e-3, unit: m, source: "Table 2.3 pipe ID 2.4 mm"}
   pipe_length_m: {value: 2.0, unit: m, source: "Table 2.3 pipe length 2 m (modelled as the pump-to-rod-port line)"}

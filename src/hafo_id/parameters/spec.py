@@ -32,6 +32,8 @@ SPECS: tuple[Parameter, ...] = (
     _p("motor_speed_constant_rad_s_V", "rad/s/V", "speed constant K_N = 1/K_b, eq. (2.11)"),
     _p("motor_friction_torque_Nm", "Nm", "Coulomb drag T_friction, eq. (2.12)", lower_inclusive=True),
     _p("motor_friction_speed_scale_rad_s", "rad/s", "tanh regularisation speed of the drag"),
+    _p("motor_friction_viscous_Nm_s_rad", "Nm s/rad", "viscous drag b_m of the motor (motor stage; 0 in eq. 2.12)",
+       lower_inclusive=True),
     _p("motor_setpoint_scale_rad_s_V", "rad/s/V", "drive's set-value input scale (informational)"),
     # controller
     _p("controller_kp_V_s_rad", "V s/rad", "PI proportional gain K_P", lower_inclusive=True,
@@ -47,6 +49,13 @@ SPECS: tuple[Parameter, ...] = (
     _p("pump_nominal_speed_rad_s", "rad/s", "omega_nom, eq. (2.15)"),
     _p("pump_nominal_pressure_Pa", "Pa", "p_nom, eq. (2.15)"),
     _p("pump_nominal_viscosity_m2_s", "m2/s", "nu_nom, eq. (2.15)"),
+    _p("pump_torque_coulomb_Nm", "Nm", "the pump's Coulomb drag T_c (pump stage; 0 in eq. 2.16)",
+       lower_inclusive=True),
+    _p("pump_torque_viscous_Nm_s_rad", "Nm s/rad", "the pump's viscous drag b_p at nu_nom (pump stage; 0 in eq. 2.16)",
+       lower_inclusive=True),
+    _p("pump_pressure_friction_stribeck", "1", "low-speed rise f_s of the pump's pressure friction (0 in eq. 2.16)",
+       lower_inclusive=True),
+    _p("pump_friction_stribeck_speed_rad_s", "rad/s", "speed w_s over which the low-speed pressure friction decays"),
     # pipe
     _p("pipe_diameter_m", "m", "inner diameter D, eq. (2.17)"),
     _p("pipe_length_m", "m", "length L, eq. (2.17)", lower_inclusive=True),
