@@ -13,6 +13,7 @@ import pytest
 
 from hafo_id.diagnose.benchmark import (
     benchmark_document,
+    cracking_projected_Pa,
     interval95,
     proportion,
     score_scenario,
@@ -69,6 +70,39 @@ def test_wilson_interval_closed_form():
     with pytest.raises(ValueError):
         wilson95(3, 2)
     assert proportion(0, 0) == {"value": None, "wilson95": None, "n": 0, "k": 0}
+
+
+def test_the_cracking_truth_is_projected_onto_the_models_valve_law():
+    """A plant whose cap valve obeys the model's own law (linear opening from its
+    cracking pressure) projects to exactly that cracking pressure; the bundled plant's
+    soft-seated poppet relieves its steady flows a few kPa from its spring's setting,
+    and its projection is 0.2-1 % below that setting (the fit's pseudo-true value)."""
+    from scipy.optimize import brentq
+
+    from hafo_id.components.valves import check_valve_flow_m3_s
+    from hafo_id.parameters import load_parameters
+
+    p = load_parameters("prototype")
+    crack, bore, rod = 9.1e5, 0.027, 0.0095
+    a_c = math.pi * bore**2 / 4
+    a_r = a_c - math.pi * rod**2 / 4
+
+    def flow(dp):
+        return check_valve_flow_m3_s(dp, crack, p.check_valve_cap_range_Pa, p.check_valve_cap_area_max_m2,
+                                     p.check_valve_cap_area_leak_m2, p.valve_discharge_coefficient,
+                                     p.fluid_density_kg_m3, p.orifice_transition_pressure_Pa, p.valve_smoothing)[0]
+
+    runs = []
+    for v in (0.006, 0.012, 0.024, 0.0):  # the last does not slide: left out
+        p_cap = brentq(lambda x, q=(a_c - a_r) * v: flow(x) - q, crack - 1e5, crack + 1e5, xtol=1e-6) if v else crack
+        runs.append({"steady": {"pressure_cap_Pa": p_cap, "velocity_m_s": v}})
+    hw = {k: {"value": v} for k, v in (("bore_m", bore), ("rod_diameter_m", rod), ("cap_valve_cracking_Pa", crack),
+                                        ("cap_valve_full_lift_Pa", 2.4e5))}
+    doc = {"hardware": {"rig": hw}, "runs": runs}
+    assert cracking_projected_Pa(doc, p) == pytest.approx(crack, abs=1.0)
+    bundled = json.loads((ROOT / "tests" / "truth" / "lift-hafo-bench.json").read_text())
+    spring = bundled["hardware"]["rig"]["cap_valve_cracking_Pa"]["value"]
+    assert -0.01 < cracking_projected_Pa(bundled) / spring - 1.0 < -0.002
 
 
 def test_interval_from_interval95_or_stderr():

@@ -98,13 +98,13 @@ def test_friction_is_found_when_speed_and_current_are_recorded(tmp_path):
 
 
 @pytest.mark.xfail(strict=True, reason=(
-    "measured at 6528203 (CI, 2026-12-24): the limit is selected as before (the laminar leak at step 1, "
-    "21 %; the limit at step 2, 23 %, ΔBIC -202; the leak dropped) but fitted at 1.27 A against the "
-    "plant's 2.56 A, 0.497 of it, just under the factor-2 band (1.31 A, 0.514, at 02b0586; 1.58 A at "
-    "437f5a1). Likely cause: with the thesis's two channels the drive is inside the hydraulic model, whose "
-    "pump torque is still eq. 2.16 with the nominal eta_mech, while the plant's pump friction is far higher "
-    "at the low speeds of the start (the drive identified against a recorded speed went from 0.83 to 1.03 "
-    "of the plant's limit with the pump stage's torque law, docs/speed-input.md)"))
+    "measured at 81e6676 (2026-12-24), with the lift model's shaft loaded by the pump stage's torque law: the "
+    "limit's fit now lands near the plant's clamp (2.21 A at step 1, 2.93 A at step 2, against 2.56 A; 1.27 A "
+    "with eq. 2.16's nominal eta_mech at 6528203) but it no longer passes the held-out test (0.8-2.8 % lower, "
+    "paired p 0.26-0.31; ΔBIC -104): the 1400 rpm fold's refit stays at velocity NRMSE 2.5, K_I ends on its "
+    "upper bound and the position gain 3.7 prior sd out. The model's voltage-mode PI with a torque clamp cannot "
+    "follow the plant's current-mode drive through the spin-up on the two channels; only the laminar leak is "
+    "selected (a false claim). Unchanged with max_nfev 100 and four Gauss-Newton fold steps."))
 def test_a_drive_current_limit_is_found_with_the_thesis_two_channels(tmp_path):
     """Only position and rod pressure recorded; the drive clamps the current at 2.6 A
     (its heaviest run barely lifts). The limit is a threshold: its fit must start

@@ -193,6 +193,25 @@ def cap_cracking_Pa(doc: dict) -> float:
     return _hw(doc, "rig", "cap_valve_cracking_Pa")
 
 
+def steady_relief_points(doc: dict) -> list[tuple[float, float]]:
+    """At each run's steady point while it slides up: the plant's cap pressure [Pa] and
+    the flow its cap-side valve relieves [m^3/s].  At a steady lift the cap chamber
+    takes ``A_C v`` from the piston and the rod-to-cap leak, and the pump draws what it
+    delivers to the rod (``A_R v`` plus that leak; its internal leak and the manifold's
+    carry-over stay inside it), so the valve passes ``(A_C - A_R) v``.  A fitted
+    cracking pressure is the one whose valve law gives this cap pressure at this flow
+    (the scorer's projection, ``diagnose.benchmark.cracking_projected_Pa``).
+
+    A point whose cap pressure is below the valve's seat ease-off (the spring's cracking
+    pressure less 5 % of its full-lift range; the seat eases over 1 %) is left out: the
+    valve does not relieve there (a run still pressurising at its steady window, e.g.
+    one the drive's limit slowed)."""
+    a_c, a_r = _areas(doc)
+    shut_below = cap_cracking_Pa(doc) - 0.05 * _hw(doc, "rig", "cap_valve_full_lift_Pa")
+    return [(s["pressure_cap_Pa"], (a_c - a_r) * s["velocity_m_s"]) for s in _steady(doc)
+            if s["velocity_m_s"] > SLIDING_SPEED_M_S and s["pressure_cap_Pa"] >= shut_below]
+
+
 def motor_current_limit_A(doc: dict) -> float:
     return _hw(doc, "motor", "current_limit")
 

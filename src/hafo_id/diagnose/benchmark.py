@@ -114,6 +114,51 @@ def interval95(param: dict) -> tuple[list[float | None] | None, str | None]:
     return [float(value) - Z95 * float(se), float(value) + Z95 * float(se)], "stderr"
 
 
+#: the registry parameter whose truth the scorer projects onto the model's valve law
+CRACKING_KEY = "check_valve_cracking.cracking_pressure_Pa"
+
+
+def cracking_projected_Pa(lift_truth: dict, params=None) -> float | None:
+    """The cap-side cracking pressure in the model's terms: the one whose valve law
+    (``components.valves.check_valve_flow_m3_s``, linear opening over
+    ``check_valve_cap_range_Pa`` to ``check_valve_cap_area_max_m2``) passes the plant's
+    steady relief flow at the plant's steady cap pressure, mean over the sliding steady
+    points (``bench.mapping.steady_relief_points``).
+
+    The plant's valve is a spring-loaded poppet on a soft seat (curtain area, lift
+    eased over 1 % of its range), the model's an orifice opening linearly from its
+    cracking pressure: at the lift's relief flow (0.4-2.3 mL/s) the plant's cap
+    pressure sits a few kPa from its spring's cracking pressure and the model's on the
+    other side of its own, so a fit converges to this projection (0.4-0.7 % below the
+    spring's setting for the bundled valve), not to the spring's number.  ``params``:
+    the model's valve (the prototype's when ``None``).  ``None`` without a sliding
+    steady point."""
+    from scipy.optimize import brentq
+
+    from hafo_id.bench.mapping import steady_relief_points
+    from hafo_id.components.valves import check_valve_flow_m3_s
+    from hafo_id.parameters import load_parameters
+
+    p = params or load_parameters("prototype")
+    points = steady_relief_points(lift_truth)
+    if not points:
+        return None
+
+    def flow(dp, crack):
+        return check_valve_flow_m3_s(dp, crack, p.check_valve_cap_range_Pa, p.check_valve_cap_area_max_m2,
+                                     p.check_valve_cap_area_leak_m2, p.valve_discharge_coefficient,
+                                     p.fluid_density_kg_m3, p.orifice_transition_pressure_Pa, p.valve_smoothing)[0]
+
+    cracks = []
+    for p_cap, q in points:
+        # the flow falls as the cracking pressure rises: one root between wide-open and shut
+        lo, hi = p_cap - p.check_valve_cap_range_Pa, p_cap + p.check_valve_cap_range_Pa
+        if not flow(p_cap, hi) < q < flow(p_cap, lo):
+            continue  # the model's valve cannot pass this flow at this pressure (shut or at its stop)
+        cracks.append(brentq(lambda c, pc=p_cap, qq=q: flow(pc, c) - qq, lo, hi, xtol=1e-3))
+    return sum(cracks) / len(cracks) if cracks else None
+
+
 def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None) -> dict[str, Any]:
     """One scenario's entry of ``diagnosis_mc.json``.
 
@@ -186,9 +231,12 @@ def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None)
             if p is None or true_value is None:
                 continue  # the effect was not selected: nothing to cover
             iv, source = interval95(p)
-            t = float(true_value)
+            t = plant_value = float(true_value)
+            if key == CRACKING_KEY and lift_truth:
+                t = cracking_projected_Pa(lift_truth) or t  # the model's valve law (its docstring)
             entry["parameters"][key] = {
-                "mechanism": m, "truth": t, "value": p.get("value"), "stderr": p.get("stderr"),
+                "mechanism": m, "truth": t, "truth_plant": plant_value, "value": p.get("value"),
+                "stderr": p.get("stderr"),
                 "interval95": iv, "interval_source": source,
                 "covered": ((iv[0] is None or iv[0] <= t) and (iv[1] is None or t <= iv[1]))
                 if iv is not None else None,
