@@ -62,11 +62,14 @@ def default_lift_channels() -> dict[str, ChannelSpec]:
     }
 
 
-#: the pump of the lift rig is the pump of the pump-stand bench: its volumetric and
-#: mechanical efficiencies near 2000 rpm as the pump stage identifies them on the
-#: bundled pump-stand record (docs/bench.md).  The simulator's pump has one
-#: mechanical efficiency (eq. 2.16), not the stand's speed-dependent losses.
-BENCH_PUMP = {"pump_volumetric_efficiency": 0.992, "pump_total_efficiency": 0.992 * 0.7625}
+#: the pump of the lift rig is the pump of the pump-stand bench: its volumetric
+#: efficiency and its torque law (Coulomb and viscous drag, pressure friction rising
+#: towards low speed; eta_mech = 1/(1 + f_inf)) as the pump stage identifies them on
+#: the bundled pump-stand record (docs/bench.md), which is what the lift model takes
+#: from a characterised pump (docs/model.md "Characterised parts").
+BENCH_PUMP = {"pump_volumetric_efficiency": 0.992, "pump_total_efficiency": 0.992 / 1.2705,
+              "pump_torque_coulomb_Nm": 0.0073, "pump_torque_viscous_Nm_s_rad": 5.73e-5,
+              "pump_pressure_friction_stribeck": 0.632, "pump_friction_stribeck_speed_rad_s": 76.7}
 
 
 @dataclass

@@ -24,17 +24,31 @@ import sys
 from pathlib import Path
 
 import pytest
-from model_bench import BENCH_PUMP, LiftTruth, record_lift_test
+from model_bench import BENCH_PUMP, record_lift_test
+from model_bench import LiftTruth as _LiftTruth
 
 ROOT = Path(__file__).resolve().parents[1]
 pytestmark = [pytest.mark.slow, pytest.mark.workflow]
+
+#: the lift rig's pump as the pump stage identifies it on the ``pump-test`` record these
+#: lift tests' characterization names (seed 12; the lift model takes its torque law,
+#: docs/model.md "Characterised parts"): the records are made with that law, so that
+#: the bench's lift model is the right model of its records
+PUMP_TEST = {**BENCH_PUMP, "pump_total_efficiency": 0.992 / 1.2719, "pump_torque_coulomb_Nm": 0.01197,
+             "pump_torque_viscous_Nm_s_rad": 2.98e-5, "pump_pressure_friction_stribeck": 0.641,
+             "pump_friction_stribeck_speed_rad_s": 74.7}
+
+
+def LiftTruth(parameters=None, **kw):  # noqa: N802 - the bench's LiftTruth with this pump
+    return _LiftTruth(parameters={**PUMP_TEST, **(parameters or {})}, **kw)
+
 
 SCENARIOS = {
     "lift-friction": (LiftTruth(effects={"seal_friction": {"F_coulomb_N": 40.0}}),
                       {"seal_friction": {"F_coulomb_N": 40.0}}),
     "lift-air": (LiftTruth(effects={"entrained_air": {"alpha": 0.002}}),
                  {"entrained_air": {"alpha": 0.002}}),
-    "lift-laminar": (LiftTruth(parameters={**BENCH_PUMP, "cylinder_leak_area_m2": 3e-8},
+    "lift-laminar": (LiftTruth(parameters={"cylinder_leak_area_m2": 3e-8},
                                effects={"laminar_leakage": {"coefficient_m3_s_Pa": 3e-12}}),
                      {"laminar_leakage": {"coefficient_m3_s_Pa": 3e-12}}),
     "lift-speedloss": (LiftTruth(effects={"speed_proportional_flow_loss": {"loss_fraction": 0.15}}),
