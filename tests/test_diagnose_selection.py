@@ -327,6 +327,38 @@ def test_paired_fold_p_is_students_t_on_the_folds_log_ratios():
     assert paired_fold_p(_fold_summary([0.5, 0.5]), _fold_summary([1.0, 1.0])) is None  # too few folds
 
 
+def test_paired_run_p_pairs_each_runs_fold_mean_objective():
+    from scipy.stats import t as student_t
+
+    from hafo_id.diagnose.selection import paired_run_p, run_objectives
+
+    # each run held out twice (one load fold, one speed fold): its objective is the mean
+    per_run_without = {f"r{k}": [{"objective": 1.0 + k}, {"objective": 3.0 + k}] for k in range(8)}
+    factors = np.array([0.90, 0.93, 0.97, 0.88, 0.95, 0.91, 0.99, 0.94])
+    per_run_with = {f"r{k}": [{"objective": factors[k] * (1.0 + k)}, {"objective": factors[k] * (3.0 + k)}]
+                    for k in range(8)}
+    runs_without, runs_with = run_objectives(per_run_without), run_objectives(per_run_with)
+    assert runs_without["r2"] == pytest.approx(4.0)
+    d = np.log(factors)
+    p = paired_run_p({"runs": runs_with}, {"runs": runs_without})
+    assert p == pytest.approx(student_t.cdf(d.mean() / (d.std(ddof=1) / np.sqrt(8)), 7), rel=1e-12)
+    # the same eight ratios taken as six fold ratios (the first six) give a larger p:
+    # fewer pairs, fewer degrees of freedom
+    d6 = d[:6]
+    assert p < student_t.cdf(d6.mean() / (d6.std(ddof=1) / np.sqrt(6)), 5)
+    # a run whose fold has no objective is left out of the pairs; fewer than 3 pairs: None
+    per_run_with["r0"] = [{"objective": None}, {"objective": 1.0}]
+    assert "r0" not in {k for k, v in run_objectives(per_run_with).items() if v is not None}
+    assert paired_run_p({"runs": {"a": 0.5, "b": 0.4}}, {"runs": {"a": 1.0, "b": 1.0}}) is None
+    # the criterion is a setting; an unknown name is refused with the choices
+    from hafo_id.diagnose.selection import Settings
+    from hafo_id.identify import IdentificationError
+
+    assert Settings.from_config({"held_out_test": "paired_runs"}).held_out_test == "paired_runs"
+    with pytest.raises(IdentificationError, match="paired_runs"):
+        Settings.from_config({"held_out_test": "runs"})
+
+
 def test_the_paired_route_replaces_the_bar_and_keeps_bic_and_the_prior():
     from hafo_id.diagnose.selection import Settings, earns_place
     from hafo_id.identify import IdentificationError

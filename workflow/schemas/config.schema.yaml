@@ -131,13 +131,16 @@ properties:
           min_improvement (stepwise regression's F-to-remove below its F-to-enter).
       held_out_test:
         type: string
-        enum: [bar, paired]
+        enum: [bar, paired, paired_runs]
         default: paired
         description: >-
           The held-out criterion: bar (the held-out error falls by min_improvement,
-          to stay by min_improvement_to_keep) or paired (a one-sided paired t test
+          to stay by min_improvement_to_keep), paired (a one-sided paired t test
           over the folds' log held-out objectives at paired_alpha, to stay at
-          paired_alpha_to_keep). ΔBIC <= max_delta_bic either way.
+          paired_alpha_to_keep) or paired_runs (the same test over the selection
+          runs' log held-out objectives, each the mean over the folds that held
+          it out). ΔBIC <= max_delta_bic either way. Both paired p-values are
+          recorded with every candidate (paired_p, paired_run_p).
       paired_alpha:
         type: number
         exclusiveMinimum: 0

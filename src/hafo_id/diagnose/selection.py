@@ -105,6 +105,8 @@ MIN_RUNS_FOR_TEST = 5
 #: most cross-validation folds per setting (load, speed): with more distinct values,
 #: the lowest, the middle and the highest are held out in turn
 MAX_FOLDS_PER_SETTING = 3
+#: the held-out criteria of ``Settings.held_out_test``
+HELD_OUT_TESTS = ("bar", "paired", "paired_runs")
 #: fold families of ``Settings.split``
 FOLD_FAMILIES = {"load+speed": ("load", "speed"), "load": ("load",), "speed": ("speed",)}
 
@@ -120,12 +122,14 @@ class Settings:
     #: bar to enter, as in stepwise regression's F-to-remove below F-to-enter, so an
     #: effect near the bar is not added at one step and dropped at the next
     min_improvement_to_keep: float = 0.05
-    #: the held-out criterion: "bar" (the held-out error falls by ``min_improvement``)
-    #: or "paired" (the folds' held-out objectives fall in a one-sided paired t test on
-    #: their log ratio at ``paired_alpha``; ``paired_fold_p``)
+    #: the held-out criterion: "bar" (the held-out error falls by ``min_improvement``),
+    #: "paired" (the folds' held-out objectives fall in a one-sided paired t test on
+    #: their log ratio at ``paired_alpha``; ``paired_fold_p``) or "paired_runs" (the same
+    #: test over the selection runs' held-out objectives; ``paired_run_p``)
     held_out_test: str = "paired"
     paired_alpha: float = 0.01
-    #: the backward step's level for "paired" (above ``paired_alpha``: easier to stay)
+    #: the backward step's level for "paired" / "paired_runs" (above ``paired_alpha``:
+    #: easier to stay)
     paired_alpha_to_keep: float = 0.05
     max_delta_bic: float = -10.0
     max_effects: int = 3
@@ -157,8 +161,9 @@ class Settings:
                 f"diagnosis.min_improvement_to_keep is {out.min_improvement_to_keep}; it must lie between 0 and "
                 f"diagnosis.min_improvement ({out.min_improvement}): a bar to stay above the bar to enter "
                 "would let an effect be added and dropped in turn")
-        if out.held_out_test not in ("bar", "paired"):
-            raise IdentificationError(f"diagnosis.held_out_test is {out.held_out_test!r}; one of 'bar', 'paired'")
+        if out.held_out_test not in HELD_OUT_TESTS:
+            raise IdentificationError(f"diagnosis.held_out_test is {out.held_out_test!r}; one of "
+                                      + ", ".join(repr(t) for t in HELD_OUT_TESTS))
         if not 0.0 < out.paired_alpha <= out.paired_alpha_to_keep < 1.0:
             raise IdentificationError(
                 f"diagnosis.paired_alpha ({out.paired_alpha}) and paired_alpha_to_keep "
@@ -612,23 +617,25 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     def held_out(res) -> dict:
         out = cv(res)
         cv_done[id(res)] = (res, out)
-        return {k: v for k, v in out.items() if k != "per_run"}
+        return {**{k: v for k, v in out.items() if k != "per_run"}, "runs": run_objectives(out["per_run"])}
 
-    paired = s.held_out_test == "paired"
+    paired = s.held_out_test in ("paired", "paired_runs")
 
     def earns(res_with, res_without, summ_with, summ_without, forward: bool) -> tuple[bool, float, float, dict,
-                                                                                       float | None]:
+                                                                                       dict]:
         """Does the richer model earn its place against the poorer one, entering
         (``forward``) or staying?  (``earns_place``; the fourth item names the nuisances
-        it releases when it passes by the prior, the last is ``paired_fold_p``.)"""
+        it releases when it passes by the prior, the last holds both paired p-values,
+        ``folds`` (``paired_fold_p``) and ``runs`` (``paired_run_p``), whichever decided.)"""
         improvement = (1.0 - _score(summ_with) / _score(summ_without)) if _score(summ_without) > 0 else 0.0
         d = delta_bic_common(res_without, res_with)
         released = released_nuisances(res_without, res_with, priors)
-        p = paired_fold_p(summ_with, summ_without)
+        p_folds, p_runs = paired_fold_p(summ_with, summ_without), paired_run_p(summ_with, summ_without)
+        p = p_runs if s.held_out_test == "paired_runs" else p_folds
         bar = s.min_improvement if forward else s.min_improvement_to_keep
         alpha = (s.paired_alpha if forward else s.paired_alpha_to_keep) if paired else None
         passes, by = earns_place(improvement, d, released, bar, s.max_delta_bic, p_paired=p, alpha=alpha)
-        return passes, improvement, d, (released if by == "prior" else {}), p
+        return passes, improvement, d, (released if by == "prior" else {}), {"folds": p_folds, "runs": p_runs}
 
     say(f"baseline fit on {len(train)} selection runs ({len(folds)} folds: {plan.selection_words}); "
         + (f"test: {', '.join(r.name for r in test)}" if test else f"no test run: {plan.test_reason}"))
@@ -724,7 +731,8 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                 "metrics": summ,
                 "train_chisqr": res.chisqr,
                 "validation_improvement": improvement,
-                "paired_p": p_paired,
+                "paired_p": p_paired["folds"],
+                "paired_run_p": p_paired["runs"],
                 "delta_bic": delta_bic,
                 "flags": res.flags,
                 "passes": passes,
@@ -757,12 +765,12 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         for name in [e for e in selected[:-1] if e not in s.force_in]:
             poorer = refit(_without(current.spec, name, current.values))
             summ_poorer = held_out(poorer)
-            keep, improvement, d, _, _ = earns(current, poorer, cur_summary, summ_poorer, False)
+            keep, improvement, d, _, p_kept = earns(current, poorer, cur_summary, summ_poorer, False)
             if not keep:
                 say(f"dropped {name}: with {best['effect']} in, it no longer earns its place "
                     f"(held-out {100 * improvement:.1f} %, ΔBIC {d:.1f})")
                 dropped.append({"effect": name, "step": len(steps), "validation_improvement": improvement,
-                                "delta_bic": d})
+                                "delta_bic": d, "paired_p": p_kept["folds"], "paired_run_p": p_kept["runs"]})
                 selected.remove(name)
                 tried_sets.add(frozenset(selected))
                 current, cur_summary = poorer, summ_poorer
@@ -914,6 +922,43 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     return doc
 
 
+def run_objectives(per_run: dict[str, list[dict]]) -> dict[str, float | None]:
+    """Each selection run's held-out objective: the mean over the folds that held it
+    out (``cross_validate``'s ``per_run``); ``None`` where a fold has none."""
+    out = {}
+    for name, rows in per_run.items():
+        vals = [row.get("objective") for row in rows]
+        out[name] = None if not vals or any(v is None for v in vals) else float(np.mean(vals))
+    return out
+
+
+def _one_sided_t_p(d: np.ndarray) -> float:
+    """One-sided p of Student's t that the mean of ``d`` is not below 0."""
+    sd = float(np.std(d, ddof=1))
+    if sd == 0.0:
+        return 0.0 if d[0] < 0 else 1.0
+    from scipy.stats import t as student_t
+
+    return float(student_t.cdf(float(np.mean(d)) / (sd / math.sqrt(d.size)), d.size - 1))
+
+
+def paired_run_p(summ_with: dict, summ_without: dict) -> float | None:
+    """One-sided p-value that the richer model's held-out objective is not lower, from
+    the selection runs' paired log ratios ``d_r = ln(J_with,r / J_without,r)`` (each
+    run's objective the mean over the folds that held it out, ``run_objectives``):
+    Student's t with ``n - 1`` degrees of freedom over the ``n`` runs.  More pairs than
+    :func:`paired_fold_p` (every selection run, against six folds with two families of
+    three), so more power for an effect that helps every run a little; runs held out in
+    the same fold share that fold's refit, so their ratios are not independent and the
+    level is nominal (its size is measured on the benchmark's controls).  ``None`` with
+    fewer than 3 runs carrying an objective.  ``held_out_test: paired_runs`` uses it."""
+    rw, ro = summ_with.get("runs") or {}, summ_without.get("runs") or {}
+    keys = [k for k in ro if k in rw and (ro[k] or 0) > 0 and (rw[k] or 0) > 0]
+    if len(keys) < 3:
+        return None
+    return _one_sided_t_p(np.log([rw[k] / ro[k] for k in keys]))
+
+
 def paired_fold_p(summ_with: dict, summ_without: dict) -> float | None:
     """One-sided p-value that the richer model's held-out objective is not lower, from
     the folds' paired log ratios ``d_f = ln(J_with,f / J_without,f)``: Student's t on
@@ -925,13 +970,7 @@ def paired_fold_p(summ_with: dict, summ_without: dict) -> float | None:
     keys = [k for k in fo if k in fw and (fo[k].get("objective") or 0) > 0 and (fw[k].get("objective") or 0) > 0]
     if len(keys) < 3:
         return None
-    d = np.log([fw[k]["objective"] / fo[k]["objective"] for k in keys])
-    sd = float(np.std(d, ddof=1))
-    if sd == 0.0:
-        return 0.0 if d[0] < 0 else 1.0
-    from scipy.stats import t as student_t
-
-    return float(student_t.cdf(float(np.mean(d)) / (sd / math.sqrt(d.size)), d.size - 1))
+    return _one_sided_t_p(np.log([fw[k]["objective"] / fo[k]["objective"] for k in keys]))
 
 
 def earns_place(improvement: float, delta_bic: float, released: dict, bar: float,
