@@ -26,6 +26,7 @@ diagnosis:
   paired_alpha_to_keep: 0.05
   max_delta_bic: -10.0
   max_effects: 3
+  drive_architecture: voltage
   force_in: []
   force_out: []
   max_nfev: 40

@@ -91,8 +91,8 @@ def _trapz(y, t):
 
 @pytest.mark.parametrize("params", [P, P.replace(
     pump_torque_coulomb_Nm=0.008, pump_torque_viscous_Nm_s_rad=5e-5, pump_pressure_friction_stribeck=0.63,
-    pump_friction_stribeck_speed_rad_s=77.0, motor_friction_viscous_Nm_s_rad=5e-6)],
-    ids=["eq2.16", "characterised-shaft-load"])
+    pump_friction_stribeck_speed_rad_s=77.0, motor_friction_viscous_Nm_s_rad=5e-6), P.replace(drive_current_mode=1.0)],
+    ids=["eq2.16", "characterised-shaft-load", "cascaded-drive"])
 def test_mass_and_energy_balance(params):
     r = simulate(params, EXP.replace(sample_rate_Hz=20000.0, duration_s=2.0), rtol=1e-8)
     t = r["time_s"]
@@ -212,3 +212,36 @@ def test_the_shaft_load_is_eq_2_16_or_the_characterised_law_in_closed_form():
     acc = np.gradient(w, r.time_s)
     i_shaft = (q.motor_inertia_kg_m2 * acc + law + motor)[tail] / q.motor_torque_constant_Nm_A
     assert np.allclose(r["motor_current_A"][tail], i_shaft, rtol=1e-3)
+
+
+def test_the_cascaded_drive_holds_its_current_limit_and_settles_on_the_command():
+    """The cascaded (current-mode) drive, ``drive_current_mode`` 1 (components/motor.py):
+    its PI commands a clamped current the winding follows with L/R.
+
+    Without a limit the integral action brings the speed to the command and the
+    current to what the shaft needs (eq. 2.12 at dw/dt = 0: ``K_t i = T_f + T_p``).
+    With the limit ``i_max`` (effect ``motor_torque_limit``) below that need at the
+    check-valve plateau the current settles at ``i_max`` (within the clamp's corner)
+    and the speed below the command, where ``K_t i_max = T_f(w) + T_p(w, dp)``."""
+    cascade = P.replace(drive_current_mode=1.0)
+    exp = LiftExperiment.from_rpm(1400, 300.0, duration_s=3.0)
+    r = simulate(cascade, exp)
+    tail = r.time_s > 2.5
+    wc = exp.speed_command_rad_s
+    assert np.max(np.abs(r["motor_speed_rad_s"][tail] - wc)) < 1e-3 * wc
+    need = (r["motor_friction_torque_Nm"] + r["pump_torque_Nm"]) / P.motor_torque_constant_Nm_A
+    assert np.allclose(r["motor_current_A"][tail], need[tail], rtol=1e-4)
+    peak = float(np.max(r["motor_current_A"][tail]))
+    i_max = 0.8 * peak
+    lim = simulate(cascade, exp, effects={"motor_torque_limit": {"current_limit_A": i_max}})
+    i, w = lim["motor_current_A"], lim["motor_speed_rad_s"]
+    width = 0.05  # the effect's corner
+    assert np.max(i) <= i_max + width
+    assert np.all(np.abs(i[tail] - i_max) < width)
+    assert np.all(w[tail] < 0.99 * wc)
+    shaft = (lim["motor_friction_torque_Nm"] + lim["pump_torque_Nm"])[tail]
+    assert np.allclose(P.motor_torque_constant_Nm_A * i[tail], shaft, rtol=1e-3)
+    # the voltage-mode drive of the thesis with the same limit lets the current sit
+    # above i_max by (u - V_needed) / K_lim: the two architectures differ at the limit
+    volt = simulate(P, exp, effects={"motor_torque_limit": {"current_limit_A": i_max}})
+    assert not np.allclose(volt["motor_speed_rad_s"][tail], w[tail], rtol=1e-2)

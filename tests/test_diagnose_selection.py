@@ -377,3 +377,44 @@ def test_the_paired_route_replaces_the_bar_and_keeps_bic_and_the_prior():
         Settings.from_config({"held_out_test": "paired", "paired_alpha": 0.1, "paired_alpha_to_keep": 0.05})
     with pytest.raises(IdentificationError, match="held_out_test"):
         Settings.from_config({"held_out_test": "t"})
+
+
+def test_the_drive_architecture_swaps_the_gains_and_is_chosen_by_bic():
+    """``with_drive_architecture`` sets ``drive_current_mode`` and swaps the free PI
+    gains for the other architecture's (their units differ); with the recorded speed
+    as the input no gain is fitted and there is nothing to swap.  ``choose`` keeps the
+    cascade only when its ΔBIC against the thesis's drive is at most ``max_delta_bic``."""
+    from hafo_id.diagnose.jobs import baseline_spec
+    from hafo_id.diagnose.selection import Settings, _drive_architecture
+    from hafo_id.identify import IdentificationError
+    from hafo_id.identify.transient import drive_architecture, with_drive_architecture
+    from hafo_id.parameters import load_parameters
+
+    params = load_parameters()
+    spec = baseline_spec(params, None)
+    assert drive_architecture(spec) == "voltage"
+    cascade = with_drive_architecture(spec, "current")
+    assert drive_architecture(cascade) == "current" and cascade.base.drive_current_mode == 1.0
+    names = [fp.name for fp in cascade.free]
+    assert "controller_kp_A_s_rad" in names and "controller_ki_A_rad" in names
+    assert not any(n.endswith("_V_s_rad") or n.endswith("_V_rad") for n in names)
+    assert len(cascade.free) == len(spec.free)
+    back = with_drive_architecture(cascade, "voltage")
+    assert [fp.name for fp in back.free] == [fp.name for fp in spec.free] and back.base.drive_current_mode == 0.0
+    assert with_drive_architecture(baseline_spec(params, None, speed_input=True), "current") is None
+
+    def fake_fit(chisqr, spec_):
+        return SimpleNamespace(chisqr=chisqr, n_eff=1000.0, values={fp.key: fp.value for fp in spec_.free},
+                               spec=spec_)
+
+    thesis = fake_fit(100.0, spec)
+    s = Settings.from_config({"drive_architecture": "choose"})
+    for cascade_chisqr, kept in ((99.5, "voltage"), (95.0, "current"), (101.0, "voltage")):
+        # ΔBIC = 1000 ln(c / 100): -5.0 (not enough), -51.3 (kept), +9.95
+        fit, doc = _drive_architecture(thesis, spec, s, lambda sp, c=cascade_chisqr: fake_fit(c, sp),
+                                       lambda m: None)
+        assert doc["chosen"] == kept and drive_architecture(fit.spec) == kept
+    fit, doc = _drive_architecture(thesis, spec, Settings(), lambda sp: fake_fit(1.0, sp), lambda m: None)
+    assert fit is thesis and doc["chosen"] == "voltage"  # the default takes the thesis's drive, unfitted
+    with pytest.raises(IdentificationError, match="drive_architecture"):
+        Settings.from_config({"drive_architecture": "servo"})

@@ -37,11 +37,13 @@ STATES = [np.array([3.0, 150.0, 5.0, 1.5e6, 0.8e6, 0.05, 0.01]),
 P_DRAG = P.replace(pump_torque_coulomb_Nm=0.008, pump_torque_viscous_Nm_s_rad=5e-5,
                    pump_pressure_friction_stribeck=0.63, pump_friction_stribeck_speed_rad_s=77.0,
                    motor_friction_viscous_Nm_s_rad=5e-6)
+#: the cascaded (current-mode) drive, with the characterised load
+P_CASCADE = P_DRAG.replace(drive_current_mode=1.0)
 
 
 @pytest.mark.parametrize("relief", ["check_valve", "tank", "blocked"])
 @pytest.mark.parametrize("effects", [None, ALL_ON])
-@pytest.mark.parametrize("params", [P, P_DRAG], ids=["eq2.16", "characterised"])
+@pytest.mark.parametrize("params", [P, P_DRAG, P_CASCADE], ids=["eq2.16", "characterised", "cascaded-drive"])
 def test_analytic_jacobian_matches_finite_differences(relief, effects, params):
     p = pack(params, EXP.replace(cap_relief=relief), effects)
     dy, d1, d2 = np.empty(7), np.empty(7), np.empty(7)

@@ -167,6 +167,18 @@ properties:
         minimum: 0
         default: 3
         description: Most effects forward selection may add.
+      drive_architecture:
+        type: string
+        enum: [choose, voltage, current]
+        default: voltage
+        description: >-
+          The drive in the hydraulic fit when the recorded speed does not drive the
+          pump: voltage (the thesis's PI commanding the motor voltage), current (a
+          speed PI cascaded on a current loop, a servo amplifier's drive; the thesis
+          states its gains without units) or choose (the baseline fitted with both,
+          the cascade kept when its ΔBIC against the thesis's is at most
+          max_delta_bic, and the drive's limit fitted with either). Recorded in
+          diagnosis.json drive_architecture.
       force_in:
         type: array
         items: {type: string}

@@ -19,7 +19,7 @@ from functools import lru_cache
 # state vector
 X_CURRENT = 0  # motor current i [A]
 X_SPEED = 1  # motor speed w [rad/s]
-X_INTEGRATOR = 2  # PI integral term z [V]
+X_INTEGRATOR = 2  # PI integral term z [V] (drive_current_mode 1: [A], the cascade's current)
 X_PRESSURE_ROD = 3  # rod-side pressure p_R [Pa, gauge]
 X_PRESSURE_CAP = 4  # cap-side pressure p_C [Pa, gauge]
 X_POSITION = 5  # retraction stroke x [m]
@@ -51,6 +51,9 @@ BASE_SLOTS = (
     "controller_ki_V_rad",
     "controller_antiwindup_gain_1_s",
     "controller_saturation_smoothing_V",
+    "drive_current_mode",
+    "controller_kp_A_s_rad",
+    "controller_ki_A_rad",
     ("current_limit_on", 0.0),
     ("current_limit_A", 1e9),
     ("current_limit_gain_V_A", 0.0),

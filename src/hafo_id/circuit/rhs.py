@@ -103,7 +103,9 @@ from hafo_id.circuit.layout import (
     P_COMMAND_RAMP_RATE_RAD_S2,
     P_COMMAND_START_S,
     P_CONTROLLER_ANTIWINDUP_GAIN_1_S,
+    P_CONTROLLER_KI_A_RAD,
     P_CONTROLLER_KI_V_RAD,
+    P_CONTROLLER_KP_A_S_RAD,
     P_CONTROLLER_KP_V_S_RAD,
     P_CONTROLLER_SATURATION_SMOOTHING_V,
     P_CURRENT_LIMIT_A,
@@ -118,6 +120,7 @@ from hafo_id.circuit.layout import (
     P_CYLINDER_LEAK_AREA_M2,
     P_CYLINDER_LEAK_DISCHARGE_COEFFICIENT,
     P_CYLINDER_STROKE_M,
+    P_DRIVE_CURRENT_MODE,
     P_END_STOP_DAMPING_N_S_M,
     P_END_STOP_SMOOTHING_M,
     P_END_STOP_STIFFNESS_N_M,
@@ -169,6 +172,7 @@ from hafo_id.components.cylinder import (
 )
 from hafo_id.components.fluid import effective_bulk_modulus
 from hafo_id.components.motor import (
+    cascade_current_reference_A,
     current_rate_A_s,
     drive_voltage_V,
     friction_torque_Nm,
@@ -398,6 +402,22 @@ def make_circuit(layout: ModelLayout) -> Circuit:
         jm = p[P_MOTOR_INERTIA_KG_M2]
         dy[0] = current_rate_A_s(volt, w, i, res, ind, kb)
         dy[2] = integrator_rate_V_s(e, u, volt, ki, kaw)
+        # the cascaded drive (drive_current_mode 1; motor.py): the PI commands a clamped
+        # current that the inner loop tracks with the winding's L/R; the terminal voltage
+        # is what eq. (2.11) needs for that current
+        cascade = p[P_DRIVE_CURRENT_MODE] > 0.5
+        tau_c = ind / res
+        dr_dpi = 0.0
+        dr_dw = 0.0
+        kp_a = p[P_CONTROLLER_KP_A_S_RAD]
+        ki_a = p[P_CONTROLLER_KI_A_RAD]
+        if cascade:
+            i_ref, i_pi, dr_dpi, dr_dw = cascade_current_reference_A(
+                e, z, kp_a, w, vs, kb, res, p[P_CURRENT_LIMIT_ON], p[P_CURRENT_LIMIT_A], p[P_CURRENT_LIMIT_SMOOTHING_A])
+            dy[0] = (i_ref - i) / tau_c
+            dy[2] = ki_a * e + kaw * (i_ref - i_pi)
+            volt = res * i + kb * w + ind * dy[0]
+            u = volt  # the controller's output is the voltage it applies
         # the recorded speed as the input (LiftExperiment.speed_input): the pump turns at
         # the tabulated speed; the drive's states are held and not integrated
         speed_in = p[P_SPEED_INPUT_ON] != 0.0
@@ -494,6 +514,9 @@ def make_circuit(layout: ModelLayout) -> Circuit:
         # ---- df/dt (only the command and the recorded speed depend on time explicitly)
         dfdt_i = dv_du * kp * wc_rate / ind
         dfdt_z = (ki + kaw * (dv_du * kp - kp)) * wc_rate
+        if cascade:
+            dfdt_i = dr_dpi * kp_a * wc_rate / tau_c
+            dfdt_z = (ki_a + kaw * (dr_dpi - 1.0) * kp_a) * wc_rate
         dfdt_w = 0.0
         if speed_in:
             dfdt_i = 0.0
@@ -518,6 +541,13 @@ def make_circuit(layout: ModelLayout) -> Circuit:
             jac[2, 0] = kaw * dv_di
             jac[2, 1] = -ki + kaw * (dv_dw + kp)
             jac[2, 2] = kaw * (dv_du - 1.0)
+            if cascade:
+                jac[0, 0] = -1.0 / tau_c
+                jac[0, 1] = dr_dw / tau_c
+                jac[0, 2] = dr_dpi / tau_c
+                jac[2, 0] = 0.0
+                jac[2, 1] = -ki_a + kaw * (dr_dw + kp_a)
+                jac[2, 2] = kaw * (dr_dpi - 1.0)
             if speed_in:  # the drive's rows: given speed, held current and integrator
                 for r in range(3):
                     for c in range(7):

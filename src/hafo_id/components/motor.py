@@ -20,6 +20,16 @@ voltage, ``V = sat(u, -V_s, V_s)``, with C1 corners, and back-calculation anti-w
 ``V = u`` exactly and the loop is the thesis's PI.  The drive's current limit is an
 optional effect (``motor_torque_limit``): a proportional current limiter subtracts
 ``K_lim * ramp(|i| - i_max)`` from ``u`` before the saturation.
+
+The other architecture, where the thesis is silent (its "P 0.09, I 0.75" state no
+units): the servo amplifiers such motors are sold with cascade the speed PI on a
+current loop.  The PI (gains in A s/rad and A/rad) commands a current
+``i_ref = clamp(K_P e + z)``, clamped at the limit ``i_max`` (effect
+``motor_torque_limit``; none without it) and at what the supply can push at the speed,
+``(V_s - K_b w) / R``; the current follows the command with the winding's time constant
+``L / R`` (the inner loop is at least that fast), and the integrator has
+back-calculation anti-windup, ``dz/dt = K_I e + K_aw (i_ref - i_PI)``
+(:func:`cascade_current_reference_A`).
 """
 
 from __future__ import annotations
@@ -53,6 +63,35 @@ def drive_voltage_V(u_V, current_A, supply_voltage_V, smoothing_V,
         dpre_di = -current_limit_gain_V_A * (da + db)
     v, dv = soft_saturation(v_pre, -supply_voltage_V, supply_voltage_V, smoothing_V)
     return v, dv, dv * dpre_di
+
+
+@kernel
+def cascade_current_reference_A(speed_error_rad_s, integrator_A, kp_A_s_rad, speed_rad_s, supply_voltage_V,
+                                back_emf_constant_V_s_rad, resistance_ohm, current_limit_on, current_limit_A,
+                                smoothing_A):
+    """The current a cascaded drive's speed PI commands (module docstring).
+
+    ``i_PI = K_P e + z``, clamped with C1 corners of width ``smoothing_A`` at
+    ``[-i_max, min(i_max, (V_s - K_b w) / R)]`` (``i_max`` infinite with the limit off).
+    Returns ``(i_ref, i_PI, d i_ref / d i_PI, d i_ref / d w)`` (the last at fixed
+    command and integrator, through ``e`` and the supply's clamp).
+    """
+    i_pi = kp_A_s_rad * speed_error_rad_s + integrator_A
+    i_v = (supply_voltage_V - back_emf_constant_V_s_rad * speed_rad_s) / resistance_ohm
+    di_v_dw = -back_emf_constant_V_s_rad / resistance_ohm
+    if current_limit_on > 0.5:
+        lim = current_limit_A
+        g, dg = soft_ramp(lim - i_v, smoothing_A)
+        upper = lim - g
+        dupper_dw = dg * di_v_dw
+    else:  # the limit-on form at an infinite limit, without its rounding (lim - (lim - i_v))
+        lim = 1e9
+        upper = i_v + 0.5 * smoothing_A
+        dupper_dw = di_v_dw
+    a, da = soft_ramp(i_pi - (upper - 0.5 * smoothing_A), smoothing_A)
+    b, db = soft_ramp((-lim + 0.5 * smoothing_A) - i_pi, smoothing_A)
+    dr_dpi = 1.0 - da - db
+    return i_pi - a + b, i_pi, dr_dpi, -dr_dpi * kp_A_s_rad + da * dupper_dw
 
 
 @kernel

@@ -143,6 +143,8 @@ LAB_WORDS = {
     "fluid_bulk_modulus_Pa": "the oil's effective stiffness (bulk modulus)",
     "controller_kp_V_s_rad": "the speed controller's proportional gain",
     "controller_ki_V_rad": "the speed controller's integral gain",
+    "controller_kp_A_s_rad": "the cascaded speed controller's proportional gain",
+    "controller_ki_A_rad": "the cascaded speed controller's integral gain",
     "entrained_air.alpha": "the free-gas content of the oil",
     "entrained_air_by_load.alpha_ref": "the free-gas content of the oil",
     "entrained_air_by_load.load_slope": "how the gas content changes with the load",

@@ -74,6 +74,7 @@ from hafo_id.identify.transient import (
     RunData,
     SimulationCounter,
     _prior_weight,
+    drive_architecture,
     fit,
     mean_metric,
     noise_floor,
@@ -83,6 +84,7 @@ from hafo_id.identify.transient import (
     run_metrics,
     simulate_runs,
     solver_tolerance,
+    with_drive_architecture,
 )
 
 #: the final held-out error counts as explained when it is within this factor of
@@ -94,8 +96,8 @@ EXPLAINED_FACTOR = 2.0
 #: the baseline's nuisance parameters (what the thesis's model fits besides its
 #: physics): one ending on its bound means the data pushed it past what it can be
 NUISANCES = ("cylinder_leak_area_m2", "fluid_bulk_modulus_Pa", "controller_kp_V_s_rad",
-             "controller_ki_V_rad", "sensor.pressure_gain_error", "sensor.position_gain_error",
-             "sensor.speed_gain_error")
+             "controller_ki_V_rad", "controller_kp_A_s_rad", "controller_ki_A_rad", "sensor.pressure_gain_error",
+             "sensor.position_gain_error", "sensor.speed_gain_error")
 
 log = logging.getLogger(__name__)
 
@@ -107,6 +109,12 @@ MIN_RUNS_FOR_TEST = 5
 MAX_FOLDS_PER_SETTING = 3
 #: the held-out criteria of ``Settings.held_out_test``
 HELD_OUT_TESTS = ("bar", "paired", "paired_runs")
+#: the drive architectures of ``Settings.drive_architecture`` ("choose": by the data)
+DRIVE_ARCHITECTURES = ("choose", "voltage", "current")
+#: candidates whose fit is tried with either drive architecture (``choose``): the two
+#: drives differ most at the current limit, where the thesis's unlimited baseline
+#: cannot tell them apart
+DRIVE_SENSITIVE = ("motor_torque_limit",)
 #: fold families of ``Settings.split``
 FOLD_FAMILIES = {"load+speed": ("load", "speed"), "load": ("load",), "speed": ("speed",)}
 
@@ -145,6 +153,14 @@ class Settings:
     #: the residuals' error model: "phase" (a variance per run, output and phase, set
     #: at the baseline's optimum; :mod:`hafo_id.diagnose.error_model`) or "none"
     error_model: str = "phase"
+    #: the drive in the hydraulic fit (when the recorded speed does not drive the pump):
+    #: "voltage" (the thesis's PI commanding the voltage, the default), "current" (a
+    #: speed PI cascaded on a current loop, components/motor.py) or "choose" (both
+    #: baselines fitted, the cascade kept when its ΔBIC against the thesis's is at most
+    #: ``max_delta_bic``, and the candidates of ``DRIVE_SENSITIVE`` fitted with either;
+    #: ``_drive_architecture``).  "choose" is not the default: on mc-030 it changed
+    #: nothing (docs/closing-the-loop.md)
+    drive_architecture: str = "voltage"
     n_jobs: int = 2
 
     @classmethod
@@ -171,6 +187,9 @@ class Settings:
                 "a level to stay below the level to enter would let an effect be added and dropped in turn")
         if int(out.fold_gn_steps) < 1:
             raise IdentificationError(f"diagnosis.fold_gn_steps is {out.fold_gn_steps}; at least 1")
+        if out.drive_architecture not in DRIVE_ARCHITECTURES:
+            raise IdentificationError(f"diagnosis.drive_architecture is {out.drive_architecture!r}; one of "
+                                      + ", ".join(repr(a) for a in DRIVE_ARCHITECTURES))
         if out.error_model not in ("phase", "none"):
             raise IdentificationError(f"diagnosis.error_model is {out.error_model!r}; one of 'phase', 'none'")
         return out
@@ -640,6 +659,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     say(f"baseline fit on {len(train)} selection runs ({len(folds)} folds: {plan.selection_words}); "
         + (f"test: {', '.join(r.name for r in test)}" if test else f"no test run: {plan.test_reason}"))
     current = refit(base_spec)
+    current, drive_doc = _drive_architecture(current, base_spec, s, refit, say)
     if s.error_model == "phase":
         # a residual variance per run, output and phase, at the baseline's optimum,
         # fixed from here on (error_model); the selection runs carry the weights
@@ -713,12 +733,20 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
             starts = candidate_starts(name)
             strained = strained_nuisances(current, priors)
             starts = starts + [{**st, **strained} for st in starts] if strained else starts
-            for start in _best_start(_extend(current.spec, name, current.values, train).with_priors(priors),
-                                     starts, train, current, s.n_jobs, counter):
-                try:
-                    fits.append(refit(_extend(current.spec, name, current.values, train).with_values(start)))
-                except Exception as exc:  # a candidate whose fit fails is reported, not fatal
-                    errors.append(str(exc)[:500])
+            extended = _extend(current.spec, name, current.values, train)
+            chosen_starts = _best_start(extended.with_priors(priors), starts, train, current, s.n_jobs, counter)
+            specs = [extended]
+            if name in DRIVE_SENSITIVE and s.drive_architecture == "choose":
+                # where the drive's architecture shows: at its limit (``_drive_architecture``)
+                other = with_drive_architecture(
+                    extended, "voltage" if drive_architecture(extended) == "current" else "current")
+                specs += [other] if other is not None else []
+            for spec_k in specs:
+                for start in chosen_starts:
+                    try:
+                        fits.append(refit(spec_k.with_values(start)))
+                    except Exception as exc:  # a candidate whose fit fails is reported, not fatal
+                        errors.append(str(exc)[:500])
             if not fits:
                 step_rows.append({"effect": name, "error": "; ".join(errors), "accepted": False})
                 continue
@@ -727,6 +755,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
             passes, improvement, delta_bic, released, p_paired = earns(res, current, summ, cur_summary, True)
             step_rows.append({
                 "effect": name,
+                "drive_architecture": drive_architecture(res.spec),
                 "parameters": _param_doc(res, name),
                 "metrics": summ,
                 "train_chisqr": res.chisqr,
@@ -855,12 +884,14 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                      f"{plan.test_reason})")
     doc = {
         "split": plan.doc(),
+        "drive_architecture": None if drive_doc is None else {**drive_doc, "final": drive_architecture(current.spec)},
         "settings": {"min_improvement": s.min_improvement,
                      "min_improvement_to_keep": s.min_improvement_to_keep, "held_out_test": s.held_out_test,
                      "paired_alpha": s.paired_alpha, "paired_alpha_to_keep": s.paired_alpha_to_keep,
                      "max_delta_bic": s.max_delta_bic,
                      "force_in": list(s.force_in), "force_out": list(s.force_out), "split": s.split,
-                     "fold_max_nfev": s.fold_max_nfev, "fold_gn_steps": s.fold_gn_steps},
+                     "fold_max_nfev": s.fold_max_nfev, "fold_gn_steps": s.fold_gn_steps,
+                     "drive_architecture": s.drive_architecture},
         "solver": {"baseline": solver_doc, "final": solver_final, "rtol": current.spec.rtol, "method": (
             "the integrator's relative tolerance, chosen at the baseline's optimum (for every fit after it) and "
             f"again at the selected model's: the loosest of {', '.join(f'{t:g}' for t in FIT_RTOLS)} at which "
@@ -957,6 +988,46 @@ def paired_run_p(summ_with: dict, summ_without: dict) -> float | None:
     if len(keys) < 3:
         return None
     return _one_sided_t_p(np.log([rw[k] / ro[k] for k in keys]))
+
+
+def _drive_architecture(current, base_spec: ModelSpec, s: Settings, refit, say) -> tuple:
+    """The baseline with the drive the data support (``Settings.drive_architecture``).
+
+    The thesis states its PI's gains without units (§2.4.1): a PI commanding the
+    voltage (eqs 2.11-2.12, the thesis's reading) and a speed PI cascaded on a current
+    loop (the servo amplifiers such motors are sold with) are both drives that exist,
+    with the same number of parameters, and they differ where it matters to the
+    diagnosis: at the current limit and through the spin-up.  With "choose" both
+    baselines are fitted from the same start and the cascade is kept when its ΔBIC
+    against the thesis's is at most ``max_delta_bic``; below the limit the two are
+    often alike (mc-030: ΔBIC +0.8), so the candidates of :data:`DRIVE_SENSITIVE` are
+    fitted with either drive as well and the better fit is the candidate's (its row's
+    ``drive_architecture``; ``final`` in the document).  Returns the fit to go on with
+    and ``diagnosis.json``'s ``drive_architecture`` (``None`` when the drive is not in
+    the hydraulic fit: the recorded speed drives the pump)."""
+    given = drive_architecture(base_spec)
+    want = s.drive_architecture
+    other = "current" if given == "voltage" else "voltage"
+    alt_spec = with_drive_architecture(base_spec, other)
+    if alt_spec is None:
+        return current, None
+    if want == given:
+        return current, {"chosen": given, "how": "set (diagnosis.drive_architecture)"}
+    alt = refit(alt_spec)
+    if want == other:
+        return alt, {"chosen": other, "how": "set (diagnosis.drive_architecture)"}
+    fits = {given: current, other: alt}
+    thesis, cascade = fits["voltage"], fits["current"]
+    d = delta_bic_common(thesis, cascade)
+    chosen = "current" if d <= s.max_delta_bic else "voltage"
+    say(f"drive: the cascaded current-mode drive against the thesis's voltage-mode PI, ΔBIC {d:.1f}: "
+        f"{'the cascade' if chosen == 'current' else 'the thesis'}'s kept")
+    return fits[chosen], {
+        "chosen": chosen, "how": "chosen by the baseline's fit (diagnosis.drive_architecture: choose)",
+        "delta_bic_current_vs_voltage": d, "max_delta_bic": s.max_delta_bic,
+        "objective": {"voltage": thesis.chisqr, "current": cascade.chisqr},
+        "gains": {a: {k: v for k, v in f.values.items() if k.startswith("controller_")} for a, f in fits.items()},
+    }
 
 
 def paired_fold_p(summ_with: dict, summ_without: dict) -> float | None:

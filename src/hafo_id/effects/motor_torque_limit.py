@@ -7,6 +7,11 @@ drive pulls its voltage down with gain ``K_lim`` (V/A), so the current settles
 ``~ (u - V_needed) / K_lim`` above the limit and the torque at ``K_t i_max``.  The
 anti-windup sees the limited voltage, so the speed integrator does not wind up.
 The EC 45 flat 370426 datasheet gives 3.8 A maximum current (154 mNm).
+
+With the cascaded drive (``drive_current_mode`` 1, components/motor.py) the same
+limit clamps the current the speed PI commands, ``|i_ref| <= i_max`` (C1 corner of
+``smoothing_A``), and the current settles at ``i_max`` itself; ``gain_V_A`` is then
+unused.  The diagnosis fits this candidate with either drive (``diagnosis.drive_architecture``).
 """
 
 from __future__ import annotations

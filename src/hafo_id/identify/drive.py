@@ -52,6 +52,7 @@ import numpy as np
 from hafo_id._jit import kernel
 from hafo_id.circuit.recorded_input import table_input
 from hafo_id.components.motor import (
+    cascade_current_reference_A,
     current_rate_A_s,
     drive_voltage_V,
     friction_torque_Nm,
@@ -60,7 +61,6 @@ from hafo_id.components.motor import (
     speed_rate_rad_s2,
 )
 from hafo_id.components.pump import pump_torque_characterised_Nm
-from hafo_id.components.smoothing import soft_ramp
 from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError, bound_flag
 from hafo_id.identify.profile import profile_intervals, row_blocks
@@ -203,20 +203,10 @@ def _drive_current_mode(t, t_seg, y, p, dy, jac, dfdt):
     kt = p[D_TORQUE_CONSTANT_NM_A]
     jm = p[D_INERTIA_KG_M2]
     tau_c = p[D_INDUCTANCE_H] / res  # the current loop: no slower than the winding's L/R
-    width = p[D_LIMIT_SMOOTHING_A]
     e = wc - w
-    i_pi = kp * e + z
-    # the most current the supply can push at this speed, and the limiter's clamp
-    i_v = (p[D_SUPPLY_VOLTAGE_V] - kb * w) / res
-    lim = p[D_LIMIT_A] if p[D_LIMIT_ON] > 0.5 else 1e9
-    g, dg = soft_ramp(lim - i_v, width)
-    upper = lim - g
-    dupper_dw = dg * (-kb / res)
-    a, da = soft_ramp(i_pi - (upper - 0.5 * width), width)
-    b, db = soft_ramp((-lim + 0.5 * width) - i_pi, width)
-    i_ref = i_pi - a + b
-    dr_dpi = 1.0 - da - db
-    dr_dw = dr_dpi * (-kp) + da * dupper_dw
+    # the PI's current, clamped at the limit and at what the supply can push at this speed
+    i_ref, i_pi, dr_dpi, dr_dw = cascade_current_reference_A(e, z, kp, w, p[D_SUPPLY_VOLTAGE_V], kb, res,
+                                                             p[D_LIMIT_ON], p[D_LIMIT_A], p[D_LIMIT_SMOOTHING_A])
     dp, ddp, _ = table_input(t, p, N_DRIVE)
     tl, dtl_dw, dtl_ddp = _load_torque(w, dp, p)
     tf, dtf = friction_torque_Nm(w, p[D_FRICTION_TORQUE_NM], p[D_FRICTION_SPEED_SCALE_RAD_S])

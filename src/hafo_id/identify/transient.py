@@ -320,6 +320,34 @@ class ModelSpec:
         return ModelSpec(self.base, self.effects, free, self.rtol)
 
 
+#: the PI gains of each drive architecture (``drive_current_mode`` 0 / 1; components/motor.py)
+DRIVE_GAINS = {"voltage": ("controller_kp_V_s_rad", "controller_ki_V_rad"),
+               "current": ("controller_kp_A_s_rad", "controller_ki_A_rad")}
+
+
+def drive_architecture(spec: ModelSpec) -> str:
+    """``"current"`` when the spec's drive is the cascade (``drive_current_mode`` 1),
+    else ``"voltage"`` (the thesis's PI commanding the voltage)."""
+    return "current" if float(getattr(spec.base, "drive_current_mode", 0.0)) > 0.5 else "voltage"
+
+
+def with_drive_architecture(spec: ModelSpec, architecture: str) -> ModelSpec | None:
+    """The same model with the other drive architecture: ``drive_current_mode`` set and
+    the free PI gains swapped for that architecture's (from their fit hints; the two
+    sets' units differ, V s/rad and V/rad against A s/rad and A/rad).  ``None`` when the
+    spec fits no PI gain (the recorded speed drives the pump: the drive is not in the
+    hydraulic fit)."""
+    if architecture not in DRIVE_GAINS:
+        raise ValueError(f"unknown drive architecture {architecture!r} (one of {sorted(DRIVE_GAINS)})")
+    other = DRIVE_GAINS["current" if architecture == "voltage" else "voltage"]
+    if not any(fp.name in other + DRIVE_GAINS[architecture] for fp in spec.free):
+        return None
+    swap = dict(zip(other, DRIVE_GAINS[architecture], strict=True))
+    free = tuple(SPEC_BY_NAME[swap[fp.name]].varied() if fp.name in swap else fp for fp in spec.free)
+    base = spec.base.replace(drive_current_mode=1.0 if architecture == "current" else 0.0)
+    return ModelSpec(base, spec.effects, free, spec.rtol)
+
+
 def simulated_grid(spec: ModelSpec, u_list: list[np.ndarray], runs: list[RunData], n_jobs: int = 2,
                    counter: SimulationCounter | None = None):
     """The runs simulated at each point of ``u_list``, as the fit compares them: per

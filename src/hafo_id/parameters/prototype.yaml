@@ -22,6 +22,9 @@ parameters:
   controller_ki_V_rad: {value: 0.75, unit: V/rad, source: "Table 2.3 / §2.4.1: I constant 0.75 (units not stated; read as V per rad)"}
   controller_antiwindup_gain_1_s: {value: 100.0, unit: 1/s, source: "assumed (back-calculation anti-windup; inactive inside the voltage limits)"}
   controller_saturation_smoothing_V: {value: 0.1, unit: V, source: "assumed (C1 corner width of the supply saturation)"}
+  drive_current_mode: {value: 0.0, unit: "1", source: "§2.2.2 / §2.4.1: the thesis's PI acts on the motor voltage (eqs 2.11-2.12); 1 selects the cascaded current-mode drive the thesis does not state (components/motor.py)"}
+  controller_kp_A_s_rad: {value: 0.15873016, unit: A s/rad, source: "the voltage-mode K_P 0.09 V s/rad over R 0.567 ohm: the current-mode gain of the same stiffness at stall (a start; used with drive_current_mode 1 only)"}
+  controller_ki_A_rad: {value: 1.3227513, unit: A/rad, source: "the voltage-mode K_I 0.75 V/rad over R 0.567 ohm (a start; used with drive_current_mode 1 only)"}
 
   pump_displacement_m3_rad: {value: 6.3661977e-8, unit: m3/rad, source: "Table 2.3 and App. C (TFH-040): 0.40 cc/rev / (2 pi)"}
   pump_volumetric_efficiency: {value: 0.99, unit: "1", source: "§3.3.1: experimental volumetric efficiency 99 %"}

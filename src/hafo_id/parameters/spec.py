@@ -41,6 +41,13 @@ SPECS: tuple[Parameter, ...] = (
     _p("controller_ki_V_rad", "V/rad", "PI integral gain K_I", lower_inclusive=True,
        hint=Hint(0.75, 0.02, 50.0)),
     _p("controller_antiwindup_gain_1_s", "1/s", "back-calculation anti-windup gain K_aw", lower_inclusive=True),
+    # the drive's architecture, where the thesis is silent (components/motor.py)
+    _p("drive_current_mode", "1", "1: the speed PI commands a clamped current an inner loop tracks (a servo "
+       "amplifier's cascade); 0: the thesis's PI commanding the voltage (eqs 2.11-2.12)", 0.0, 1.0, True),
+    _p("controller_kp_A_s_rad", "A s/rad", "cascaded drive's PI proportional gain (drive_current_mode 1)",
+       lower_inclusive=True, hint=Hint(0.159, 0.002, 20.0)),
+    _p("controller_ki_A_rad", "A/rad", "cascaded drive's PI integral gain (drive_current_mode 1)",
+       lower_inclusive=True, hint=Hint(1.32, 0.02, 200.0)),
     _p("controller_saturation_smoothing_V", "V", "width of the C1 corners of the voltage saturation"),
     # pump
     _p("pump_displacement_m3_rad", "m3/rad", "displacement D_p, eq. (2.13)"),
