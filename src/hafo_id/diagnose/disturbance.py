@@ -441,7 +441,7 @@ def _companion(phi: np.ndarray) -> np.ndarray:
     return T
 
 
-def _current_of(run, res, params):
+def _current_of(run, res):
     return np.asarray(run.current_output.supply_current_A(res), float)
 
 
@@ -581,18 +581,18 @@ def _linearise(run, res, params, gains, channels, balances, counter_rhs=None) ->
             hx[:, j, 1] = 1.0
             hd["speed_measurement"][:, j] = 1.0
         elif ch.name == "current":
-            sim = _current_of(run, grid, params)
+            sim = _current_of(run, grid)
             for s in active:
                 Xp = X.copy()
                 Xp[:, s] += _FD_STEP[s]
                 gp_res = SimulationResult(t, Xp, pvec, run.experiment, res.params, res.effects,
                                           layout=res.layout)
-                hx[:, j, s] = (_current_of(run, gp_res, params) - sim) / _FD_STEP[s]
+                hx[:, j, s] = (_current_of(run, gp_res) - sim) / _FD_STEP[s]
             hd["current_measurement"][:, j] = 1.0
             if speed_in:
                 kt = pvec[L.P_MOTOR_TORQUE_CONSTANT_NM_A]
                 di = 1e-4
-                shifted = _current_of(run, _ShiftedDrive(grid, di, pvec[L.P_MOTOR_RESISTANCE_OHM]), params)
+                shifted = _current_of(run, _ShiftedDrive(grid, di, pvec[L.P_MOTOR_RESISTANCE_OHM]))
                 # an accelerating torque d lowers the current the shaft needs by d / K_t
                 hd["motor_torque"][:, j] = -(shifted - sim) / di / kt
                 hd["speed_measurement"][:, j] = -hx[:, j, 1]

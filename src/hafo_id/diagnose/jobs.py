@@ -22,6 +22,7 @@ from pathlib import Path
 import pandas as pd
 
 from hafo_id import __version__
+from hafo_id.identify.pump import TORQUE_LAW_ENTRIES
 from hafo_id.io.atomic import atomic_path
 from hafo_id.io.contract import LIFT_PARAMETERS
 from hafo_id.io.dataset import load_processed
@@ -68,10 +69,9 @@ MOTOR_PARTS = (("resistance", "motor_resistance_ohm"),
 #: the pump stage's torque law (``identify/pump.py``: ``T = T_c + b w + D p (1 + f_inf +
 #: f_s exp(-w/w_s))``) -> the lift model's drag terms; its ``f_inf`` enters as the
 #: mechanical efficiency at high speed, ``1/(1 + f_inf)`` (eq. 2.16's ``eta_mech``)
-PUMP_TORQUE_PARTS = (("torque_coulomb", "pump_torque_coulomb_Nm"),
-                     ("torque_viscous", "pump_torque_viscous_Nm_s_rad"),
-                     ("friction_pressure_stribeck", "pump_pressure_friction_stribeck"),
-                     ("friction_stribeck_speed", "pump_friction_stribeck_speed_rad_s"))
+PUMP_TORQUE_PARTS = tuple(zip((e for e in TORQUE_LAW_ENTRIES if e != "friction_pressure_inf"),
+                             ("pump_torque_coulomb_Nm", "pump_torque_viscous_Nm_s_rad",
+                              "pump_pressure_friction_stribeck", "pump_friction_stribeck_speed_rad_s"), strict=True))
 #: pump stage entries, preferred first: the efficiencies at nominal speed and pressure
 #: (eq. 2.15), else the thesis's slope estimates (an older pump document)
 PUMP_PARTS = (("pump_volumetric_efficiency", ("eta_vol_nominal", "eta_vol")),

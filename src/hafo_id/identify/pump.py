@@ -110,6 +110,12 @@ def accuracy_rel(cal: dict[str, float], kind: str) -> float:
     return math.sqrt(sum(gain_accuracy(cal, ch) ** 2 for ch in _QUANTITY_CHANNELS[kind][0]))
 
 
+#: the entries of the pump stage's torque law (``torque``: ``T_c + b w + D p (1 + f_inf
+#: + f_s exp(-w/w_s))``), in that order; the lift model takes them whole
+#: (``diagnose.jobs.characterised_parts``, ``identify.transient.CurrentOutput``)
+TORQUE_LAW_ENTRIES = ("torque_coulomb", "torque_viscous", "friction_pressure_inf", "friction_pressure_stribeck",
+                      "friction_stribeck_speed")
+
 PARAM_UNITS = {
     "torque_coulomb": "N m",
     "torque_viscous": "N m s/rad",

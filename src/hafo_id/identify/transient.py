@@ -936,9 +936,9 @@ class CurrentOutput:
             v = e.get(field) if isinstance(e, dict) else None
             return float(v) if v is not None else None
 
-        names = ("torque_coulomb", "torque_viscous", "friction_pressure_inf",
-                 "friction_pressure_stribeck", "friction_stribeck_speed")
-        has_law = all(val(pp, k) is not None for k in names)
+        from hafo_id.identify.pump import TORQUE_LAW_ENTRIES
+
+        has_law = all(val(pp, k) is not None for k in TORQUE_LAW_ENTRIES)
         mech = next((k for k in ("eta_mech_nominal", "eta_mech") if val(pp, k) is not None), None)
         rel = 0.0
         if mech is not None and val(pp, mech, "stderr") is not None:
