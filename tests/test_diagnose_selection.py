@@ -213,6 +213,16 @@ def test_the_gauss_newton_fold_step_agrees_with_refitting_each_fold():
                    for k in ("velocity_nrmse", "pressure_nrmse"))
 
     assert worst(chord) < 0.05 and worst(chord) < 0.7 * worst(one_step), (worst(chord), worst(one_step))
+    # each fold's refitted parameters (the leave-group-out estimates, ``fold_values``):
+    # the Gauss-Newton step lands near the fold's least-squares refit
+    for name, values in refits["fold_values"].items():
+        assert set(values) == set(res.values)
+        for key, v in values.items():
+            assert one_step["fold_values"][name][key] == pytest.approx(v, rel=0.05), (name, key)
+    # and they do move: without the gas, the bulk modulus depends on which speed is held
+    # out (measured: 226-306 MPa against 259 MPa on every run)
+    e = [v["fluid_bulk_modulus_Pa"] / res.values["fluid_bulk_modulus_Pa"] - 1 for v in refits["fold_values"].values()]
+    assert max(e) > 0.1 and min(e) < -0.1
 
 
 def _nuisance_fit(values: dict, on_bound: dict | None = None):

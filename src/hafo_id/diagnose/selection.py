@@ -352,14 +352,19 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
     (``refit(spec, runs, n)``) instead.
 
     Returns ``{"velocity_nrmse", "pressure_nrmse"}`` (means over the folds of each fold's
-    mean over its held-out runs), ``folds`` (the same per fold, by name) and ``per_run``
-    (``run -> [metrics rows]``: a run's held-out metrics in every fold that held it out).
+    mean over its held-out runs), ``folds`` (the same per fold, by name), ``per_run``
+    (``run -> [metrics rows]``: a run's held-out metrics in every fold that held it out)
+    and ``fold_values`` (``fold -> {parameter: value}``: each fold's refitted free
+    parameters, the leave-group-out estimates a grouped jackknife over the loads and
+    speeds is made of).
     """
     spec, u = res.spec, np.asarray(res.u, dtype=float)
     fold_rows: list[list[dict]] = []
+    fold_u: list[np.ndarray] = []
     if fold_max_nfev > 0:
         for f in folds:
             fres = refit(spec, f.train, fold_max_nfev)
+            fold_u.append(np.asarray(fres.u, dtype=float))
             fold_rows.append(_held_rows(simulate_runs(fres.spec, [fres.spec.u0()], f.held, n_jobs, counter)[0],
                                         f.held))
     else:
@@ -419,7 +424,9 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
                 if not moved:
                     break
             fold_rows.append(chosen if chosen is not None else at_full(f.held))
+            fold_u.append(np.asarray(x_cur, dtype=float))
     per_fold = {f.name: _summary(rows) for f, rows in zip(folds, fold_rows, strict=True)}
+    fold_values = {f.name: spec.values(x) for f, x in zip(folds, fold_u, strict=True)}
     per_run: dict[str, list[dict]] = {}
     for f, rows in zip(folds, fold_rows, strict=True):
         for r, row in zip(f.held, rows, strict=True):
@@ -428,7 +435,7 @@ def cross_validate(res, folds: list[Fold], selection: list[RunData], n_jobs: int
     for key in ("velocity_nrmse", "pressure_nrmse", "objective"):
         vals = [m[key] for m in per_fold.values()]
         out[key] = None if any(v is None for v in vals) else float(np.mean(vals))
-    return {**out, "folds": per_fold, "per_run": per_run}
+    return {**out, "folds": per_fold, "per_run": per_run, "fold_values": fold_values}
 
 
 def _held_rows(sims, held: list[RunData]) -> list[dict]:
@@ -636,7 +643,8 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     def held_out(res) -> dict:
         out = cv(res)
         cv_done[id(res)] = (res, out)
-        return {**{k: v for k, v in out.items() if k != "per_run"}, "runs": run_objectives(out["per_run"])}
+        return {**{k: v for k, v in out.items() if k not in ("per_run", "fold_values")},
+                "runs": run_objectives(out["per_run"])}
 
     paired = s.held_out_test in ("paired", "paired_runs")
 
@@ -923,6 +931,10 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         "final": {"effects": selected, "metrics": final_report, "validation_metrics": cur_summary,
                   "effect_notes": _effect_notes(current, selected, everything),
                   "parameters": final_parameters,
+                  # each fold's refit of the final model (its leave-one-load / -speed-out
+                  # estimates): the spread a grouped jackknife makes of them is what the
+                  # choice of operating points moves the estimates by
+                  "fold_values": final_cv.get("fold_values"),
                   "fit": current.fit_doc(),
                   "flags": current.flags, "prediction_band": bands["doc"]},
         "noise_floor": {"metrics": floor, "validation_metrics": floor_cv, "final_to_noise": ratio,
