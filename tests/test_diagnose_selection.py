@@ -428,3 +428,57 @@ def test_the_drive_architecture_swaps_the_gains_and_is_chosen_by_bic():
     assert fit is thesis and doc["chosen"] == "voltage"  # the default takes the thesis's drive, unfitted
     with pytest.raises(IdentificationError, match="drive_architecture"):
         Settings.from_config({"drive_architecture": "servo"})
+
+
+def test_each_candidate_where_it_is_off_is_the_model_without_it():
+    """``nested_start``: the extended model at its effect's off values simulates the
+    model without the effect (the residuals agree to the solver's tolerance), so that a
+    candidate's optimum lies no higher than the nested model's objective; a threshold
+    without an off value (the drive's current limit) declares none."""
+    from hafo_id.diagnose.candidates import nested_start
+    from hafo_id.diagnose.selection import _extend
+    from hafo_id.identify.transient import residual_vector, simulate_runs
+
+    runs = _simulated_grid()[3:5]
+    base = _baseline()
+    r0 = residual_vector(simulate_runs(base, [base.u0()], runs, 1)[0], runs)
+    assert nested_start("motor_torque_limit") == {}
+    assert nested_start("entrained_air") == {"entrained_air.alpha": 1e-6}  # the fitted range's end
+    tried = 0
+    for name in candidate_parameters():
+        start = nested_start(name)
+        if not start:
+            continue
+        spec = _extend(base, name, {fp.key: fp.value for fp in base.free}, runs).with_values(start)
+        r = residual_vector(simulate_runs(spec, [spec.u0()], runs, 1)[0], runs)
+        assert np.max(np.abs(r - r0)) < 1e-3 * np.max(np.abs(r0)), name
+        tried += 1
+    assert tried >= 5
+
+
+def test_a_candidate_fit_above_its_nested_model_is_restarted_where_the_effect_is_off():
+    """A candidate whose best fit ends above the model without it is refitted from the
+    effect's off values and the better fit kept; a fit at or below it is left alone."""
+    from hafo_id.diagnose.selection import _extend, _not_above_nested
+
+    base = _baseline()
+    current = SimpleNamespace(chisqr=50.0, values={fp.key: fp.value for fp in base.free}, spec=base)
+    extended = _extend(base, "entrained_air", current.values, [])
+    calls = []
+
+    def refit(spec):
+        calls.append({fp.key: fp.value for fp in spec.free})
+        return SimpleNamespace(chisqr=49.0, spec=spec)
+
+    good = SimpleNamespace(chisqr=40.0)
+    assert _not_above_nested(good, current, extended, "entrained_air", refit, []) == (good, False) and not calls
+    stuck = SimpleNamespace(chisqr=130.0)
+    res, restarted = _not_above_nested(stuck, current, extended, "entrained_air", refit, [])
+    assert restarted and res.chisqr == 49.0
+    assert calls[0]["entrained_air.alpha"] == 1e-6
+    assert calls[0]["fluid_bulk_modulus_Pa"] == current.values["fluid_bulk_modulus_Pa"]
+    worse = lambda spec: SimpleNamespace(chisqr=200.0, spec=spec)  # noqa: E731
+    assert _not_above_nested(stuck, current, extended, "entrained_air", worse, []) == (stuck, True)
+    errors = []
+    limit = _extend(base, "motor_torque_limit", current.values, [])
+    assert _not_above_nested(stuck, current, limit, "motor_torque_limit", refit, errors) == (stuck, False)

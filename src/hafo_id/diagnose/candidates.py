@@ -56,6 +56,20 @@ def candidate_starts(effect: str) -> list[dict[str, float]]:
     return [{}]
 
 
+def nested_start(effect: str) -> dict[str, float]:
+    """The candidate's free parameters where the effect is off (``Parameter.off``):
+    from there the extended model is the model without it (a parameter that takes over
+    a base parameter's role starts at the base's value anyway, ``selection._extend``).
+    Its optimum therefore lies no higher than the nested model's objective; a fit that
+    ends above it has failed, and this is where to restart it.  ``{}`` when the effect
+    declares no off value (a threshold such as a current limit is off only in the
+    limit).  An off value outside the fitted range (a gas content fitted in log space
+    from 1e-6) is taken at the nearest end of it: the model there differs from the
+    nested one by less than the solver's tolerance (tested)."""
+    return {p.key: float(min(max(p.off, p.lower), p.upper))
+            for p in candidate_parameters().get(effect, ()) if p.off is not None}
+
+
 def fixed_parameters(effect: str, runs) -> dict[str, float]:
     """Effect parameters that are not fitted but set from the runs (the effect's
     ``set_from_runs``; e.g. the reference load of ``entrained_air_by_load`` is the mean

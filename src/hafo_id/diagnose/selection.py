@@ -59,6 +59,7 @@ from hafo_id.diagnose.candidates import (
     candidate_starts,
     excluded_by,
     fixed_parameters,
+    nested_start,
 )
 from hafo_id.diagnose.error_model import reweighted, weighted_runs
 from hafo_id.diagnose.prediction import prediction_bands, trace_columns
@@ -759,6 +760,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                 step_rows.append({"effect": name, "error": "; ".join(errors), "accepted": False})
                 continue
             res = min(fits, key=lambda f: f.chisqr)
+            res, restarted = _not_above_nested(res, current, extended, name, refit, errors)
             summ = held_out(res)
             passes, improvement, delta_bic, released, p_paired = earns(res, current, summ, cur_summary, True)
             step_rows.append({
@@ -771,7 +773,11 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                 "paired_p": p_paired["folds"],
                 "paired_run_p": p_paired["runs"],
                 "delta_bic": delta_bic,
-                "flags": res.flags,
+                "flags": res.flags + ([] if res.chisqr <= current.chisqr else [
+                    f"the fit ends above the model without {name} (S {res.chisqr:.6g} > {current.chisqr:.6g}"
+                    + (", also from where it is off" if restarted else "") + "): an optimiser failure, "
+                    "not evidence against it"]),
+                **({"restarted_nested": True} if restarted else {}),
                 "passes": passes,
                 **({"releases": released} if released else {}),
                 "_fit": res,
@@ -1080,6 +1086,27 @@ def earns_place(improvement: float, delta_bic: float, released: dict, bar: float
     if released and improvement >= 0.0:
         return True, "prior"
     return False, None
+
+
+def _not_above_nested(res, current, extended: ModelSpec, effect: str, refit, errors: list[str]):
+    """``(fit, restarted)``: the candidate's best fit, or -- when it ends above the
+    model without the effect (``current``), which the extended model reproduces where
+    the effect is off -- the better of it and a refit from there
+    (``candidates.nested_start``).  A candidate's penalised optimum lies no higher than
+    its nested model's; a fit above it stopped in a poor basin or at its budget (on
+    plant mc-049 the gas content's fit at step 2 ended 160 % above the model without
+    it), and its held-out comparison would weigh the optimiser, not the physics."""
+    if res.chisqr <= current.chisqr:
+        return res, False
+    start = nested_start(effect)
+    if not start:
+        return res, False
+    try:
+        again = refit(extended.with_values({**current.values, **start}))
+    except Exception as exc:  # reported with the candidate, as its other fits' failures
+        errors.append(f"restart where {effect} is off: {str(exc)[:400]}")
+        return res, True
+    return (again if again.chisqr < res.chisqr else res), True
 
 
 def _best_start(spec: ModelSpec, starts: list[dict], runs: list[RunData], current, n_jobs: int,
