@@ -299,3 +299,24 @@ def test_validation_report_section_reads_results_file(tmp_path):
     present = rows["residual tests reject the thesis model, a mechanism above its floor"]
     assert left_out[1].endswith("(n=3)") and present[1].startswith("1.0 [")
     assert "(n=40)" in sec["summary_table"]["caption"]
+
+
+def test_the_scorer_scores_the_grouped_jackknife_from_the_fold_refits():
+    """A diagnosis whose narrow profile interval misses the truth, while its fold refits
+    scatter about it: the jackknife (from ``final.fold_values``, in the registry's log
+    coordinate) and its union with the profile cover; the summary counts both against
+    the profile on the same parameters."""
+    key = "laminar_leakage.coefficient_m3_s_Pa"
+    truth = _truth("mc-003", {"bypass_leak": _mech("truth", ["laminar_leakage"], {key: 2e-13})})
+    doc = _diagnosis(["laminar_leakage"], {key: {"value": 2.6e-13, "stderr": 0.05e-13,
+                                                 "interval95": [2.5e-13, 2.7e-13]}})
+    doc["final"]["fold_values"] = {f"load {i} N": {key: v} for i, v in enumerate((1.9e-13, 2.6e-13, 3.4e-13))}
+    doc["final"]["fold_values"] |= {f"speed {i} rpm": {key: v} for i, v in enumerate((2.2e-13, 2.7e-13, 2.9e-13))}
+    e = score_scenario(truth, doc, {"completed": True})
+    p = e["parameters"][key]
+    assert p["covered"] is False and p["covered_jackknife"] is True and p["covered_union"] is True
+    lo, hi = p["jackknife95"]
+    assert math.log(hi / 2.6e-13) == pytest.approx(-math.log(lo / 2.6e-13))  # fitted in log
+    assert p["union95"] == [lo, hi] and p["width_rel_union"] > p["width_rel"]
+    s = summarise([e])["coverage95_alternatives"]
+    assert s["jackknife"]["k"] == 1 and s["jackknife"]["n"] == 1 and s["union"]["profile_on_the_same"]["k"] == 0

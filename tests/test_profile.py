@@ -421,3 +421,48 @@ def test_a_lower_point_found_by_a_profile_is_returned_for_a_restart():
     # restarted from it, the profile is about the optimum again and gives an interval
     (q,) = profile_intervals(_linear(A, y), np.linalg.lstsq(A, y, rcond=None)[0], lo, hi, [0], unit)
     assert not q.rough and q.lowest_u is None
+
+
+def test_grouped_jackknife_of_a_mean_is_the_standard_error_of_the_group_means():
+    """Closed form: leaving out one of ``g`` groups of equal size from a mean, the
+    delete-a-group jackknife variance is exactly ``s²/g`` of the group means; two
+    families add, with ``Σ(g_f − 1)`` degrees of freedom; a family of one fold gives
+    nothing."""
+    from scipy.stats import t as t_dist
+
+    from hafo_id.identify.profile import grouped_jackknife
+
+    means = np.array([1.0, 1.6, 2.9, 2.1])
+    theta = means.mean()
+    folds = {f"load {i} N": np.delete(means, i).mean() for i in range(4)}
+    jk = grouped_jackknife(theta, folds)
+    se = means.std(ddof=1) / math.sqrt(4)
+    assert jk["se_u"] == pytest.approx(se, rel=1e-12) and jk["df"] == 3
+    assert jk["interval95"] == pytest.approx([theta - t_dist.ppf(0.975, 3) * se, theta + t_dist.ppf(0.975, 3) * se])
+    speeds = np.array([0.5, 2.5])
+    both = grouped_jackknife(theta, {**folds, **{f"speed {j} rpm": speeds[1 - j] for j in range(2)}})
+    assert both["df"] == 4 and both["se_u"] ** 2 == pytest.approx(se**2 + speeds.std(ddof=1) ** 2 / 2)
+    assert grouped_jackknife(theta, {"load 1 N": 1.0, "speed 2 rpm": 2.0}) is None
+
+
+def test_grouped_jackknife_covers_a_crossed_load_and_speed_design():
+    """Estimates that move with which loads and speeds were run (a crossed random-
+    effects design, 3 x 3, plus noise), leave-one-load/-speed-out: the t interval on 4
+    degrees of freedom covers at about 95 % (measured 0.95-0.96 over noise levels); a
+    log-scaled parameter's interval is symmetric in log; the union keeps an open side."""
+    from hafo_id.identify.profile import grouped_jackknife
+
+    rng = np.random.default_rng(3)
+    hits, n = 0, 1500
+    for _ in range(n):
+        y = rng.normal(0, 1, 3)[:, None] + rng.normal(0, 1, 3)[None, :] + rng.normal(0, 0.3, (3, 3))
+        folds = {f"load {i} N": np.delete(y, i, 0).mean() for i in range(3)}
+        folds |= {f"speed {j} rpm": np.delete(y, j, 1).mean() for j in range(3)}
+        lo, hi = grouped_jackknife(y.mean(), folds)["interval95"]
+        hits += lo <= 0.0 <= hi
+    assert 0.93 <= hits / n <= 0.97, hits / n
+    jk = grouped_jackknife(2.0, {"load 1 N": 1.0, "load 2 N": 4.0, "load 3 N": 2.0}, log_scale=True,
+                           profile95=[None, 2.5])
+    lo, hi = jk["interval95"]
+    assert jk["scale"] == "log" and math.log(hi / 2.0) == pytest.approx(-math.log(lo / 2.0))
+    assert jk["union95"][0] is None and jk["union95"][1] == max(2.5, hi)

@@ -159,6 +159,28 @@ def cracking_projected_Pa(lift_truth: dict, params=None) -> float | None:
     return sum(cracks) / len(cracks) if cracks else None
 
 
+def _covers(iv, t: float) -> bool | None:
+    return ((iv[0] is None or iv[0] <= t) and (iv[1] is None or t <= iv[1])) if iv is not None else None
+
+
+def _width_rel(iv, t: float) -> float | None:
+    return (iv[1] - iv[0]) / abs(t) if iv is not None and None not in iv and t != 0 else None
+
+
+def _jackknife(key: str, param: dict, fold_values: dict, profile95) -> dict | None:
+    """The grouped jackknife (``identify.profile.grouped_jackknife``) of an effect
+    parameter from a diagnosis's ``final.fold_values``, for diagnoses that predate its
+    ``jackknife`` entry; the fitted coordinate from the registry's hint."""
+    from hafo_id.diagnose.candidates import candidate_parameters
+    from hafo_id.identify.profile import grouped_jackknife
+
+    values = {fold: vals[key] for fold, vals in fold_values.items() if key in (vals or {})}
+    if not values or param.get("value") is None:
+        return None
+    log_scale = next((fp.hint.log for fps in candidate_parameters().values() for fp in fps if fp.key == key), False)
+    return grouped_jackknife(float(param["value"]), values, log_scale, profile95)
+
+
 def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None) -> dict[str, Any]:
     """One scenario's entry of ``diagnosis_mc.json``.
 
@@ -225,6 +247,7 @@ def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None)
     entry["omitted_mechanisms"] = sorted(m for m, hit in entry["recalled"].items() if not hit)
     entry.update(_located(diagnosis, mechs, entry["outside_registry"]))
     fitted = (diagnosis.get("final") or {}).get("parameters") or {}
+    fold_values = (diagnosis.get("final") or {}).get("fold_values") or {}
     for m in entry["truth_mechanisms"]:
         for key, true_value in (mechs[m].get("parameters") or {}).items():
             p = fitted.get(key)
@@ -238,11 +261,16 @@ def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None)
                 "mechanism": m, "truth": t, "truth_plant": plant_value, "value": p.get("value"),
                 "stderr": p.get("stderr"),
                 "interval95": iv, "interval_source": source,
-                "covered": ((iv[0] is None or iv[0] <= t) and (iv[1] is None or t <= iv[1]))
-                if iv is not None else None,
-                "width_rel": ((iv[1] - iv[0]) / abs(t))
-                if iv is not None and None not in iv and t != 0 else None,
+                "covered": _covers(iv, t),
+                "width_rel": _width_rel(iv, t),
             }
+            jk = p.get("jackknife") or _jackknife(key, p, fold_values, iv)
+            if jk is not None:
+                entry["parameters"][key].update({
+                    "jackknife95": jk["interval95"], "union95": jk["union95"],
+                    "covered_jackknife": _covers(jk["interval95"], t), "covered_union": _covers(jk["union95"], t),
+                    "width_rel_jackknife": _width_rel(jk["interval95"], t),
+                    "width_rel_union": _width_rel(jk["union95"], t)})
     return entry
 
 
@@ -384,6 +412,17 @@ def summarise(entries: list[dict], whiteness_size: dict | None = None) -> dict[s
     coverage.update({"median_width_rel": statistics.median(widths) if widths else None,
                      "n_without_interval": len(params) - len(with_iv), "interval_source": sources,
                      "n_one_sided": sum(1 for p in with_iv if None in p["interval95"])})
+    # the grouped jackknife over the folds' refits, alone and as the wider side of it
+    # and the profile (``grouped_jackknife``), over the parameters that have both
+    alternatives = {}
+    for name in ("jackknife", "union"):
+        both = [p for p in with_iv if p.get(f"covered_{name}") is not None]
+        w = [p[f"width_rel_{name}"] for p in both if p.get(f"width_rel_{name}") is not None]
+        w_profile = [p["width_rel"] for p in both if p["width_rel"] is not None]
+        alternatives[name] = {**proportion(sum(1 for p in both if p[f"covered_{name}"]), len(both)),
+                              "profile_on_the_same": proportion(sum(1 for p in both if p["covered"]), len(both)),
+                              "median_width_rel": statistics.median(w) if w else None,
+                              "profile_median_width_rel": statistics.median(w_profile) if w_profile else None}
     before = [e["error_before"] for e in done if e["error_before"] is not None]
     after = [e["error_after"] for e in done if e["error_after"] is not None]
     paired = [e for e in done if e["error_before"] is not None and e["error_after"] is not None]
@@ -421,6 +460,7 @@ def summarise(entries: list[dict], whiteness_size: dict | None = None) -> dict[s
         "outside_registry": outside_rates,
         "located_right_balance": _located_summary(done),
         "coverage95": coverage,
+        "coverage95_alternatives": alternatives,
         "error": {
             "definition": "mean of velocity and pressure NRMSE on the held-out runs: the test runs, "
                           "which took part in no choice, where the scenario has them "

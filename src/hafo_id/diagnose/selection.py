@@ -67,7 +67,7 @@ from hafo_id.diagnose.residual_tests import residual_block
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
 from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError
-from hafo_id.identify.profile import converged_with_intervals
+from hafo_id.identify.profile import converged_with_intervals, grouped_jackknife
 from hafo_id.identify.transient import (
     FIT_RTOLS,
     MAX_SOLVER_ERROR_S2TAU,
@@ -851,6 +851,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     final_sims, final_rows = _metrics(current.spec, everything, s.n_jobs, counter)
     bands = prediction_bands(current, train, everything, plan.role, folds, s.n_jobs, counter)
     final_cv = cv_done[id(current)][1] if id(current) in cv_done else cv(current)
+    _with_jackknife(final_parameters, final_cv.get("fold_values") or {}, current.spec)
     base_cv = cv_done[id(baseline_fit)][1]
     n_t = len(train)
     if test:
@@ -969,6 +970,20 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     }
     doc["_final_fit"] = (current, train)  # for identifiability.analysis_block (the stage pops it)
     return doc
+
+
+def _with_jackknife(parameters: dict, fold_values: dict, spec: ModelSpec) -> None:
+    """Each parameter with an ``interval95`` gets ``jackknife``: the grouped jackknife
+    over the folds' refits (``identify.profile.grouped_jackknife``), in its fitted
+    coordinate, with the wider-per-side union of it and the profile interval."""
+    log_scale = {fp.key: fp.hint.log for fp in spec.free}
+    for key, entry in parameters.items():
+        if "interval95" not in entry or entry.get("value") is None:
+            continue
+        values = {fold: vals[key] for fold, vals in fold_values.items() if key in vals}
+        jk = grouped_jackknife(float(entry["value"]), values, log_scale.get(key, False), entry["interval95"])
+        if jk is not None:
+            entry["jackknife"] = jk
 
 
 def run_objectives(per_run: dict[str, list[dict]]) -> dict[str, float | None]:

@@ -751,3 +751,64 @@ def block_bootstrap(
             "failed": failed,
         }
     return out
+
+
+def grouped_jackknife(
+    value: float,
+    fold_values: dict[str, float],
+    log_scale: bool = False,
+    profile95: Sequence[float | None] | None = None,
+) -> dict | None:
+    """A grouped (delete-one-operating-point) jackknife of a fitted parameter, from the
+    cross-validation's fold refits, and the interval it gives.
+
+    ``fold_values``: fold name -> the parameter's value refitted without that fold's
+    runs (``selection.cross_validate``'s ``fold_values``; names ``"load 356 N"``,
+    ``"speed 800 rpm"``: the first word is the fold's family).  In the fitted
+    coordinate ``u`` (``log`` where ``log_scale``), each family of ``g`` folds gives the
+    delete-a-group jackknife variance (Efron & Stein 1981; Shao & Tu 1995, §2.1)
+
+        V_f = (g − 1)/g Σ_i (u_(i) − ū)²,
+
+    and the families, two directions in which the operating points were sampled, add:
+    ``V = Σ_f V_f`` with ``Σ_f (g_f − 1)`` degrees of freedom, the reference for the
+    interval ``û ± t_0.975(df) √V``.  Unlike the profile (noise about a model taken as
+    right) and the cluster-robust threshold (its linearisation at the optimum, runs as
+    clusters), the refits move with the model's misfit at each operating point and
+    with the fit's non-linearity; with three loads and three speeds there are four
+    degrees of freedom, so the t quantile (2.78) is what keeps it honest.
+
+    Returns ``None`` without a family of two folds or more; else ``{"se_u", "df",
+    "scale", "by_family" (√V_f), "interval95", "union95"}``: ``union95`` is, per side,
+    the wider of ``profile95`` (a side ``None``: open to the bound, kept open) and the
+    jackknife's; without ``profile95`` it is the jackknife's."""
+    from scipy.stats import t as t_dist
+
+    vals = [float(v) for v in fold_values.values()]
+    log_scale = bool(log_scale) and value > 0 and all(v > 0 for v in vals)
+    to_u = math.log if log_scale else float
+    from_u = math.exp if log_scale else float
+    families: dict[str, list[float]] = {}
+    for name, v in fold_values.items():
+        families.setdefault(str(name).split(" ", 1)[0], []).append(to_u(float(v)))
+    var, df, by = 0.0, 0, {}
+    for fam, us in families.items():
+        g = len(us)
+        if g < 2:
+            continue
+        u = np.asarray(us)
+        v_f = (g - 1) / g * float(np.sum((u - u.mean()) ** 2))
+        var, df, by[fam] = var + v_f, df + g - 1, math.sqrt(v_f)
+    if df == 0:
+        return None
+    se = math.sqrt(var)
+    half = float(t_dist.ppf(0.975, df)) * se
+    u0 = to_u(float(value))
+    jk = [from_u(u0 - half), from_u(u0 + half)]
+    if profile95 is None:
+        union = list(jk)
+    else:
+        lo, hi = profile95
+        union = [None if lo is None else min(float(lo), jk[0]), None if hi is None else max(float(hi), jk[1])]
+    return {"se_u": se, "df": df, "scale": "log" if log_scale else "linear", "by_family": by,
+            "interval95": jk, "union95": union}
