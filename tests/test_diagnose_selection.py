@@ -457,12 +457,13 @@ def test_each_candidate_where_it_is_off_is_the_model_without_it():
 
 
 def test_a_candidate_fit_above_its_nested_model_is_restarted_where_the_effect_is_off():
-    """A candidate whose best fit ends above the model without it is refitted from the
-    effect's off values and the better fit kept; a fit at or below it is left alone."""
+    """A candidate whose best fit ends above the model without it by more than the
+    slack (one deviance unit) is refitted from the effect's off values and the better
+    fit kept; a fit below it, or above by less, is left alone."""
     from hafo_id.diagnose.selection import _extend, _not_above_nested
 
     base = _baseline()
-    current = SimpleNamespace(chisqr=50.0, values={fp.key: fp.value for fp in base.free}, spec=base)
+    current = SimpleNamespace(chisqr=50.0, n_eff=1000.0, values={fp.key: fp.value for fp in base.free}, spec=base)
     extended = _extend(base, "entrained_air", current.values, [])
     calls = []
 
@@ -472,6 +473,9 @@ def test_a_candidate_fit_above_its_nested_model_is_restarted_where_the_effect_is
 
     good = SimpleNamespace(chisqr=40.0)
     assert _not_above_nested(good, current, extended, "entrained_air", refit, []) == (good, False) and not calls
+    # within the slack (0.4 deviance units: 1000 ln(50.02/50)): the integrator's roughness, no restart
+    rough = SimpleNamespace(chisqr=50.02)
+    assert _not_above_nested(rough, current, extended, "entrained_air", refit, []) == (rough, False) and not calls
     stuck = SimpleNamespace(chisqr=130.0)
     res, restarted = _not_above_nested(stuck, current, extended, "entrained_air", refit, [])
     assert restarted and res.chisqr == 49.0

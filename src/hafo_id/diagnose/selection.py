@@ -773,8 +773,9 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                 "paired_p": p_paired["folds"],
                 "paired_run_p": p_paired["runs"],
                 "delta_bic": delta_bic,
-                "flags": res.flags + ([] if res.chisqr <= current.chisqr else [
-                    f"the fit ends above the model without {name} (S {res.chisqr:.6g} > {current.chisqr:.6g}"
+                "flags": res.flags + ([] if nested_excess(res, current) <= NESTED_SLACK else [
+                    f"the fit ends {nested_excess(res, current):.3g} deviance units above the model without "
+                    f"{name} (S {res.chisqr:.6g} > {current.chisqr:.6g}"
                     + (", also from where it is off" if restarted else "") + "): an optimiser failure, "
                     "not evidence against it"]),
                 **({"restarted_nested": True} if restarted else {}),
@@ -1103,15 +1104,34 @@ def earns_place(improvement: float, delta_bic: float, released: dict, bar: float
     return False, None
 
 
+#: how far (in deviance units, ``s²τ``: ``nested_excess``) a candidate's best fit may
+#: end above the model without it before it counts as an optimiser failure.  Below it
+#: lies the integrator's own roughness (at most ``MAX_SOLVER_ERROR_S2TAU`` = 0.1 at the
+#: chosen tolerance) and the candidate whose data do not want it, fitted to the end of
+#: its range (a gas content of 1e-6): on the first ten quick-benchmark diagnoses at
+#: 445ae6b, without this slack, 69 candidate fits ended above their nested model, 54
+#: were restarted (a fit each) and 49 still ended above it, 42 of those by less than
+#: one unit (median 0.25)
+NESTED_SLACK = 1.0
+
+
+def nested_excess(res, current) -> float:
+    """How far ``res`` ends above ``current`` in deviance units: ``n_eff ln(S/S₀)``
+    (``current``'s effective sample size, as ``delta_bic_common``): the rise of
+    ``D = ΔS/(s²τ)`` for a small excess."""
+    return float(current.n_eff * math.log(max(res.chisqr, 1e-300) / max(current.chisqr, 1e-300)))
+
+
 def _not_above_nested(res, current, extended: ModelSpec, effect: str, refit, errors: list[str]):
-    """``(fit, restarted)``: the candidate's best fit, or -- when it ends above the
-    model without the effect (``current``), which the extended model reproduces where
+    """``(fit, restarted)``: the candidate's best fit, or -- when it ends more than
+    ``NESTED_SLACK`` deviance units above the model without the effect (``current``),
+    which the extended model reproduces where
     the effect is off -- the better of it and a refit from there
     (``candidates.nested_start``).  A candidate's penalised optimum lies no higher than
     its nested model's; a fit above it stopped in a poor basin or at its budget (on
     plant mc-049 the gas content's fit at step 2 ended 160 % above the model without
     it), and its held-out comparison would weigh the optimiser, not the physics."""
-    if res.chisqr <= current.chisqr:
+    if nested_excess(res, current) <= NESTED_SLACK:
         return res, False
     start = nested_start(effect)
     if not start:
