@@ -42,13 +42,6 @@ def _neutral_effects(truth) -> set[str]:
     return {e for m in truth["mechanisms"].values() if m["status"] == "neutral" for e in m["registry"]}
 
 
-@pytest.mark.xfail(strict=True, reason=(
-    "measured at 81e6676 (2026-12-24): the neutral cracking is added at step 1 (8.2 %, p < 1e-4); the loss is "
-    "the strongest remaining candidate by ΔBIC (-415 at step 1, -597 at step 2) and lowers the held-out error "
-    "by 5.0 % and 4.9 %, but the six folds' paired test gives p 0.017 and 0.034, above paired_alpha 0.01, and "
-    "nothing more is added. With the recorded speed as the input the change of that commit alters no physics "
-    "(residuals equal to 1e-16): the selection path moved (friction is no longer added at step 2) and the "
-    "loss's p with it; the six-fold test at 0.01 has little power for a 5 % improvement"))
 def test_a_flow_loss_is_found_when_the_motor_speed_is_recorded(tmp_path):
     """Manifold carry-over of 7.7 % of the displaced volume (floor 2 %): with the
     recorded speed driving the pump, the loss cannot hide in the drive's gains.
@@ -58,7 +51,13 @@ def test_a_flow_loss_is_found_when_the_motor_speed_is_recorded(tmp_path):
     the paired fold test, the default since: the neutral cracking (8.2 %) and friction
     (8.1 %) at steps 1-2, the loss at step 3 (2.5 %, every fold lower, ΔBIC -720),
     fitted 0.081 (95 % 0.068-0.094, the plant's 0.077); test-run velocity NRMSE 0.081
-    -> 0.020."""
+    -> 0.020.  A strict xfail again from 81e6676 (the loss's paired p 0.017 / 0.034 at
+    steps 1-2, nothing added after the cracking), passing again at 9b43517 (measured
+    2026-12-24, not bisected): cracking (8.4 %) and friction (8.1 %) at steps 1-2, the
+    loss at step 3 by the prior route (3.8 % lower, ΔBIC -628, paired p 0.047; it
+    releases the potentiometer's gain from -6.0 and the speed monitor's from +11.3
+    prior sd), fitted 0.081 (95 % 0.068-0.094, the plant's 0.077); test-run velocity
+    NRMSE 0.079 -> 0.021."""
     sc, truth, doc = _diagnose(tmp_path, "mc-113")
     assert sc.channel_set == "all" and sc.mechanisms == ("manifold_carryover",)
     assert "motor_speed" in doc["channels_used"]
