@@ -76,8 +76,13 @@ EFFECT = register(Effect(
         # baseline (on its bound) is out of reach of a local fit
         Parameter("F_coulomb_N", "N", "Coulomb friction level", value=20.0, lower=0.0, upper=500.0, off=0.0,
                   hint=Hint(2.0, 0.05, 400.0, starts=(2.0, 10.0, 40.0)), slot="seal_coulomb_N"),
+        # started where it acts (3e-7 N/Pa: 0.3-1.5 N at a lift's 1-5 MPa of sealed
+        # pressure, below the preload's starts): fitted in log space, from 1e-9 N/Pa
+        # (a millinewton) the data did not depend on it and it never moved; the preload
+        # took its part and predicted other loads worse (plants mc-029, mc-045: 9.5 N
+        # and 6.1 N against 1.35 N and 4.1 N, held-out error 3.5 % and 4.8 % higher)
         Parameter("pressure_coefficient_m2", "N/Pa", "Coulomb increase per Pa of sealed pressure |p_R - p_C| + |p_R|",
-                  value=0.0, lower=0.0, upper=1e-4, off=0.0, hint=Hint(1e-9, 1e-11, 1e-4),
+                  value=0.0, lower=0.0, upper=1e-4, off=0.0, hint=Hint(3e-7, 1e-11, 1e-4),
                   slot="seal_pressure_coefficient_m2"),
         Parameter("viscous_N_s_m", "N s/m", "viscous seal friction (replaces the damping D of eq. 2.9)",
                   value=100.0, lower=0.0, upper=1e5, hint=Hint(100.0, 1e-2, 5e3),
