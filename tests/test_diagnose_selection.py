@@ -472,17 +472,19 @@ def test_a_candidate_fit_above_its_nested_model_is_restarted_where_the_effect_is
         return SimpleNamespace(chisqr=49.0, spec=spec)
 
     good = SimpleNamespace(chisqr=40.0)
-    assert _not_above_nested(good, current, extended, "entrained_air", refit, []) == (good, False) and not calls
+    assert _not_above_nested(good, current, extended, "entrained_air", refit, []) == (good, False, None) and not calls
     # within the slack (0.4 deviance units: 1000 ln(50.02/50)): the integrator's roughness, no restart
     rough = SimpleNamespace(chisqr=50.02)
-    assert _not_above_nested(rough, current, extended, "entrained_air", refit, []) == (rough, False) and not calls
+    assert _not_above_nested(rough, current, extended, "entrained_air", refit, []) == (rough, False, None) and not calls
     stuck = SimpleNamespace(chisqr=130.0)
-    res, restarted = _not_above_nested(stuck, current, extended, "entrained_air", refit, [])
-    assert restarted and res.chisqr == 49.0
+    res, restarted, failure = _not_above_nested(stuck, current, extended, "entrained_air", refit, [])
+    assert restarted and res.chisqr == 49.0 and failure is None
     assert calls[0]["entrained_air.alpha"] == 1e-6
     assert calls[0]["fluid_bulk_modulus_Pa"] == current.values["fluid_bulk_modulus_Pa"]
     worse = lambda spec: SimpleNamespace(chisqr=200.0, spec=spec)  # noqa: E731
-    assert _not_above_nested(stuck, current, extended, "entrained_air", worse, []) == (stuck, True)
+    res, restarted, failure = _not_above_nested(stuck, current, extended, "entrained_air", worse, [])
+    assert res is stuck and restarted and "optimiser failure" in failure and "also from where it is off" in failure
     errors = []
     limit = _extend(base, "motor_torque_limit", current.values, [])
-    assert _not_above_nested(stuck, current, limit, "motor_torque_limit", refit, errors) == (stuck, False)
+    res, restarted, failure = _not_above_nested(stuck, current, limit, "motor_torque_limit", refit, errors)
+    assert res is stuck and not restarted and "optimiser failure" in failure

@@ -172,13 +172,10 @@ def _jackknife(key: str, param: dict, fold_values: dict, profile95) -> dict | No
     parameter from a diagnosis's ``final.fold_values``, for diagnoses that predate its
     ``jackknife`` entry; the fitted coordinate from the registry's hint."""
     from hafo_id.diagnose.candidates import candidate_parameters
-    from hafo_id.identify.profile import grouped_jackknife
+    from hafo_id.identify.profile import parameter_jackknife
 
-    values = {fold: vals[key] for fold, vals in fold_values.items() if key in (vals or {})}
-    if not values or param.get("value") is None:
-        return None
     log_scale = next((fp.hint.log for fps in candidate_parameters().values() for fp in fps if fp.key == key), False)
-    return grouped_jackknife(float(param["value"]), values, log_scale, profile95)
+    return parameter_jackknife(key, param.get("value"), fold_values, log_scale, profile95)
 
 
 def score_scenario(truth: dict, diagnosis: dict | None, run: dict | None = None) -> dict[str, Any]:

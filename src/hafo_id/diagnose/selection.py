@@ -67,7 +67,7 @@ from hafo_id.diagnose.residual_tests import residual_block
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
 from hafo_id.effects import get_effect
 from hafo_id.identify import IdentificationError
-from hafo_id.identify.profile import converged_with_intervals, grouped_jackknife
+from hafo_id.identify.profile import converged_with_intervals, parameter_jackknife
 from hafo_id.identify.transient import (
     FIT_RTOLS,
     MAX_SOLVER_ERROR_S2TAU,
@@ -760,7 +760,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                 step_rows.append({"effect": name, "error": "; ".join(errors), "accepted": False})
                 continue
             res = min(fits, key=lambda f: f.chisqr)
-            res, restarted = _not_above_nested(res, current, extended, name, refit, errors)
+            res, restarted, failure = _not_above_nested(res, current, extended, name, refit, errors)
             summ = held_out(res)
             passes, improvement, delta_bic, released, p_paired = earns(res, current, summ, cur_summary, True)
             step_rows.append({
@@ -773,11 +773,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
                 "paired_p": p_paired["folds"],
                 "paired_run_p": p_paired["runs"],
                 "delta_bic": delta_bic,
-                "flags": res.flags + ([] if nested_excess(res, current) <= NESTED_SLACK else [
-                    f"the fit ends {nested_excess(res, current):.3g} deviance units above the model without "
-                    f"{name} (S {res.chisqr:.6g} > {current.chisqr:.6g}"
-                    + (", also from where it is off" if restarted else "") + "): an optimiser failure, "
-                    "not evidence against it"]),
+                "flags": res.flags + ([failure] if failure else []),
                 **({"restarted_nested": True} if restarted else {}),
                 "passes": passes,
                 **({"releases": released} if released else {}),
@@ -979,10 +975,9 @@ def _with_jackknife(parameters: dict, fold_values: dict, spec: ModelSpec) -> Non
     coordinate, with the wider-per-side union of it and the profile interval."""
     log_scale = {fp.key: fp.hint.log for fp in spec.free}
     for key, entry in parameters.items():
-        if "interval95" not in entry or entry.get("value") is None:
+        if "interval95" not in entry:
             continue
-        values = {fold: vals[key] for fold, vals in fold_values.items() if key in vals}
-        jk = grouped_jackknife(float(entry["value"]), values, log_scale.get(key, False), entry["interval95"])
+        jk = parameter_jackknife(key, entry.get("value"), fold_values, log_scale.get(key, False), entry["interval95"])
         if jk is not None:
             entry["jackknife"] = jk
 
@@ -1123,25 +1118,36 @@ def nested_excess(res, current) -> float:
 
 
 def _not_above_nested(res, current, extended: ModelSpec, effect: str, refit, errors: list[str]):
-    """``(fit, restarted)``: the candidate's best fit, or -- when it ends more than
-    ``NESTED_SLACK`` deviance units above the model without the effect (``current``),
-    which the extended model reproduces where
-    the effect is off -- the better of it and a refit from there
-    (``candidates.nested_start``).  A candidate's penalised optimum lies no higher than
-    its nested model's; a fit above it stopped in a poor basin or at its budget (on
-    plant mc-049 the gas content's fit at step 2 ended 160 % above the model without
-    it), and its held-out comparison would weigh the optimiser, not the physics."""
+    """``(fit, restarted, failure)``: the candidate's best fit, or -- when it ends more
+    than ``NESTED_SLACK`` deviance units above the model without the effect
+    (``current``), which the extended model reproduces where the effect is off -- the
+    better of it and a refit from there (``candidates.nested_start``); ``failure`` is
+    the flag's text when the fit kept still ends that far above, else ``None``.  A
+    candidate's penalised optimum lies no higher than its nested model's; a fit above
+    it stopped in a poor basin or at its budget (on plant mc-049 the gas content's fit
+    at step 2 ended 160 % above the model without it), and its held-out comparison
+    would weigh the optimiser, not the physics."""
+
+    def verdict(fit, restarted: bool):
+        excess = nested_excess(fit, current)
+        if excess <= NESTED_SLACK:
+            return fit, restarted, None
+        return fit, restarted, (
+            f"the fit ends {excess:.3g} deviance units above the model without {effect} (S {fit.chisqr:.6g} > "
+            f"{current.chisqr:.6g}" + (", also from where it is off" if restarted else "")
+            + "): an optimiser failure, not evidence against it")
+
     if nested_excess(res, current) <= NESTED_SLACK:
-        return res, False
+        return res, False, None
     start = nested_start(effect)
     if not start:
-        return res, False
+        return verdict(res, False)
     try:
         again = refit(extended.with_values({**current.values, **start}))
     except Exception as exc:  # reported with the candidate, as its other fits' failures
         errors.append(f"restart where {effect} is off: {str(exc)[:400]}")
-        return res, True
-    return (again if again.chisqr < res.chisqr else res), True
+        return verdict(res, True)
+    return verdict(again if again.chisqr < res.chisqr else res, True)
 
 
 def _best_start(spec: ModelSpec, starts: list[dict], runs: list[RunData], current, n_jobs: int,

@@ -812,3 +812,14 @@ def grouped_jackknife(
         union = [None if lo is None else min(float(lo), jk[0]), None if hi is None else max(float(hi), jk[1])]
     return {"se_u": se, "df": df, "scale": "log" if log_scale else "linear", "by_family": by,
             "interval95": jk, "union95": union}
+
+
+def parameter_jackknife(key: str, value: float | None, fold_values: dict[str, dict[str, float]],
+                        log_scale: bool = False, profile95: Sequence[float | None] | None = None) -> dict | None:
+    """:func:`grouped_jackknife` of parameter ``key`` from the folds' refits as the
+    diagnosis records them (``final.fold_values``: fold name -> {key: value});
+    ``None`` when no fold refitted it or ``value`` is unknown."""
+    values = {fold: vals[key] for fold, vals in fold_values.items() if key in (vals or {})}
+    if not values or value is None:
+        return None
+    return grouped_jackknife(float(value), values, log_scale, profile95)
