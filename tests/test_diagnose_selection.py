@@ -293,6 +293,12 @@ def test_an_effect_earns_its_place_by_the_bar_or_by_the_prior_and_always_by_bic(
     assert earns_place(0.02, -50.0, released, 0.10, -10.0) == (True, "prior")
     assert earns_place(-0.01, -50.0, released, 0.10, -10.0) == (False, None)  # predicts worse
     assert earns_place(0.02, -50.0, {}, 0.10, -10.0) == (False, None)
+    # under the paired test the bar is no route to enter, but it is one to stay
+    assert earns_place(0.16, -267.0, {}, 0.10, -10.0, p_paired=0.058, alpha=0.01) == (False, None)
+    assert earns_place(0.16, -267.0, {}, 0.05, -10.0, p_paired=0.058, alpha=0.05, bar_too=True) == (True, "bar")
+    assert earns_place(0.03, -267.0, {}, 0.05, -10.0, p_paired=0.058, alpha=0.05, bar_too=True) == (False, None)
+    assert earns_place(0.03, -267.0, {}, 0.05, -10.0, p_paired=0.02, alpha=0.05, bar_too=True) == (True, "paired")
+    assert earns_place(0.16, -5.0, {}, 0.05, -10.0, p_paired=0.001, alpha=0.05, bar_too=True) == (False, None)
 
 
 def test_the_bar_to_stay_is_below_the_bar_to_enter():

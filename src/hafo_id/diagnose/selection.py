@@ -662,8 +662,10 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         p = p_runs if s.held_out_test == "paired_runs" else p_folds
         bar = s.min_improvement if forward else s.min_improvement_to_keep
         alpha = (s.paired_alpha if forward else s.paired_alpha_to_keep) if paired else None
-        passes, by = earns_place(improvement, d, released, bar, s.max_delta_bic, p_paired=p, alpha=alpha)
-        return passes, improvement, d, (released if by == "prior" else {}), {"folds": p_folds, "runs": p_runs}
+        passes, by = earns_place(improvement, d, released, bar, s.max_delta_bic, p_paired=p, alpha=alpha,
+                                 bar_too=not forward)
+        return passes, improvement, d, (released if by == "prior" else {}), {"folds": p_folds, "runs": p_runs,
+                                                                               "route": by}
 
     say(f"baseline fit on {len(train)} selection runs ({len(folds)} folds: {plan.selection_words}); "
         + (f"test: {', '.join(r.name for r in test)}" if test else f"no test run: {plan.test_reason}"))
@@ -695,6 +697,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     all_candidates = []
     rivals: list[dict] = []
     dropped: list[dict] = []
+    kept: list[dict] = []  # every backward test, kept or not, with the route that kept it
     names = [n for n in candidate_parameters() if n not in s.force_out]
     for forced in s.force_in:
         if forced not in candidate_parameters():
@@ -806,6 +809,9 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
             poorer = refit(_without(current.spec, name, current.values))
             summ_poorer = held_out(poorer)
             keep, improvement, d, _, p_kept = earns(current, poorer, cur_summary, summ_poorer, False)
+            kept.append({"effect": name, "step": len(steps), "kept": keep, "route": p_kept["route"],
+                         "validation_improvement": improvement, "delta_bic": d,
+                         "paired_p": p_kept["folds"], "paired_run_p": p_kept["runs"]})
             if not keep:
                 say(f"dropped {name}: with {best['effect']} in, it no longer earns its place "
                     f"(held-out {100 * improvement:.1f} %, ΔBIC {d:.1f})")
@@ -930,6 +936,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         "selected_effects": selected,
         "rivals": rivals,
         "dropped": dropped,
+        "backward": kept,
         "trust": trust,
         "priors": {k: {"mean": m, "sd": sd} for k, (m, sd) in sorted(priors.items())},
         "final": {"effects": selected, "metrics": final_report, "validation_metrics": cur_summary,
@@ -1075,7 +1082,7 @@ def paired_fold_p(summ_with: dict, summ_without: dict) -> float | None:
 
 def earns_place(improvement: float, delta_bic: float, released: dict, bar: float,
                 max_delta_bic: float, p_paired: float | None = None,
-                alpha: float | None = None) -> tuple[bool, str | None]:
+                alpha: float | None = None, bar_too: bool = False) -> tuple[bool, str | None]:
     """Does a richer model earn its place against a poorer one, and by which route?
 
     By prediction (``"bar"``): its held-out error is ``bar`` (relative) lower; or, with
@@ -1086,13 +1093,19 @@ def earns_place(improvement: float, delta_bic: float, released: dict, bar: float
     objective must prefer it strongly, ΔBIC <= ``max_delta_bic``.  The forward step
     uses ``Settings.min_improvement`` as the bar, the backward step the lower
     ``Settings.min_improvement_to_keep`` (Efroymson's stepwise regression: the level
-    to remove below the level to enter, or an effect on the margin cycles)."""
+    to remove below the level to enter, or an effect on the margin cycles).
+
+    ``bar_too`` (the backward step under a paired test): the bar is a route as well as
+    the test, so an effect whose removal raises the held-out error by ``bar`` stays
+    although the six folds' ratios scatter (on the quick benchmark at 9b43517 mc-051's
+    by-pass leak, 16 % of the held-out error and ΔBIC −267, was dropped at p 0.058):
+    staying asks "does the model without it predict no worse?", and a paired p above
+    the level does not say that it does."""
     if delta_bic > max_delta_bic:
         return False, None
-    if alpha is not None:
-        if p_paired is not None and p_paired <= alpha and improvement > 0.0:
-            return True, "paired"
-    elif improvement >= bar:
+    if alpha is not None and p_paired is not None and p_paired <= alpha and improvement > 0.0:
+        return True, "paired"
+    if (alpha is None or bar_too) and improvement >= bar:
         return True, "bar"
     if released and improvement >= 0.0:
         return True, "prior"
