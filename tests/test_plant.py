@@ -187,3 +187,21 @@ def test_seal_friction_truth_is_the_registry_law_closest_to_the_plant():
     assert abs(f_c2 - 6.0) > 0.1 and 1e-6 < c_p2 < 3e-6
     assert registry_friction_at_steady_N(doc2, f_c2, c_p2, b2) == pytest.approx(plant_friction_at_steady_N(doc2),
                                                                                  rel=1e-9)
+
+
+def test_a_scenario_can_carry_a_worn_seal_on_the_designs_hardware(tmp_path):
+    """``draw_scenario(id, mechanisms, channel_set)`` keeps the drawn hardware (the seed's
+    motor, pump and rig but for the mechanism) and puts a worn seal's film leak above its
+    floor, at most 4x: the records of benchmarks/registry_effects.py."""
+    from hafo_id.bench.scenarios import draw_scenario, write_scenario
+
+    drawn, worn = draw_scenario("mc-000"), draw_scenario("mc-000", ("seal_film_leakage",), "all")
+    assert dataclasses.asdict(drawn.hardware.pump) == dataclasses.asdict(worn.hardware.pump)
+    assert drawn.hardware.rig.bore_m == worn.hardware.rig.bore_m
+    assert worn.hardware.rig.seal_film_m > 3 * drawn.hardware.rig.seal_film_m
+    assert worn.nominal["seal_film_leakage"] is False and worn.channel_set == "all"
+    film = write_scenario(worn, tmp_path)["mechanisms"]["seal_film_leakage"]
+    floor = mapping_table()["mechanisms"]["seal_film_leakage"]["floor"]
+    assert film["status"] == "truth" and floor < film["magnitude"] < 4 * floor * 1.3
+    with pytest.raises(ValueError, match="unknown mechanism"):
+        draw_scenario("mc-000", ("worn_pump",))

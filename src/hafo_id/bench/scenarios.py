@@ -97,12 +97,30 @@ def _log_uniform(rng, lo, hi):
     return float(math.exp(rng.uniform(math.log(lo), math.log(hi))))
 
 
-def draw_scenario(scenario_id: str) -> Scenario:
+#: mechanisms that ``draw_scenario`` can set above their floor on request, beyond the
+#: design's: a worn piston seal whose film leaks (``seal_film_leakage``; the registry's
+#: ``speed_dependent_seal_leakage`` is shown on these records, benchmarks/registry_effects.py)
+ON_REQUEST = ("seal_film_leakage",)
+
+
+def draw_scenario(scenario_id: str, mechanisms: tuple[str, ...] | None = None,
+                  channel_set: str | None = None) -> Scenario:
     """The scenario ``mc-NNN`` (deterministic).  The design index is the number; the
-    full design (180) contains the quick (60) and test (6) ones as prefixes."""
+    full design (180) contains the quick (60) and test (6) ones as prefixes.
+
+    ``mechanisms`` / ``channel_set`` replace the design's (the hardware, drawn first
+    from the same seed, is unchanged): an experiment on one mechanism over the design's
+    hardware (benchmarks/registry_effects.py).  ``mechanisms`` may name ``ON_REQUEST``
+    ones."""
     index = int(scenario_id.split("-")[1])
     design = _design(SIZES["full"] if index < SIZES["full"] else index + 1)
-    mechanisms, channel_set = design[index]
+    drawn, drawn_set = design[index]
+    mechanisms = tuple(drawn if mechanisms is None else mechanisms)
+    channel_set = drawn_set if channel_set is None else channel_set
+    unknown = [m for m in mechanisms if m not in IN_REGISTRY + OUTSIDE + ON_REQUEST]
+    if unknown or channel_set not in CHANNEL_SETS:
+        raise ValueError(f"scenario {scenario_id}: unknown mechanism(s) {unknown} or channel set {channel_set!r}; "
+                         f"mechanisms: {IN_REGISTRY + OUTSIDE + ON_REQUEST}, channel sets: {sorted(CHANNEL_SETS)}")
     seed = BASE_SEED + 7919 * index
     rng = np.random.default_rng([seed, 11])
     floors = {k: v["floor"] for k, v in mapping_table()["mechanisms"].items()}
@@ -186,6 +204,17 @@ def draw_scenario(scenario_id: str) -> Scenario:
             protocol = dataclasses.replace(protocol, pressure_lag_s=floors[mech] * _log_uniform(rng, 1.3, 5.0))
         elif mech == "oil_warming":
             rig.external_warming_K_per_run = floors[mech] * scale / 8.0
+        elif mech == "seal_film_leakage":
+            # a worn piston seal: the film gap at the reference speed and viscosity that
+            # leaks floor x scale of D w at the middle speed, at the mean steady point
+            # (plane Poiseuille through the film, h ~ (mu u)^n: LiftRig.seal_leak_m3_s)
+            q = floors[mech] * scale * d_w_mid
+            dp = mean_load / a_r + p_cap * (a_c / a_r - 1)
+            mu_ref = pump.viscosity_ref * pump.density
+            mu = 40e-6 * 870 * math.exp(0.035 * (40 - rig.ambient_temperature_degC))
+            u = (d_w_mid / a_r) / rig.seal_film_reference_speed_m_s
+            h3 = q * 12 * mu * rig.seal_land_m / (math.pi * bore * dp)
+            rig.seal_film_m = h3 ** (1 / 3) / (u * mu / mu_ref) ** rig.seal_film_exponent
     return Scenario(scenario_id, seed, tuple(mechanisms), channel_set, Hardware(motor, pump, rig), protocol, nominal)
 
 
