@@ -2,7 +2,7 @@
 on plant records they were not written against?  (issue #14, item 4)
 
     python benchmarks/registry_effects.py WORK_DIR OUT.json [--arms seal_film gas_trapped gas_dissolving]
-                                          [--n 8] [--jobs 2]
+                                          [--n 10] [--jobs 2] [--mc-plant-dir WORK/<plant hash>]
 
 Both effects were written against the project's first (same-code) bench.  This runs
 the whole chain (ingest, motor, pump, leakage, diagnosis: ``benchmark_chain.run_chain``)
@@ -68,11 +68,16 @@ def _scenarios(arm: str, n: int) -> list:
     return out[:n]
 
 
-def _one(arm: str, sc, work: Path, settings: dict) -> dict:
+def _one(arm: str, sc, work: Path, settings: dict, mc_plant_dir: Path | None = None) -> dict:
     from hafo_id.bench.scenarios import write_scenario
     from hafo_id.diagnose.benchmark_chain import run_chain, scenario_entry
 
     d = work / arm / sc.id
+    if arm == "gas_dissolving" and mc_plant_dir is not None:  # the benchmark's own chain of it
+        found = sorted(mc_plant_dir.glob(f"{sc.id}-*/chain.json"))
+        if not found:
+            raise FileNotFoundError(f"{mc_plant_dir}: no chain.json of {sc.id}")
+        d = found[0].parent
     truth_f, chain_f = d / "truth.json", d / "chain.json"
     if not chain_f.exists():
         d.mkdir(parents=True, exist_ok=True)
@@ -106,8 +111,10 @@ def _gas_by_load(truth: dict, chain: dict) -> dict | None:
     if "entrained_air_by_load.alpha_ref" in p:
         a, kap = p["entrained_air_by_load.alpha_ref"], p["entrained_air_by_load.load_slope"]
         f_ref = p.get("entrained_air_by_load.reference_load_N")
-        if f_ref is None:
-            f_ref = (diag.get("priors") or {}).get("entrained_air_by_load.reference_load_N", {}).get("mean")
+        for step in diag.get("steps") or []:  # set from the runs, not fitted: in the candidates' rows
+            for row in step.get("candidates") or []:
+                if f_ref is None and row.get("effect") == "entrained_air_by_load":
+                    f_ref = ((row.get("parameters") or {}).get("reference_load_N") or {}).get("value")
         if f_ref:
             out["model"] = [a * math.exp(kap * (ld * LBF_N / f_ref - 1.0)) for ld in out["loads_lbf"]]
     elif "entrained_air.alpha" in p:
@@ -140,11 +147,14 @@ def main(argv=None) -> int:
     ap.add_argument("--n", type=int, default=10, help="scenarios per arm (at most)")
     ap.add_argument("--jobs", type=int, default=2)
     ap.add_argument("--config", type=Path, default=ROOT / "config" / "config.yaml")
+    ap.add_argument("--mc-plant-dir", type=Path, default=None,
+                    help="score gas_dissolving from a quick benchmark's work/<plant hash> (its scenarios as drawn) "
+                         "instead of running them again")
     a = ap.parse_args(argv)
     settings = yaml.safe_load(a.config.read_text())
     todo = [(arm, sc) for arm in a.arms for sc in _scenarios(arm, a.n)]
     with ProcessPoolExecutor(a.jobs) as ex:
-        futures = [ex.submit(_one, arm, sc, a.work_dir, settings) for arm, sc in todo]
+        futures = [ex.submit(_one, arm, sc, a.work_dir, settings, a.mc_plant_dir) for arm, sc in todo]
         entries = [f.result() for f in futures]
     doc = {"arms": {arm: _summary([e for e in entries if e["arm"] == arm]) for arm in a.arms},
            "scenarios": entries}
