@@ -170,6 +170,9 @@ def draw_scenario(scenario_id: str, mechanisms: tuple[str, ...] | None = None,
                "drive_current_limit": True}
     mean_load = float(np.mean(loads_lbf)) * LBF_N
     d_w_mid = disp_cc * 1e-6 / (2 * math.pi) * 1400 * RPM_RAD_S
+    # the leaks' sizing point: the mean steady pressure across the piston, the oil at ambient
+    dp_mean = mean_load / a_r + p_cap * (a_c / a_r - 1)
+    mu_ambient = 40e-6 * 870 * math.exp(0.035 * (40 - rig.ambient_temperature_degC))
     for mech in mechanisms:
         scale = _log_uniform(rng, 1.5, 4.0)
         nominal[mech] = False
@@ -186,9 +189,7 @@ def draw_scenario(scenario_id: str, mechanisms: tuple[str, ...] | None = None,
             rig.gas_absorption_time_s = rng.uniform(15, 80)
         elif mech == "bypass_leak":
             q = floors[mech] * scale * d_w_mid
-            dp = mean_load / a_r + p_cap * (a_c / a_r - 1)
-            mu = 40e-6 * 870 * math.exp(0.035 * (40 - rig.ambient_temperature_degC))
-            rig.bypass_gap_m = (q * 12 * mu * rig.bypass_land_m / (rig.bypass_width_m * dp)) ** (1 / 3)
+            rig.bypass_gap_m = (q * 12 * mu_ambient * rig.bypass_land_m / (rig.bypass_width_m * dp_mean)) ** (1 / 3)
         elif mech == "manifold_carryover":
             rig.manifold_carryover = floors[mech] * scale
         elif mech == "cracking_shift":
@@ -209,12 +210,10 @@ def draw_scenario(scenario_id: str, mechanisms: tuple[str, ...] | None = None,
             # leaks floor x scale of D w at the middle speed, at the mean steady point
             # (plane Poiseuille through the film, h ~ (mu u)^n: LiftRig.seal_leak_m3_s)
             q = floors[mech] * scale * d_w_mid
-            dp = mean_load / a_r + p_cap * (a_c / a_r - 1)
             mu_ref = pump.viscosity_ref * pump.density
-            mu = 40e-6 * 870 * math.exp(0.035 * (40 - rig.ambient_temperature_degC))
             u = (d_w_mid / a_r) / rig.seal_film_reference_speed_m_s
-            h3 = q * 12 * mu * rig.seal_land_m / (math.pi * bore * dp)
-            rig.seal_film_m = h3 ** (1 / 3) / (u * mu / mu_ref) ** rig.seal_film_exponent
+            h3 = q * 12 * mu_ambient * rig.seal_land_m / (math.pi * bore * dp_mean)
+            rig.seal_film_m = h3 ** (1 / 3) / (u * mu_ambient / mu_ref) ** rig.seal_film_exponent
     return Scenario(scenario_id, seed, tuple(mechanisms), channel_set, Hardware(motor, pump, rig), protocol, nominal)
 
 

@@ -697,7 +697,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     all_candidates = []
     rivals: list[dict] = []
     dropped: list[dict] = []
-    kept: list[dict] = []  # every backward test, kept or not, with the route that kept it
+    backward_tests: list[dict] = []  # every backward test, kept or not, with the route that kept it
     names = [n for n in candidate_parameters() if n not in s.force_out]
     for forced in s.force_in:
         if forced not in candidate_parameters():
@@ -809,7 +809,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
             poorer = refit(_without(current.spec, name, current.values))
             summ_poorer = held_out(poorer)
             keep, improvement, d, _, p_kept = earns(current, poorer, cur_summary, summ_poorer, False)
-            kept.append({"effect": name, "step": len(steps), "kept": keep, "route": p_kept["route"],
+            backward_tests.append({"effect": name, "step": len(steps), "kept": keep, "route": p_kept["route"],
                          "validation_improvement": improvement, "delta_bic": d,
                          "paired_p": p_kept["folds"], "paired_run_p": p_kept["runs"]})
             if not keep:
@@ -936,7 +936,7 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
         "selected_effects": selected,
         "rivals": rivals,
         "dropped": dropped,
-        "backward": kept,
+        "backward": backward_tests,
         "trust": trust,
         "priors": {k: {"mean": m, "sd": sd} for k, (m, sd) in sorted(priors.items())},
         "final": {"effects": selected, "metrics": final_report, "validation_metrics": cur_summary,
