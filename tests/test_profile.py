@@ -423,6 +423,64 @@ def test_a_lower_point_found_by_a_profile_is_returned_for_a_restart():
     assert not q.rough and q.lowest_u is None
 
 
+def test_broyden_profile_is_exact_for_a_linear_model_and_cheaper():
+    """A linear model's Jacobian is constant, so the walk's Broyden updates keep it
+    exactly: the same closed-form interval as forward differences at every point, for
+    fewer evaluations (``p - 1`` saved at each point)."""
+    rng = np.random.default_rng(1)
+    n, sigma = 60, 0.3
+    x = np.linspace(0, 2, n)
+    A = np.column_stack([np.ones(n), x, x**2, np.sin(3 * x)])
+    y = A @ np.array([1.0, -0.5, 0.25, 0.1]) + rng.normal(0, sigma, n)
+    u_hat = np.linalg.lstsq(A, y, rcond=None)[0]
+    r = A @ u_hat - y
+    unit = scaled_deviance_unit(r, 4, 1.0)
+    sd = np.sqrt(unit * np.diag(np.linalg.inv(A.T @ A)))
+    lo, hi = np.full(4, -INF), np.full(4, INF)
+    fd = profile_intervals(_linear(A, y), u_hat, lo, hi, [0, 1, 2, 3], unit)
+    br = profile_intervals(_linear(A, y), u_hat, lo, hi, [0, 1, 2, 3], unit, broyden=True)
+    for k, (p, q) in enumerate(zip(fd, br, strict=True)):
+        for prof in (p, q):
+            assert prof.low_u == pytest.approx(u_hat[k] - Z * sd[k], rel=1e-6, abs=1e-9)
+            assert prof.high_u == pytest.approx(u_hat[k] + Z * sd[k], rel=1e-6, abs=1e-9)
+    assert sum(q.n_evaluations for q in br) < 0.75 * sum(p.n_evaluations for p in fd)
+
+
+def test_broyden_profile_of_a_nonlinear_model_matches_forward_differences():
+    """y = A exp(-t/T) + noise in (log A, log T): with the Jacobian carried along the
+    walk by secant updates the interval ends are those of forward differences at
+    every point within 1 % of the interval's width."""
+    rng = np.random.default_rng(4)
+    t = np.linspace(0, 1.0, 30)
+    for _ in range(5):
+        residuals, u_hat, lo, hi, _, r = _decay_fit(rng, t, 2.0, 0.4, 0.15)
+        unit = scaled_deviance_unit(r, 2, 1.0)
+        fd = profile_intervals(residuals, u_hat, lo, hi, [0, 1], unit)
+        br = profile_intervals(residuals, u_hat, lo, hi, [0, 1], unit, broyden=True)
+        for p, q in zip(fd, br, strict=True):
+            width = p.high_u - p.low_u
+            assert abs(q.low_u - p.low_u) < 0.01 * width
+            assert abs(q.high_u - p.high_u) < 0.01 * width
+
+
+def test_profiling_stops_once_the_centre_is_beaten():
+    """Once a point lower than the centre by more than the threshold is found, no
+    profile is an interval of the centre: the remaining parameters are not walked
+    (each is marked rough and carries the lowest point), so a restart costs less."""
+    rng = np.random.default_rng(13)
+    n = 80
+    x = np.linspace(0, 1, n)
+    A = np.column_stack([np.ones(n), x, x**2])
+    y = A @ np.array([0.3, -1.0, 2.0]) + rng.normal(0, 0.05, n)
+    u_best = np.linalg.lstsq(A, y, rcond=None)[0]
+    u_off = u_best + np.array([0.0, 0.3, -0.3])
+    unit = scaled_deviance_unit(A @ u_best - y, 3, 1.0)
+    lo, hi = np.full(3, -INF), np.full(3, INF)
+    profs = profile_intervals(_linear(A, y), u_off, lo, hi, [0, 1, 2], unit, max_nfev=1)
+    assert all(p.rough and p.lowest_u is not None for p in profs)
+    assert profs[-1].n_evaluations == 0  # never walked: the first profile beat the centre
+
+
 def test_grouped_jackknife_of_a_mean_is_the_standard_error_of_the_group_means():
     """Closed form: leaving out one of ``g`` groups of equal size from a mean, the
     delete-a-group jackknife variance is exactly ``s²/g`` of the group means; two

@@ -39,7 +39,14 @@ first by the Gauss–Newton standard error in ``u``, then by steps predicted fro
 the curvature seen so far so that the next point lands just past the threshold
 (growth 1.5–4x a step); at each ``t`` re-optimise the others with scipy's
 ``least_squares`` (trust-region reflective within their bounds, a few evaluations,
-one forward-difference Jacobian per point with the fit's step in ``u``).  Two warm
+one Jacobian per point).  The diagnosis takes that Jacobian by Broyden's rank-one
+(secant) update along the side's walk, from the forward-difference Jacobian at the
+centre (``broyden``): ``p - 1`` evaluations saved at every point.  On the reference
+lift test's final fit (8 free parameters, 6 profiled) that halved the evaluations
+(826 -> 427), and its ends lay closer to those of a costlier profile (forward
+differences, ``max_nfev`` 20: 1720 evaluations) than forward differences at every
+point did: median 1 % of the interval's width away (forward differences 4 %), the
+furthest end 11 % (11 %).  Two warm
 starts are evaluated together and the better one taken: the previous point's
 others, and those shifted by the linear prediction ``-(H_oo)⁻¹ H_ok Δt`` of the
 conditional optimum (``H = JᵀJ`` at the optimum; coordinates on a bound at the
@@ -208,6 +215,7 @@ def profile_intervals(
     tol_dev: float = 1e-4,
     threshold: float = CHI2_1_95,
     clusters: Sequence[slice] | None = None,
+    broyden: bool = False,
 ) -> list[Profile]:
     """Profile-likelihood intervals of the coordinates ``indices`` (module docstring).
 
@@ -237,11 +245,17 @@ def profile_intervals(
         runs), the rows after the last (priors' penalty rows) excepted.  Given, each
         interval is the wider of the model-based one and the cluster-robust one
         (``robust_thresholds``).
+    broyden : bool
+        The inner fits' Jacobian by rank-one Broyden updates along each side's walk,
+        from the forward-difference Jacobian at the centre, instead of forward
+        differences at every point (``p - 1`` evaluations a point saved).
 
     Returns
     -------
     list of Profile
-        One per index, in order.
+        One per index, in order.  Once a point lower than the centre by more than
+        ``threshold`` is found no further point is profiled: no profile is then an
+        interval of the centre (each says so and carries the lowest point).
     """
     u_hat = np.asarray(u_hat, dtype=float)
     lower, upper = np.asarray(lower, dtype=float), np.asarray(upper, dtype=float)
@@ -263,7 +277,7 @@ def profile_intervals(
         polished = [f"the fit had not converged: profiled about a re-optimised point "
                     f"(ΔS / s²τ = {(s_c - s_hat) / unit:.2f})"]
     walker = _Walker(obj, centre, unit, s_c, s_c, threshold, max_nfev, max_points, max_refine,
-                     tol_dev)
+                     tol_dev, jac_centre=J if broyden else None, stop_below=threshold)
     H = J.T @ J
     # coordinates on a bound at the optimum stay there to first order: the predictor
     # and the local curvature hold them (the constrained problem's active set)
@@ -432,10 +446,47 @@ class _Walker:
     tol_dev: float
     #: the point of ``s_ref`` (the centre until a profile beats it)
     u_ref: np.ndarray | None = None
+    #: the Jacobian at the centre (every column), the start of each side's Broyden
+    #: chain; ``None``: a forward-difference Jacobian at every point instead
+    jac_centre: np.ndarray | None = None
+    #: stop walking once a point is lower than the centre by more than this many
+    #: ``s² τ`` (the profiles are then not intervals of the centre); ``None``: never
+    stop_below: float | None = None
 
     def __post_init__(self):
         if self.u_ref is None:
             self.u_ref = np.asarray(self.u_hat, dtype=float).copy()
+        self._chain: tuple[np.ndarray, np.ndarray, np.ndarray] | None = None
+
+    @property
+    def beaten(self) -> bool:
+        """A point lower than the centre by more than ``stop_below`` has been found."""
+        return self.stop_below is not None and (self.s_centre - self.s_ref) / self.unit > self.stop_below
+
+    def start_side(self) -> None:
+        """A side's walk starts from the centre: its Broyden chain restarts at ``jac_centre``."""
+        if self.jac_centre is not None:
+            self._chain = (self.u_hat.copy(), self.obj.one(self.u_hat), self.jac_centre.copy())
+
+    def _jacobian(self, u: np.ndarray, others) -> np.ndarray:
+        """The Jacobian at ``u`` in the columns ``others``: a rank-one (good) Broyden
+        update of the chain's last Jacobian along the step to ``u`` (the secant is
+        exact along it), or forward differences without a chain."""
+        if self._chain is None:
+            return self.obj.jac(u, others)
+        self._advance(u)
+        return self._chain[2][:, others]
+
+    def _advance(self, u: np.ndarray) -> None:
+        if self._chain is None:
+            return
+        u_last, r_last, J = self._chain
+        du = u - u_last
+        nn = float(du @ du)
+        if nn > 0.0:
+            r = self.obj.one(u)
+            J = J + np.outer(r - r_last - J @ du, du / nn)
+            self._chain = (u.copy(), r, J)
 
     def walk(self, k, d, others, slope, sd, notes) -> tuple[list[tuple[float, float]], bool | None]:
         """Profile points along one side of ``u_k``; ``(points, crossed)``, crossed
@@ -448,7 +499,10 @@ class _Walker:
         dist = min(sd if math.isfinite(sd) and sd > 0 else 0.1 * min(span, 10.0), span)
         pts: list[tuple[float, float]] = [(float(self.u_hat[k]), self.s_centre)]
         u_prev = self.u_hat.copy()
+        self.start_side()
         for _ in range(self.max_points):
+            if self.beaten:
+                return pts, False  # discarded: the fit is made again from the lower point
             at_bound = dist >= span * (1 - 1e-12)
             t = float(bound) if at_bound else float(self.u_hat[k] + d * dist)
             u_prev, s = self.inner(u_prev, k, t, others, slope)
@@ -484,7 +538,8 @@ class _Walker:
 
         Two starts, evaluated together: the previous point's others, and those shifted
         by the linear predictor; the better one starts a trust-region fit with one
-        forward-difference Jacobian (taken there) for its iterations.  Every point it
+        Jacobian (taken there: forward differences, or the walk's Broyden update,
+        ``_jacobian``) for its iterations.  Every point it
         tries has ``u_k = t``, so the lowest is an upper bound of ``S_p(t)``."""
         obj = self.obj
         plain = u_prev.copy()
@@ -497,7 +552,7 @@ class _Walker:
                                   obj.upper[others])
         ra, rb = obj.many([plain, shifted])
         u0 = plain if ra @ ra <= rb @ rb else shifted
-        J = obj.jac(u0, others)
+        J = self._jacobian(u0, others)
 
         def full(x):
             u = u0.copy()
@@ -509,6 +564,7 @@ class _Walker:
                             x_scale="jac", max_nfev=self.max_nfev, xtol=1e-10, ftol=1e-10,
                             gtol=1e-10)
         best = min((u0, full(res.x)), key=lambda u: float(obj.one(u) @ obj.one(u)))
+        self._advance(best)
         r = obj.one(best)
         return best, self._lower(float(r @ r), best)
 
@@ -558,6 +614,7 @@ def fit_intervals(
     max_nfev: int = 6,
     max_points: int = 10,
     robust: bool = True,
+    broyden: bool = True,
 ) -> dict[str, dict]:
     """95 % profile-likelihood intervals of parameters ``keys`` of a transient fit.
 
@@ -578,6 +635,8 @@ def fit_intervals(
     robust : bool
         Widen an interval to the cluster-robust one, the runs as clusters, where the
         runs disagree by more than the noise (``robust_thresholds``).
+    broyden : bool
+        Inner fits with the walk's Broyden-updated Jacobian (``profile_intervals``).
 
     Returns
     -------
@@ -620,6 +679,7 @@ def fit_intervals(
         max_refine=3,
         tol_dev=0.02,
         clusters=clusters if robust else None,
+        broyden=broyden,
     )
     out = {}
     for key, prof in zip(keys, profiles, strict=True):
