@@ -399,10 +399,9 @@ def test_robust_threshold_matches_the_closed_form_sandwich():
     assert any("cluster-robust" in n for n in notes[1])
 
 
-def test_a_lower_point_found_by_a_profile_is_returned_for_a_restart():
-    """Profiled about a point far from the optimum (a fit stopped early), with a
-    re-optimisation too short to get there: the profile finds the objective lower by
-    more than its threshold, gives no interval, and hands back the lowest point."""
+def _off_optimum():
+    """A quadratic fit and a point off its optimum along a correlated direction (a fit
+    stopped early): ``(A, y, u_best, u_off, unit, lo, hi)``."""
     rng = np.random.default_rng(13)
     n = 80
     x = np.linspace(0, 1, n)
@@ -410,9 +409,15 @@ def test_a_lower_point_found_by_a_profile_is_returned_for_a_restart():
     y = A @ np.array([0.3, -1.0, 2.0]) + rng.normal(0, 0.05, n)
     u_best = np.linalg.lstsq(A, y, rcond=None)[0]
     u_off = u_best + np.array([0.0, 0.3, -0.3])  # the two are strongly correlated
-    r_best = A @ u_best - y
-    unit = scaled_deviance_unit(r_best, 3, 1.0)
-    lo, hi = np.full(3, -INF), np.full(3, INF)
+    unit = scaled_deviance_unit(A @ u_best - y, 3, 1.0)
+    return A, y, u_best, u_off, unit, np.full(3, -INF), np.full(3, INF)
+
+
+def test_a_lower_point_found_by_a_profile_is_returned_for_a_restart():
+    """Profiled about a point far from the optimum (a fit stopped early), with a
+    re-optimisation too short to get there: the profile finds the objective lower by
+    more than its threshold, gives no interval, and hands back the lowest point."""
+    A, y, _, u_off, unit, lo, hi = _off_optimum()
     (p,) = profile_intervals(_linear(A, y), u_off, lo, hi, [0], unit, max_nfev=1)
     s_off = float((A @ u_off - y) @ (A @ u_off - y))
     assert p.rough and p.lowest_u is not None
@@ -467,15 +472,7 @@ def test_profiling_stops_once_the_centre_is_beaten():
     """Once a point lower than the centre by more than the threshold is found, no
     profile is an interval of the centre: the remaining parameters are not walked
     (each is marked rough and carries the lowest point), so a restart costs less."""
-    rng = np.random.default_rng(13)
-    n = 80
-    x = np.linspace(0, 1, n)
-    A = np.column_stack([np.ones(n), x, x**2])
-    y = A @ np.array([0.3, -1.0, 2.0]) + rng.normal(0, 0.05, n)
-    u_best = np.linalg.lstsq(A, y, rcond=None)[0]
-    u_off = u_best + np.array([0.0, 0.3, -0.3])
-    unit = scaled_deviance_unit(A @ u_best - y, 3, 1.0)
-    lo, hi = np.full(3, -INF), np.full(3, INF)
+    A, y, _, u_off, unit, lo, hi = _off_optimum()
     profs = profile_intervals(_linear(A, y), u_off, lo, hi, [0, 1, 2], unit, max_nfev=1)
     assert all(p.rough and p.lowest_u is not None for p in profs)
     assert profs[-1].n_evaluations == 0  # never walked: the first profile beat the centre
