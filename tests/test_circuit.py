@@ -189,16 +189,13 @@ def test_batched_signal_pass_equals_the_pass_on_request():
 def test_the_shaft_load_is_eq_2_16_or_the_characterised_law_in_closed_form():
     """The pump's torque in the circuit: ``D_p dp / eta_mech`` (eq. 2.16) with the
     thesis's set; with the pump stage's drag terms ``T_c tanh(w/w_0) + b_p (nu/nu_nom) w
-    + D_p dp (1 + (1/eta_mech - 1 + f_s exp(-w/w_s)) tanh(w/w_0))`` (every friction
-    opposes the motion), the viscous drag at the run's oil; the motor's drag
-    ``T_f tanh(w/w_0) + b_m w``."""
+    + D_p dp (1/eta_mech + f_s exp(-w/w_s))``, the viscous drag at the run's oil; the
+    motor's drag ``T_f tanh(w/w_0) + b_m w``."""
     exp = LiftExperiment.from_test_point(800, 55, duration_s=1.0, fluid_viscosity_m2_s=60e-6)
     eta = P.pump_total_efficiency / P.pump_volumetric_efficiency
     r = simulate(P, exp)
     w, dp = r["motor_speed_rad_s"], r["pump_pressure_difference_Pa"]
-    th = np.tanh(w / P.motor_friction_speed_scale_rad_s)
-    assert np.allclose(r["pump_torque_Nm"], P.pump_displacement_m3_rad * dp * (1.0 + (1.0 / eta - 1.0) * th),
-                       rtol=1e-12, atol=1e-15)
+    assert np.allclose(r["pump_torque_Nm"], P.pump_displacement_m3_rad * dp / eta, rtol=1e-12, atol=1e-15)
     q = P.replace(pump_torque_coulomb_Nm=0.008, pump_torque_viscous_Nm_s_rad=5e-5,
                   pump_pressure_friction_stribeck=0.63, pump_friction_stribeck_speed_rad_s=77.0,
                   motor_friction_viscous_Nm_s_rad=5e-6)
@@ -206,8 +203,7 @@ def test_the_shaft_load_is_eq_2_16_or_the_characterised_law_in_closed_form():
     w, dp = r["motor_speed_rad_s"], r["pump_pressure_difference_Pa"]
     w0 = q.motor_friction_speed_scale_rad_s
     law = (0.008 * np.tanh(w / w0) + 5e-5 * 60e-6 / q.pump_nominal_viscosity_m2_s * w
-           + q.pump_displacement_m3_rad * dp
-           * (1.0 + (1.0 / eta - 1.0 + 0.63 * np.exp(-np.abs(w) / 77.0)) * np.tanh(w / w0)))
+           + q.pump_displacement_m3_rad * dp * (1.0 / eta + 0.63 * np.exp(-np.abs(w) / 77.0)))
     assert np.allclose(r["pump_torque_Nm"], law, rtol=1e-12, atol=1e-12)
     motor = q.motor_friction_torque_Nm * np.tanh(w / w0) + 5e-6 * w
     assert np.allclose(r["motor_friction_torque_Nm"], motor, rtol=1e-12, atol=1e-15)

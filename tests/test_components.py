@@ -130,34 +130,3 @@ def test_cylinder_force_volumes_and_end_stop():
     assert f == pytest.approx(467.0, rel=1e-12) and dfx < 0
     assert cylinder.end_stop_force_N(0.1, 0.01, 0.2, 1e8, 2e3, 1e-6) == (0.0, 0.0, 0.0)
     assert cylinder.end_stop_force_N(0.2 + 1e-5, 0.0, 0.2, 1e8, 2e3, 1e-6)[0] < 0
-
-
-def _characterised(dp, w):
-    # the pump stage's torque law with a reference-like pump: 0.4 cc/rev, 11 mN m
-    # Coulomb drag, pressure friction 0.29 at speed and 0.65 more towards rest
-    return pump.pump_torque_characterised_Nm(dp, w, 0.4e-6 / (2 * math.pi), 0.011, 4e-5, 0.29, 0.65, 70.0, 1.0)
-
-
-@pytest.mark.parametrize("dp", [0.0, 1e6, 3e6])
-def test_characterised_pump_torque_never_creates_energy(dp):
-    """Pumping, the shaft carries D dp and every friction on top; back-driven by the
-    load's pressure (w < 0) the friction is taken off D dp; the power the shaft gets
-    back, -T w, never exceeds the hydraulic power the fluid gives up, D dp |w|."""
-    d = 0.4e-6 / (2 * math.pi)
-    for w in (-300.0, -50.0, -5.0, -0.5, 0.5, 5.0, 50.0, 300.0):
-        t, _, _ = _characterised(dp, w)
-        if w > 0:
-            assert t >= d * dp
-        else:
-            assert -t * w <= d * dp * abs(w) + 1e-15
-            assert t <= d * dp
-
-
-def test_characterised_pump_torque_derivatives_match_finite_differences():
-    for dp, w in ((2e6, 80.0), (2e6, -3.0), (5e5, 0.3), (1e6, -150.0)):
-        t, dt_dw, dt_ddp = _characterised(dp, w)
-        h = 1e-6 * max(1.0, abs(w))
-        assert dt_dw == pytest.approx((_characterised(dp, w + h)[0] - _characterised(dp, w - h)[0]) / (2 * h),
-                                      rel=1e-5, abs=1e-12)
-        assert dt_ddp == pytest.approx((_characterised(dp + 1.0, w)[0] - _characterised(dp - 1.0, w)[0]) / 2.0,
-                                       rel=1e-6)

@@ -434,8 +434,7 @@ def make_circuit(layout: ModelLayout) -> Circuit:
         eta = p[P_PUMP_MECHANICAL_EFFICIENCY]
         dp_pump = pr - pc + drop
         # the pump's torque: eq. (2.16) D_p dp / eta_mech, plus the pump stage's drag and
-        # low-speed pressure friction where it characterised them (0 in the thesis's set);
-        # every friction term opposing the shaft's motion (a back-driven pump gives less)
+        # low-speed pressure friction where it characterised them (0 in the thesis's set)
         w0 = p[P_MOTOR_FRICTION_SPEED_SCALE_RAD_S]
         tp, dtp_dw, dtp_ddp = pump_torque_characterised_Nm(
             dp_pump, w, dpp, p[P_PUMP_TORQUE_COULOMB_NM], p[P_PUMP_TORQUE_VISCOUS_NM_S_RAD], 1.0 / eta - 1.0,

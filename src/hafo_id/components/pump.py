@@ -65,29 +65,21 @@ def pump_torque_characterised_Nm(pressure_difference_Pa, speed_rad_s, displaceme
     """The pump stage's torque law (``identify/pump.py`` joint model, the
     speed-dependent form of eq. 2.16's ``1/eta_mech``):
 
-    ``T = T_C tanh(w/w_0) + b w + D_p dp (1 + (f_inf + f_s exp(-|w|/w_s)) tanh(w/w_0))``
+    ``T = T_C tanh(w/w_0) + b w + D_p dp (1 + f_inf + f_s exp(-|w|/w_s))``
 
     Coulomb drag ``T_C`` (``tanh`` regularises its sign at rest, with the motor's
     friction corner ``w_0``), viscous drag ``b`` (at the oil's viscosity), and a
     pressure-proportional friction that rises towards low speed (mixed lubrication
     of the slippers and valve plate; ``f_s`` is 0 when the stand ran fewer than three
-    speeds).  Every friction term opposes the shaft's motion: pumping (``w > 0``) the
-    shaft carries ``D_p dp`` and the friction on top; back-driven by the load's
-    pressure (``w < 0``, the pump turned as a motor by the fluid, which a bidirectional
-    pump allows) the friction is subtracted from ``D_p dp``, so the law never creates
-    energy (as ``pump_torque_coulomb_viscous_Nm``); at rest the friction passes
-    through zero within ``w_0``.  The pump stand fits it at ``w >> w_0`` only, where
-    the ``tanh`` is 1.  Returns ``(T, dT/dw, dT/d dp)``."""
+    speeds).  Returns ``(T, dT/dw, dT/d dp)``."""
     th = math.tanh(speed_rad_s / speed_scale_rad_s)
-    dth = (1.0 - th * th) / speed_scale_rad_s
     ex = math.exp(-abs(speed_rad_s) / stribeck_speed_rad_s)
-    fr = pressure_friction_inf + pressure_friction_stribeck * ex
+    f = 1.0 + pressure_friction_inf + pressure_friction_stribeck * ex
     sgn = 1.0 if speed_rad_s > 0.0 else (-1.0 if speed_rad_s < 0.0 else 0.0)
-    f = 1.0 + fr * th
     t = coulomb_Nm * th + viscous_Nm_s_rad * speed_rad_s + displacement_m3_rad * pressure_difference_Pa * f
-    dfr_dw = -pressure_friction_stribeck * ex * sgn / stribeck_speed_rad_s
-    dt_dw = (coulomb_Nm * dth + viscous_Nm_s_rad
-             + displacement_m3_rad * pressure_difference_Pa * (fr * dth + dfr_dw * th))
+    dt_dw = (coulomb_Nm * (1.0 - th * th) / speed_scale_rad_s + viscous_Nm_s_rad
+             - displacement_m3_rad * pressure_difference_Pa * pressure_friction_stribeck * ex * sgn
+             / stribeck_speed_rad_s)
     return t, dt_dw, displacement_m3_rad * f
 
 
