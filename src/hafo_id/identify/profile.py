@@ -314,7 +314,7 @@ def profile_intervals(
                 for d, (pts, hit) in sides.items()}
         rough = any(hit is None for _, hit in sides.values())
         lowest = None
-        if (s_c - walker.s_ref) / unit > threshold:
+        if walker.beaten:  # lower than the centre by more than the threshold
             lowest = walker.u_ref.copy()
             # the point profiled about is not near an optimum (a point lower by more than
             # the interval's own threshold exists): the profile is not an interval of it
