@@ -266,6 +266,17 @@ def test_six_scenarios_every_stage_completes(tmp_path):
         assert set(STAGES) <= set(e["stages"]), e["id"]
     assert (tmp_path / "results" / "diagnosis_mc_test_confusion.png").stat().st_size > 0
     assert (tmp_path / "results" / "diagnosis_mc_test_confusion.pdf").stat().st_size > 0
+    # the advice check ran on every scenario; where it refitted, on the diagnosis's own
+    # objective (the rebuilt final model at the diagnosis's sum of squares)
+    adv = doc["summary"]["advice_check"]
+    assert adv["scenarios_failed"] == [], [e["advice_check"]["error"] for e in doc["scenarios"]]
+    assert adv["scenarios_checked"] + adv["scenarios_nothing_to_check"] == 6
+    for e in doc["scenarios"]:
+        a = e["advice_check"]
+        if a["refit"]:
+            assert a["refit"]["chisqr"] == pytest.approx(a["refit"]["chisqr_diagnosis"], rel=1e-3), e["id"]
+        for c in a["checks"]:
+            assert c["measured"] > 0 and c["within"] == (0.5 <= c["measured"] / c["predicted"] <= 2.0)
 
 
 def test_validation_report_section_reads_results_file(tmp_path):

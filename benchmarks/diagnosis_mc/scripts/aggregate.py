@@ -6,4 +6,4 @@ from hafo_id.pipeline import run_logged
 smk = globals()["snakemake"]
 run_logged(smk.log[0], aggregate, list(smk.input.truths), list(smk.input.records),
            list(smk.input.chains), smk.params.size, smk.params.plant_hash, smk.output.results,
-           smk.output.png, smk.output.pdf)
+           smk.output.png, smk.output.pdf, advice=list(smk.input.advice))

@@ -157,12 +157,13 @@ def final_fit_of_chain(work_dir: str | Path, lift_dataset: str, diagnosis_json: 
     holding ``spec`` (the baseline with the selected effects and the final values)
     and ``u``.  The runs are prepared as the stage prepares them (the recorded speed
     as input when every run has it; the drive's limit is then judged on the drive
-    alone and is not part of the hydraulic model)."""
+    alone and is not part of the hydraulic model; the drive's architecture is the final
+    model's)."""
     import types
 
     from hafo_id.diagnose.jobs import baseline_spec, lift_parameters
     from hafo_id.diagnose.selection import _extend
-    from hafo_id.identify.transient import CurrentOutput, prepare_runs
+    from hafo_id.identify.transient import CurrentOutput, prepare_runs, with_drive_architecture
     from hafo_id.io.dataset import load_processed
 
     work = Path(work_dir)
@@ -182,6 +183,8 @@ def final_fit_of_chain(work_dir: str | Path, lift_dataset: str, diagnosis_json: 
         runs = prepare_runs([ds], 0.25, current_output=current)
         driven = []
     spec = baseline_spec(params, leak, speed_input=bool(driven))
+    if (diag.get("drive_architecture") or {}).get("final") == "current":  # the cascaded drive's gains
+        spec = with_drive_architecture(spec, "current") or spec
     for effect in diag["final"]["effects"]:
         if not (driven and effect == "motor_torque_limit"):
             spec = _extend(spec, effect, {}, runs)
@@ -237,9 +240,12 @@ def scenario_entry(truth: dict, timing: dict | None, chain: dict) -> dict[str, A
 
 
 def aggregate(truths: list, timings: list, chains: list, size: str, plant_hash: str,
-              out_json: str | Path, out_png: str | Path, out_pdf: str | Path | None = None) -> dict:
+              out_json: str | Path, out_png: str | Path, out_pdf: str | Path | None = None,
+              advice: list | None = None) -> dict:
     """Score every scenario and write ``diagnosis_mc*.json`` and the confusion figure
-    (``<stem>.png`` and ``.pdf``; ``out_pdf`` must be that stem's PDF)."""
+    (``<stem>.png`` and ``.pdf``; ``out_pdf`` must be that stem's PDF).  ``advice``: the
+    scenarios' advice-check files (:mod:`hafo_id.diagnose.benchmark_advice`), scored
+    into each scenario's ``advice_check`` and the summary's."""
     import datetime as dt
 
     from hafo_id.diagnose.benchmark import benchmark_document
@@ -263,6 +269,15 @@ def aggregate(truths: list, timings: list, chains: list, size: str, plant_hash: 
     size_doc = whiteness_size_from(Path(out_json).parent / "residual_tests.json")
     doc = benchmark_document(entries, size, plant_hash, date, {"package_version": __version__},
                              whiteness_size=size_doc)
+    if advice is not None:
+        from hafo_id.diagnose.benchmark_advice import advice_summary
+
+        checks = {d["id"]: d for d in (json.loads(Path(a).read_text()) for a in advice)}
+        for e in doc["scenarios"]:
+            a = checks.get(e["id"])
+            if a is not None:
+                e["advice_check"] = {k: a.get(k) for k in ("checks", "why", "error", "refit", "cost")}
+        doc["summary"]["advice_check"] = advice_summary(list(checks.values()))
     from hafo_id.io.results import finite_json
 
     write_json(out_json, finite_json(doc))
