@@ -361,13 +361,23 @@ def _located(diagnosis: dict, mechs: dict, outside: list[str]) -> dict[str, Any]
     if "located" not in un or un.get("located") is None:  # older, or the estimation failed
         return {"located_reported": "located" in un, "located_balance": None, "located_terms": None,
                 "located_right_balance": None}
-    loc = un["located"]
+    from hafo_id.diagnose.locate import ranked_order
+
+    # named in the order the diagnosis names them today (a diagnosis written before
+    # the ranking by the terms' share listed them by the disturbance's gain: ranked
+    # again here, so that old and new diagnoses are scored alike); the first by the
+    # gain alone is kept beside it, for the comparison of the two rules
+    loc = [un["located"][i] for i in ranked_order(un["located"])]
     balance = loc[0]["balance"] if loc else None
+    by_gain = max(loc, key=lambda e: e.get("loglik_gain") or 0.0)["balance"] if loc else None
     every = [e["balance"] for e in loc]
     return {"located_reported": True, "located_balance": balance, "located_balances": every,
+            "located_balance_by_gain": by_gain,
             "located_terms": [t.get("expression") for t in (loc[0].get("terms") or [])] if loc else [],
             "located_right_balance": {m: balance is not None and balance == mechs[m].get("balance")
                                       for m in outside},
+            "located_right_balance_by_gain": {m: by_gain is not None and by_gain == mechs[m].get("balance")
+                                              for m in outside},
             "located_right_balance_any": {m: mechs[m].get("balance") in every for m in outside}}
 
 
@@ -383,6 +393,8 @@ def _located_summary(done: list[dict]) -> dict[str, Any]:
         m: proportion(sum(1 for e in scored if m in e["outside_registry"] and e["located_right_balance"][m]),
                       sum(1 for e in scored if m in e["outside_registry"]))
         for m in sorted({m for e in scored for m in e["outside_registry"]})}
+    out["by_gain"] = proportion(  # the first by the disturbance's gain (the rule before the terms' share)
+        sum(1 for e in scored if all((e.get("located_right_balance_by_gain") or {}).values())), len(scored))
     out["any_step"] = proportion(  # named at any step of the sequential location
         sum(1 for e in scored if all((e.get("located_right_balance_any") or {}).values())), len(scored))
     alone = [e for e in scored if not e["truth_mechanisms"]]

@@ -782,6 +782,27 @@ def _run_order(ds, bd) -> list[int] | None:
         return None
 
 
+def ranked_order(located: list[dict]) -> list[int]:
+    """The order in which the located balances are named (indices into ``located``):
+    by the share of the residual that their located terms explain
+    (``explained_fraction``: a few physical terms, each with its coefficient and
+    interval), the disturbance's log-likelihood gain breaking ties; a balance whose
+    disturbance no term of the library describes comes after every one that a term
+    does.
+
+    Why not by the gain alone: the gain is that of a random-walk disturbance, which
+    follows any residual the balance can reach, and counts its freedom as one
+    hyperparameter.  On a plant that is richer than the model every balance's
+    disturbance is significant by thousands of log-likelihood units (docs/locating.md),
+    and the largest gain goes to the balance whose disturbance the smoother can bend
+    most cheaply, not to the one a physical term describes.  The terms' share is the
+    residual explained for the degrees of freedom actually used (the terms kept by
+    the sparse regression), which is what item 2 of issue #16 asks for."""
+    return sorted(range(len(located)),
+                  key=lambda i: (-(located[i].get("explained_fraction") or 0.0),
+                                 -(located[i].get("loglik_gain") or 0.0)))
+
+
 def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: float = 0.01) -> dict:
     """``diagnosis.json``'s ``unexplained.located`` for the diagnosis's final fit (issue #16).
 
@@ -801,8 +822,10 @@ def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: flo
     Returns
     -------
     dict
-        ``located`` (a list in the order located, empty when no balance's disturbance
-        is significant: :func:`hafo_id.diagnose.disturbance.locate_sequentially`),
+        ``located`` (the balances :func:`hafo_id.diagnose.disturbance.locate_sequentially`
+        locates, in the order they are named: :func:`ranked_order`; ``step``: the place
+        of each in the sequential location; empty when no balance's disturbance is
+        significant),
         ``balances`` (every balance tried in the first step: q, log-likelihood gain,
         ΔBIC, p-value, explained fraction; ``balances_by_step``: every step's),
         ``locate_cost`` (seconds) and ``_traces`` (the first located balance's per-run
@@ -822,14 +845,16 @@ def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: flo
         tried = [[{"balance": b.balance, "unit": b.unit, "q": b.q, "loglik_gain": b.loglik_gain,
                    "delta_bic": b.delta_bic, "explained_fraction": b.explained_fraction,
                    "p_value": b.p_value} for b in step] for step in steps]
-        located, traces = [], []
+        done = []
         for i, bd in enumerate(found):
             entry, reg, lib = locate(bd, viscosity=_viscosity_law(ds), doc=doc,
                                      run_order=_run_order(ds, bd))
             entry["step"] = i + 1
-            located.append(entry)
-            if i == 0:  # the traces carry the first located balance (the report's figure)
-                traces = disturbance_traces(bd, reg, lib)
+            done.append((entry, (bd, reg, lib)))
+        done = [done[i] for i in ranked_order([e for e, _ in done])]
+        located = [e for e, _ in done]
+        # the traces carry the first located balance (the report's figure)
+        traces = disturbance_traces(*done[0][1]) if done else []
     except (ValueError, np.linalg.LinAlgError, RuntimeError, ArithmeticError) as exc:
         msg = f"dataset {getattr(ds, 'id', '?')}: locating the missing term failed: {exc}"
         log.warning(msg)
