@@ -227,7 +227,12 @@ def check_scenario(scenario_id: str, chain_json: str | Path, out_json: str | Pat
                                       "within": 1.0 / WITHIN <= ratio <= WITHIN,
                                       "as_diagnosed": t["combination"] in combos_diag,
                                       "on_bound": comb.get("on_bound"),
-                                      "refit_nfev": refit.nfev})
+                                      "refit_nfev": refit.nfev,
+                                      # each block's residual variance (rows scaled as the fit's: a new
+                                      # channel at its assumed noise gives about the fit's level) and
+                                      # autocorrelation time at the refit
+                                      "refit_s2": refit.s2, "refit_tau": refit.tau,
+                                      "fit_s2": final.chisqr / max(final.n_data, 1)})
     except Exception as exc:  # recorded, not fatal: the benchmark counts what was checked
         doc["error"] = f"{type(exc).__name__}: {exc}"
         log.exception("advice check of %s failed", scenario_id)
