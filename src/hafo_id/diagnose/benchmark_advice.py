@@ -109,24 +109,17 @@ def rebuilt_final_fit(chain_dir: str | Path, lift_dataset: str, diagnosis_json: 
     from hafo_id.diagnose.benchmark_chain import final_fit_of_chain
     from hafo_id.diagnose.candidates import nuisance_priors
     from hafo_id.diagnose.error_model import reweighted, weighted_runs
-    from hafo_id.diagnose.jobs import baseline_spec
     from hafo_id.diagnose.selection import Settings
     from hafo_id.identify.transient import _prior_weight, fit
-    from hafo_id.io.dataset import load_processed
 
-    chain_dir = Path(chain_dir)
     rebuilt, runs, diag = final_fit_of_chain(chain_dir, lift_dataset, diagnosis_json)
-    ds = load_processed(chain_dir / "processed" / lift_dataset)
+    ds = rebuilt.dataset
     s = Settings.from_config(dict(settings or {}))
     spec = rebuilt.spec
     priors = nuisance_priors(ds.metadata_si, spec.base)
     prior_weight = None
     if s.error_model == "phase":
-        leak = sorted((chain_dir / "processed" / "identified" / "leakage").glob("*.json"))
-        leak_doc = json.loads(leak[0].read_text()) if leak else None
-        driven = any(r.experiment.speed_input is not None for r in runs)
-        first = fit(baseline_spec(spec.base, leak_doc, speed_input=driven).with_priors(priors), runs,
-                    s.max_nfev, n_jobs)
+        first = fit(rebuilt.baseline.with_priors(priors), runs, s.max_nfev, n_jobs)
         r_base = np.asarray(first.residuals[:sum(r.n_residuals for r in runs)], dtype=float)
         runs = weighted_runs(r_base, runs)
         if first.prior_weight > 0:

@@ -154,8 +154,9 @@ def final_fit_of_chain(work_dir: str | Path, lift_dataset: str, diagnosis_json: 
     """The final model a chain's diagnosis selected, rebuilt from its records (the
     analyses that come after the diagnosis, e.g. :mod:`hafo_id.diagnose.disturbance`,
     run on it without refitting): ``(fit, selection runs, diagnosis doc)``, ``fit``
-    holding ``spec`` (the baseline with the selected effects and the final values)
-    and ``u``.  The runs are prepared as the stage prepares them (the recorded speed
+    holding ``spec`` (the baseline with the selected effects and the final values),
+    ``u``, ``baseline`` (the stage's baseline spec, at its starting values) and
+    ``dataset`` (the processed lift dataset).  The runs are prepared as the stage prepares them (the recorded speed
     as input when every run has it; the drive's limit is then judged on the drive
     alone and is not part of the hydraulic model; the drive's architecture is the final
     model's)."""
@@ -182,7 +183,7 @@ def final_fit_of_chain(work_dir: str | Path, lift_dataset: str, diagnosis_json: 
     if driven and len(driven) < len(runs):  # as the stage: one model for all runs
         runs = prepare_runs([ds], 0.25, current_output=current)
         driven = []
-    spec = baseline_spec(params, leak, speed_input=bool(driven))
+    baseline = spec = baseline_spec(params, leak, speed_input=bool(driven))
     if (diag.get("drive_architecture") or {}).get("final") == "current":  # the cascaded drive's gains
         spec = with_drive_architecture(spec, "current") or spec
     for effect in diag["final"]["effects"]:
@@ -191,7 +192,8 @@ def final_fit_of_chain(work_dir: str | Path, lift_dataset: str, diagnosis_json: 
     spec = spec.with_values({k: v["value"] for k, v in diag["final"]["parameters"].items()
                              if v.get("value") is not None})
     selection = set(diag["split"]["selection_runs"])
-    return types.SimpleNamespace(spec=spec, u=spec.u0()), [r for r in runs if r.name in selection], diag
+    fit = types.SimpleNamespace(spec=spec, u=spec.u0(), baseline=baseline, dataset=ds)
+    return fit, [r for r in runs if r.name in selection], diag
 
 
 def record_scenario(scenario_id: str, raw_dir: str | Path, truth_json: str | Path,
