@@ -107,3 +107,31 @@ def test_reweighted_rows_are_the_weighted_runs_residual_vector():
     r0 = residual_vector(sims, runs)
     heavy = weighted_runs(r0, runs)
     np.testing.assert_allclose(reweighted(r0, heavy), residual_vector(sims, heavy), rtol=1e-12, atol=0)
+
+
+def test_weights_carried_to_another_record_of_the_same_runs_give_the_same_objective():
+    """The advice check refits on a new record of the same protocol: carried by run name
+    and instant, its rows weigh as the fit's did (the same weighted sum of squares for
+    the same residuals), also on a grid shifted by a fraction of a sample."""
+    from dataclasses import replace
+
+    from hafo_id.diagnose.error_model import carried_weights, weighted_runs
+
+    rng = np.random.default_rng(4)
+    a, b = _run(rng, "s1400_l080"), _run(rng, "s0800_l080")
+    r = rng.normal(0, 1, 2 * (a.t_s.size + b.t_s.size)) * np.r_[np.full(a.t_s.size, 1.0), np.full(a.t_s.size, 9.0),
+                                                                 np.full(b.t_s.size, 2.0), np.full(b.t_s.size, 0.5)]
+    weighted = weighted_runs(r, [a, b])
+    fresh = [_run(np.random.default_rng(9), "s0800_l080"), _run(np.random.default_rng(8), "s1400_l080")]
+    carried = carried_weights(weighted, fresh)
+    by_name = {w.name: w for w in weighted}
+    for run in carried:
+        for o in ("velocity", "pressure_rod"):
+            assert np.array_equal(run.weight(o), by_name[run.name].weight(o))
+    # a grid 3 ms later: each instant takes the phase weight of the latest earlier instant
+    late = replace(fresh[1], t_s=fresh[1].t_s + 0.003)
+    (moved,) = carried_weights(weighted, [late])
+    w0 = by_name["s1400_l080"].weight("pressure_rod")
+    assert np.array_equal(moved.weight("pressure_rod"), w0)
+    with pytest.raises(ValueError, match="s2000_l080"):
+        carried_weights(weighted, [replace(late, name="s2000_l080")])

@@ -164,6 +164,7 @@ def check_scenario(scenario_id: str, chain_json: str | Path, out_json: str | Pat
     ``predicted``, ``measured``, ``ratio`` = measured / predicted, ``within``), ``why``
     when nothing is checked, ``error`` when the check failed, and its cost."""
     from hafo_id.diagnose import identifiability as idf
+    from hafo_id.diagnose.error_model import carried_weights
     from hafo_id.identify.transient import prepare_runs
     from hafo_id.io.results import finite_json, write_json
 
@@ -203,8 +204,9 @@ def check_scenario(scenario_id: str, chain_json: str | Path, out_json: str | Pat
             try:
                 ds2 = record_with_channel(scenario_id, channel, tmp, chain_json.parent / "raw", cfg.get("ingest"))
                 # the runs as the thesis-channel fit had them: the new channel enters the refit only
-                runs2 = [r for r in prepare_runs([ds2], velocity_window, current_output=None, speed_input=False)
-                         if r.name in names]
+                # and weighed by the same error model (the phase weights the fit was judged with)
+                runs2 = carried_weights(runs, [r for r in prepare_runs([ds2], velocity_window, current_output=None,
+                                                                       speed_input=False) if r.name in names])
                 meas = {channel: idf.channel_measurements([ds2], runs2, channel)}
                 refit = idf.refit_with_channels(final, runs2, meas, ds2.metadata_si,
                                                 max_nfev=CHANNEL_REFIT_MAX_NFEV, n_jobs=n_jobs)
@@ -213,6 +215,8 @@ def check_scenario(scenario_id: str, chain_json: str | Path, out_json: str | Pat
             for t in (t for t in todo if t["channel"] == channel):
                 comb = loose[t["combination"]]
                 sd_after = refit.sd_of(comb, final)
+                sd_after_fitted = refit.sd_of(comb, final, carry="fitted")
+                moved = {k: [final.values[k], refit.spec.values(refit.u).get(k)] for k in comb["_keys"]}
                 measured = comb["relative_sd"] / sd_after if sd_after > 0 else math.inf
                 ratio = measured / t["predicted"]
                 doc["checks"].append({**t, "relative_sd_before": comb["relative_sd"], "relative_sd_after": sd_after,
@@ -221,6 +225,10 @@ def check_scenario(scenario_id: str, chain_json: str | Path, out_json: str | Pat
                                       "as_diagnosed": t["combination"] in combos_diag,
                                       "on_bound": comb.get("on_bound"),
                                       "refit_nfev": refit.nfev,
+                                      # the same combination of the fitted coordinates instead
+                                      # (``Refit.sd_of``), and where its members went
+                                      "relative_sd_after_fitted": sd_after_fitted,
+                                      "members_before_after": moved,
                                       # each block's residual variance (rows scaled as the fit's: a new
                                       # channel at its assumed noise gives about the fit's level) and
                                       # autocorrelation time at the refit

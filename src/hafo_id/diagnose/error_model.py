@@ -109,3 +109,22 @@ def reweighted(residuals: np.ndarray, runs: list) -> np.ndarray:
     times the weights ``runs`` carry: the rows the weighted runs give at that point."""
     w = [np.broadcast_to(run.weight(o), run.t_s.shape) for run in runs for o in run.outputs]
     return np.asarray(residuals, dtype=float) * np.concatenate(w)
+
+
+def carried_weights(weighted: list, runs: list) -> list:
+    """Copies of ``runs`` that carry the error model's weights of ``weighted`` (the same
+    runs, by name, of another record of the same protocol: the advice check's new
+    record, ``benchmark_advice``), so that a fit on them is judged on the same
+    objective.  A weight is a constant per phase, taken at each instant of the new
+    record from the latest instant of the weighted run at or before it.
+
+    Raises ``ValueError`` when a run of ``runs`` has no weighted run of its name."""
+    by_name = {r.name: r for r in weighted}
+    out = []
+    for run in runs:
+        src = by_name.get(run.name)
+        if src is None:
+            raise ValueError(f"run {run.name!r}: no weighted run of that name to take the error model's weights from")
+        idx = np.clip(np.searchsorted(src.t_s, run.t_s, side="right") - 1, 0, src.t_s.size - 1)
+        out.append(replace(run, error_weight={o: np.asarray(w, dtype=float)[idx] for o, w in src.error_weight.items()}))
+    return out

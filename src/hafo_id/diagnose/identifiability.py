@@ -670,9 +670,20 @@ class Refit:
     nfev: int
     n_simulations: int
 
-    def sd_of(self, combination: dict, before: FitResult) -> float:
+    def sd_of(self, combination: dict, before: FitResult, carry: str = "physical") -> float:
         """Posterior sd of a loose combination of ``before`` (its relative units), at this
-        fit: the same physical functional, carried through the change of scale."""
+        fit.
+
+        ``carry="physical"`` (the default): the same physical functional, carried
+        through the change of scale (``v_j x_new / x_old`` for a log-scaled parameter).
+        The degeneracies the rod pressure leaves are sums of physical quantities (a seal
+        preload and the cap area times a cracking pressure add as forces), so the loose
+        direction stays the same functional of the values when they move.
+        ``carry="fitted"``: the same combination ``v . u`` of the fitted coordinates,
+        ``sqrt(v^T Sigma_u v)``, relative units at whatever value the refit ends.  The
+        two agree when the refit stays near ``before``; where it moves a log-scaled
+        parameter by decades they differ by that move, and neither measures only the
+        information the new channel brings (the benchmark's advice check records both)."""
         keys = [fp.key for fp in self.spec.free]
         d_old = {fp.key: _scale(before.values[fp.key], fp.hint.log) for fp in before.spec.free}
         c = np.zeros(len(keys))
@@ -681,8 +692,13 @@ class Refit:
         for key, vj in zip(live_keys, v, strict=True):
             j = keys.index(key)
             fp = self.spec.free[j]
-            # functional on physical x (v_j / s_old), then on this fit's u (times s_new)
-            c[j] = vj / d_old[key] * _scale(fp.from_u(float(self.u[j])), fp.hint.log)
+            if carry == "fitted":
+                c[j] = vj
+            elif carry == "physical":
+                # functional on physical x (v_j / s_old), then on this fit's u (times s_new)
+                c[j] = vj / d_old[key] * _scale(fp.from_u(float(self.u[j])), fp.hint.log)
+            else:
+                raise ValueError(f"carry must be 'fitted' or 'physical', not {carry!r}")
         return math.sqrt(float(c @ self.cov_u @ c))
 
 
