@@ -63,5 +63,11 @@ def test_the_summary_counts_checks_within_a_factor_of_two():
     assert s["by_channel"]["pressure_cap"]["median_ratio"] == pytest.approx((1.0 + 2.5) / 2)
     assert (s["scenarios_checked"], s["scenarios_nothing_to_check"]) == (2, 1)
     assert s["scenarios_failed"] == ["mc-4"]
+    # measured 4.0, 0.8, 5.0, 2.85: three shrank by the advice's least factor (1.2)
+    assert (s["shrank_by_min_factor"]["k"], s["shrank_by_min_factor"]["n"]) == (3, 4)
+    assert s["median_largest_member_move"] is None  # no check says where its members went
+    docs[0]["checks"][0]["members_before_after"] = {"a": [1e-10, 4e-9], "b": [5.0, 2.5], "c": [-0.01, 0.002]}
+    docs[0]["checks"][1]["members_before_after"] = {"a": [2.0, 3.0]}
+    assert advice_summary(docs)["median_largest_member_move"] == pytest.approx((40.0 + 1.5) / 2)
     empty = advice_summary([])
     assert empty["n"] == 0 and empty["value"] is None and empty["median_ratio"] is None

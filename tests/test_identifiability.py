@@ -107,6 +107,27 @@ def test_preload_and_cracking_pressure_named_in_physical_units():
     assert c["relative_sd"] == pytest.approx(A_C * p_crack * 0.10 / F, rel=0.05)
 
 
+def test_a_member_on_its_bound_caveats_the_combination_and_its_factors():
+    """The local analysis at a bound: the combination says which member is on which
+    bound, and every computed factor on it says it is a local estimate; advice on other
+    combinations and the uncomputed protocol remark are left as they are."""
+    from hafo_id.diagnose.identifiability import mark_bound_members
+
+    leak, kp = "cylinder_leak_area_m2", "controller_kp_V_s_rad"
+    loose = [{"combination": "A", "members": [leak, kp], "words": "the leak area and the gain trade"},
+             {"combination": "B", "members": ["seal_friction.F_coulomb_N"], "words": "the preload"}]
+    advice = [{"shrinks": "A", "factor": 22.7, "words": "record the motor speed: 22.7-fold"},
+              {"shrinks": "A", "factor": None, "words": "lower the weight"},
+              {"shrinks": "B", "factor": 3.0, "words": "record the supply current: 3.0-fold"}]
+    mark_bound_members(loose, advice, {kp: "upper"})
+    assert loose[0]["on_bound"] == {kp: "upper"} and "upper bound" in loose[0]["words"]
+    assert "on_bound" not in loose[1] and loose[1]["words"] == "the preload"
+    assert advice[0]["on_bound"] == {kp: "upper"} and "local estimate" in advice[0]["words"]
+    assert advice[0]["words"].startswith("record the motor speed: 22.7-fold")
+    assert advice[1]["words"] == "lower the weight" and "on_bound" not in advice[1]
+    assert advice[2]["words"] == "record the supply current: 3.0-fold"
+
+
 # ----------------------------------------------------------------------------- plant
 
 

@@ -46,8 +46,6 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
-
 log = logging.getLogger(__name__)
 
 #: a check passes when measured / predicted lies in [1 / WITHIN, WITHIN]
@@ -103,14 +101,16 @@ def rebuilt_final_fit(chain_dir: str | Path, lift_dataset: str, diagnosis_json: 
     The objective is rebuilt as :func:`hafo_id.diagnose.selection.diagnose` builds it:
     the nuisance priors (``candidates.nuisance_priors``); with the phase error model
     (``diagnosis.error_model``), the runs' weights from the residuals of the unweighted
-    baseline fit (refitted here, from the same start: the fit is deterministic) and the
-    priors' weight at that point; the final integrator tolerance.  The refit's
+    baseline fit (refitted here, from the same start and with the drive the diagnosis
+    chose for it: the fit is deterministic) and the priors' weight at that point
+    (``error_model.weighted_objective``, the diagnosis's own function); the final
+    integrator tolerance.  The refit's
     ``chisqr`` beside the diagnosis's says whether the rebuild is faithful."""
     from hafo_id.diagnose.benchmark_chain import final_fit_of_chain
     from hafo_id.diagnose.candidates import nuisance_priors
-    from hafo_id.diagnose.error_model import reweighted, weighted_runs
+    from hafo_id.diagnose.error_model import weighted_objective
     from hafo_id.diagnose.selection import Settings
-    from hafo_id.identify.transient import _prior_weight, fit
+    from hafo_id.identify.transient import drive_architecture, fit, with_drive_architecture
 
     rebuilt, runs, diag = final_fit_of_chain(chain_dir, lift_dataset, diagnosis_json)
     ds = rebuilt.dataset
@@ -119,11 +119,13 @@ def rebuilt_final_fit(chain_dir: str | Path, lift_dataset: str, diagnosis_json: 
     priors = nuisance_priors(ds.metadata_si, spec.base)
     prior_weight = None
     if s.error_model == "phase":
-        first = fit(rebuilt.baseline.with_priors(priors), runs, s.max_nfev, n_jobs)
-        r_base = np.asarray(first.residuals[:sum(r.n_residuals for r in runs)], dtype=float)
-        runs = weighted_runs(r_base, runs)
-        if first.prior_weight > 0:
-            prior_weight = _prior_weight(reweighted(r_base, runs), runs)
+        # the baseline the weights came from: with the drive the diagnosis chose for it
+        base = rebuilt.baseline
+        chosen = (diag.get("drive_architecture") or {}).get("chosen")
+        if chosen and chosen != drive_architecture(base):
+            base = with_drive_architecture(base, chosen) or base
+        first = fit(base.with_priors(priors), runs, s.max_nfev, n_jobs)
+        runs, prior_weight = weighted_objective(first, runs)
     rtol = ((diag.get("solver") or {}).get("final") or {}).get("rtol")
     if rtol:
         spec = dataclasses.replace(spec, rtol=float(rtol))
@@ -243,12 +245,26 @@ def check_scenario(scenario_id: str, chain_json: str | Path, out_json: str | Pat
     return doc
 
 
+def _largest_move(check: dict) -> float | None:
+    """The largest factor ``max(x_after / x_before, x_before / x_after)`` over the
+    combination's members of one check (``members_before_after``), or ``None`` when
+    none has two values of one sign."""
+    out = None
+    for before, after in (check.get("members_before_after") or {}).values():
+        if before is None or after is None or before * after <= 0:
+            continue
+        f = max(after / before, before / after)
+        out = f if out is None else max(out, f)
+    return out
+
+
 def advice_summary(docs: list[dict]) -> dict[str, Any]:
     """The benchmark's advice check over the scenarios' check documents: the fraction of
     checks whose measured shrinkage is within a factor of ``WITHIN`` of the predicted
     (k/n with its Wilson 95 % interval), the median and range of measured / predicted,
     per channel, and the scenarios checked, with nothing to check and failed."""
     from hafo_id.diagnose.benchmark import proportion
+    from hafo_id.diagnose.identifiability import MIN_FACTOR
 
     checks = [c for d in docs for c in d.get("checks") or []]
     ratios = [c["ratio"] for c in checks if math.isfinite(c["ratio"])]
@@ -258,6 +274,7 @@ def advice_summary(docs: list[dict]) -> dict[str, Any]:
         by_channel[ch] = {**proportion(sum(1 for c in these if c["within"]), len(these)),
                           "median_ratio": statistics.median(c["ratio"] for c in these)}
     inside = [c for c in checks if not c.get("on_bound")]
+    moves = [m for m in (_largest_move(c) for c in checks) if m is not None]
     return {
         **proportion(sum(1 for c in checks if c["within"]), len(checks)),
         # a member on its bound: the local analysis overstates the spread on that side
@@ -267,6 +284,12 @@ def advice_summary(docs: list[dict]) -> dict[str, Any]:
         "median_ratio": statistics.median(ratios) if ratios else None,
         "ratio_range": [min(ratios), max(ratios)] if ratios else None,
         "median_predicted": statistics.median(c["predicted"] for c in checks) if checks else None,
+        # the advice's use, whatever the prediction's accuracy: the recorded channel
+        # shrank the combination by at least the factor the diagnosis advises from
+        "shrank_by_min_factor": proportion(sum(1 for c in checks if c["measured"] >= MIN_FACTOR), len(checks)),
+        # how far the refit with the new record went from the fit the prediction is
+        # local to: per check, the largest factor by which a member's value changed
+        "median_largest_member_move": statistics.median(moves) if moves else None,
         "by_channel": by_channel,
         "scenarios_checked": sum(1 for d in docs if d.get("checks")),
         "scenarios_nothing_to_check": sum(1 for d in docs if not d.get("checks") and not d.get("error")),

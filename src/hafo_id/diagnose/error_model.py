@@ -128,3 +128,18 @@ def carried_weights(weighted: list, runs: list) -> list:
         idx = np.clip(np.searchsorted(src.t_s, run.t_s, side="right") - 1, 0, src.t_s.size - 1)
         out.append(replace(run, error_weight={o: np.asarray(w, dtype=float)[idx] for o, w in src.error_weight.items()}))
     return out
+
+
+def weighted_objective(baseline, runs: list) -> tuple[list, float | None]:
+    """The diagnosis's objective from its unweighted baseline fit ``baseline`` (a
+    ``FitResult`` on ``runs``): the runs with the phase weights of its residuals
+    (``weighted_runs``), and the priors' weight at that point on those weighted rows
+    (``transient._prior_weight``; ``None`` when the fit has no prior).  One function
+    for :func:`hafo_id.diagnose.selection.diagnose` and for the rebuild of its final
+    fit (``benchmark_advice.rebuilt_final_fit``), so both judge on one objective."""
+    from hafo_id.identify.transient import _prior_weight
+
+    r_base = np.asarray(baseline.residuals[:sum(r.n_residuals for r in runs)], dtype=float)
+    weighted = weighted_runs(r_base, runs)
+    prior_weight = _prior_weight(reweighted(r_base, weighted), weighted) if baseline.prior_weight > 0 else None
+    return weighted, prior_weight

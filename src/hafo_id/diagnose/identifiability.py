@@ -523,6 +523,29 @@ LOWERING_NOTE = ("lower the weight under control as well as lifting it: seal fri
                  "lowering, so the factor is not computed")
 
 
+def mark_bound_members(loose: list[dict], advice: list[dict], bounds: dict[str, str]) -> None:
+    """Say where a loose combination has a member on its fit bound (``bounds``: key ->
+    ``"lower"``/``"upper"``), in the combination and in every computed advice on it
+    (in place).  The posterior there is cut off on one side, and the local (Gaussian)
+    analysis overstates how loose the combination is on that side.  Its factors are
+    local too: a new record moves such a fit off its bound, and the benchmark's advice
+    check measured them off by up to 30-fold either way there
+    (docs/benchmark-diagnosis.md, "The advice check")."""
+    for c in loose:
+        hit = [m for m in c["members"] if m in bounds]
+        if not hit:
+            continue
+        c["on_bound"] = {m: bounds[m] for m in hit}
+        c["words"] += ("; " + _joined([f"{lab_words(m)} is on its {bounds[m]} bound" for m in hit])
+                       + ", where this local analysis overstates the spread on that side")
+        for a in advice:
+            if a.get("shrinks") == c["combination"] and a.get("factor") is not None:
+                a["on_bound"] = dict(c["on_bound"])
+                a["words"] += (f" (a local estimate: {_joined([lab_words(m) for m in hit])} "
+                               f"{'is' if len(hit) == 1 else 'are'} on a bound, and the refit with the "
+                               "new record may move far from it; the factor may be far off either way)")
+
+
 def analyse(result: FitResult, runs: list[RunData], metadata: dict | None = None,
             recorded: list[str] | tuple[str, ...] = (), n_jobs: int = 2,
             threshold: float = LOOSE_RELATIVE_SD) -> dict:
@@ -615,15 +638,7 @@ def analyse(result: FitResult, runs: list[RunData], metadata: dict | None = None
         if _involves(comb["members"], "seal_friction.") and _involves(comb["members"], "check_valve_cracking."):
             advice.append({"record": "lowering the weight", "kind": "protocol", "shrinks": comb["combination"],
                            "factor": None, "computed": False, "words": LOWERING_NOTE})
-    # a member on its bound: the posterior there is cut off on one side, and the local
-    # (Gaussian) analysis overstates how loose the combination is on that side
-    bounds = dict(getattr(result, "on_bound", None) or {})
-    for c in loose:
-        hit = [m for m in c["members"] if m in bounds]
-        if hit:
-            c["on_bound"] = {m: bounds[m] for m in hit}
-            c["words"] += ("; " + _joined([f"{lab_words(m)} is on its {bounds[m]} bound" for m in hit])
-                           + ", where this local analysis overstates the spread on that side")
+    mark_bound_members(loose, advice, dict(getattr(result, "on_bound", None) or {}))
     ident = [{k: v for k, v in c.items() if not k.startswith("_")} for c in loose]
     return {"identifiability": ident, "advice": advice, "_loose": loose,
             "cost": {"simulations": counter.n, "elapsed_s": time.perf_counter() - t0},

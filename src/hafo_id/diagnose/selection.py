@@ -61,7 +61,7 @@ from hafo_id.diagnose.candidates import (
     fixed_parameters,
     nested_start,
 )
-from hafo_id.diagnose.error_model import reweighted, weighted_runs
+from hafo_id.diagnose.error_model import weighted_objective
 from hafo_id.diagnose.prediction import prediction_bands, trace_columns
 from hafo_id.diagnose.residual_tests import residual_block
 from hafo_id.diagnose.residuals import describe, signatures, whiteness
@@ -74,7 +74,6 @@ from hafo_id.identify.transient import (
     ModelSpec,
     RunData,
     SimulationCounter,
-    _prior_weight,
     drive_architecture,
     fit,
     mean_metric,
@@ -673,19 +672,16 @@ def _diagnose(base_spec: ModelSpec, runs: list[RunData], s: Settings, progress,
     current, drive_doc = _drive_architecture(current, base_spec, s, refit, say)
     if s.error_model == "phase":
         # a residual variance per run, output and phase, at the baseline's optimum,
-        # fixed from here on (error_model); the selection runs carry the weights
-        r_base = np.asarray(current.residuals[:sum(r.n_residuals for r in train)], dtype=float)
-        weighted = {r.name: r for r in weighted_runs(r_base, train)}
+        # fixed from here on (error_model); the selection runs carry the weights, and
+        # the priors weigh as the noise level of those weighted rows
+        weighted_train, prior_weight = weighted_objective(current, train)
+        weighted = {r.name: r for r in weighted_train}
         runs = [weighted.get(r.name, r) for r in runs]
         plan = plan_split(runs, s.split)
         train, test, folds = plan.selection, plan.test, plan.folds
-        r_base = reweighted(r_base, train)
-    else:
-        r_base = None
-    if current.prior_weight > 0:  # the baseline again, now with the weight of its optimum
-        prior_weight = (prior_weight_at(current, train) if r_base is None else _prior_weight(r_base, train))
-        current = refit(current.spec)
-    elif r_base is not None:
+        current = refit(current.spec)  # the baseline again, on that objective
+    elif current.prior_weight > 0:  # the baseline again, now with the weight of its optimum
+        prior_weight = prior_weight_at(current, train)
         current = refit(current.spec)
     # the integrator's tolerance from the data's noise: every fit from here on (the
     # candidates' specs derive from this one) simulates at it
