@@ -201,6 +201,43 @@ def test_model_bench_exact_model_passes_and_missing_friction_is_rejected(tmp_pat
     assert any(r.split("/")[1] == "position" for r in missing["rejected"])
 
 
+def test_the_fits_estimation_error_is_taken_out_before_the_tests(tmp_path):
+    """Records the model makes itself (old same-code bench): with the exact structure
+    fitted, the position drifts from the record by the fit's estimation error, which
+    the fit's own objective (filtered velocity, rod pressure) cannot see but the
+    position's noise shows.  Seed 2006 of the benchmark: tested at the fitted values
+    the family rejects; after the linearised correction on the tested channels
+    nothing does, and the whitened residual's sum of squares is the number of its rows
+    to within its chi-square spread.  At the true parameters the correction removes
+    about as much as its rank (the expectation of a chi-square with that many degrees
+    of freedom)."""
+    from benchdata import ingest_record
+    from model_bench import LiftTruth, record_lift_test
+
+    from hafo_id.identify.transient import BASELINE_FREE, ModelSpec, fit, prepare_runs
+
+    truth = LiftTruth(duration_s=2.3)
+    rec = record_lift_test("lift-rt2006", truth, seed=2006, speeds_rpm=(800, 2000))
+    runs = prepare_runs([ingest_record(rec, tmp_path)])
+    res = fit(ModelSpec(truth.parameter_set(), {}, BASELINE_FREE), runs, 40, n_jobs=1)
+    plain = rt.residual_tests(res.spec, runs, n_jobs=1, adjust_for_fit=False)
+    adjusted = rt.residual_tests(res.spec, runs, n_jobs=1)
+    assert plain["structure_remains"] and plain["fit_adjustment"] is None
+    assert not adjusted["structure_remains"], adjusted["rejected"]
+    fa = adjusted["fit_adjustment"]
+    assert fa["rank"] == len(BASELINE_FREE) and not fa["left_out"]
+    before, after = fa["sum_of_squares"]
+    assert after < before
+    assert abs(after - fa["rows"]) < 5 * math.sqrt(2 * fa["rows"]), (after, fa["rows"])
+    # at the true parameters (free: the two calibration gains, at their true values)
+    gains = {"position_gain_error": rec.truth["instruments"]["position"]["gain_error"],
+             "pressure_gain_error": rec.truth["instruments"]["pressure"]["gain_error"]}
+    sensors = tuple(dataclasses.replace(fp, value=gains[fp.name]) for fp in BASELINE_FREE if fp.effect == "sensor")
+    at_truth = rt.residual_tests(ModelSpec(truth.parameter_set(), {}, sensors), runs, n_jobs=1)["fit_adjustment"]
+    drop = at_truth["sum_of_squares"][0] - at_truth["sum_of_squares"][1]
+    assert at_truth["rank"] == 2 and 0 <= drop < 25, drop
+
+
 def test_structure_remains_is_said_only_when_a_holm_controlled_test_rejects():
     from hafo_id.diagnose.residuals import describe
 

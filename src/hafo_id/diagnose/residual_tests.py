@@ -42,7 +42,24 @@ directly, with the noise's own colour taken out first:
    ``tau = -M..M`` (statsmodels' ``ccf``; positive ``tau``: the residual lags the
    input), each against ``±z/sqrt(N)``, and ``S = N sum r(tau)^2 ~ chi^2(2 M + 1)``
    when ``e`` is white and independent of the input.
-6. **Family-wise error** of all tests of one model on one dataset controlled by
+6. **The fit's own estimation error taken out** (``adjust_for_fit``, the default).
+   The fitted parameters are an estimate: at the optimum of the fit's objective (the
+   filtered velocity and the rod pressure over their spreads) they differ from the
+   truth by their uncertainty, and the model's position then drifts from the record
+   by a smooth trend that the position's tiny noise shows plainly, though the fit's
+   own data cannot tell it.  On records the model makes itself with its exact
+   structure fitted, the position's plateau test rejected 10 % of runs at 1 % and the
+   family 8 of 20 records.  The residual autocorrelations of an estimated model have
+   to allow for the estimation (Box & Pierce 1970; Li 1992 for nonlinear models): here
+   the simulated channels are moved by the one linearised parameter correction that
+   best explains the whitened residuals of every tested segment together (the
+   Gauss-Newton step on the tested channels, each whitened by its noise model and
+   over its innovation sd; sensitivities by forward differences, one simulation of
+   every run per free parameter), and the tests are made on what is left.  ``k``
+   parameters over thousands of samples cost the tests little power against a
+   missing mechanism, unless a change of the model's own parameters mimics it, and
+   then the residual cannot show it anyway.
+7. **Family-wise error** of all tests of one model on one dataset controlled by
    Holm's step-down procedure (Holm 1979; statsmodels' ``multipletests``) at
    ``ALPHA``: "structure remains" is said only when a Holm-adjusted p is below it.
 
@@ -453,6 +470,109 @@ def noise_models(runs) -> dict[tuple[str, str], NoiseModel | str]:
     return out
 
 
+def _phase_segments(run, tf: np.ndarray, phases: dict, rail: str) -> dict[str, tuple[int, int]]:
+    """Per phase, the ``(lo, hi)`` samples tested: the phase's last stretch of
+    uncensored samples of the channel whose censoring column is ``rail`` (a rail is
+    met at rest)."""
+    valid = ~_censored(run, rail)
+    out = {}
+    for phase in PHASES:
+        t_lo, t_hi = phases[phase]
+        stretches = _stretches((tf >= t_lo) & (tf < t_hi) & valid)
+        out[phase] = stretches[-1] if stretches else (0, 0)
+    return out
+
+
+def fit_adjustment(spec, runs, sims: list, models: dict, n_jobs: int = 2, counter=None,
+                   step_u: float = 1e-3) -> tuple[list, dict]:
+    """The simulated channels moved by the linearised parameter correction that best
+    explains the whitened residuals of every tested segment (module docstring, item 6):
+    ``(adjusted sims, doc)``.
+
+    For each free parameter ``j`` of ``spec`` the channels are simulated at ``u + h e_j``
+    (``h = step_u`` in the fitted coordinate, backwards at an upper bound); the
+    segments of :func:`run_tests` (per run, channel and phase) give, demeaned and
+    whitened by the channel's noise model over its innovation sd, the residual rows
+    ``e`` and sensitivity rows ``E``; ``delta = argmin |e - E delta|`` (least squares,
+    rank-revealing); the adjusted signal is ``sim + sum_j delta_j d sim / d u_j``.  A
+    parameter whose stepped simulation fails, or that moves no tested sample, is left
+    out (``doc["left_out"]``).  ``doc``: ``delta`` per parameter (fitted coordinates),
+    the residual rows' sum of squares before and after, the rank."""
+    u = spec.u0()
+    free = list(spec.free)
+    doc: dict = {"parameters": [fp.key for fp in free], "left_out": {}, "n_simulations": 0}
+    if not free:
+        return sims, {**doc, "delta": {}, "rank": 0}
+    cols: list[list | None] = []
+    steps = []
+    for j, fp in enumerate(free):
+        lo_u, hi_u = fp.bounds_u()
+        h = step_u if u[j] + step_u <= hi_u else -step_u
+        steps.append(h)
+        uj = u.copy()
+        uj[j] += h
+        stepped = simulate_channels(spec.with_values(spec.values(uj)), runs, n_jobs, counter)
+        doc["n_simulations"] += len(runs)
+        if any(sj is None for sj, s0 in zip(stepped, sims, strict=True) if s0 is not None):
+            doc["left_out"][fp.key] = "the stepped simulation failed"
+            cols.append(None)
+            continue
+        cols.append(stepped)
+    e_rows, E_rows = [], []
+    for i, (run, sim) in enumerate(zip(runs, sims, strict=True)):
+        if sim is None:
+            continue
+        tf = np.asarray(run.t_full_s if run.t_full_s is not None else run.t_s, float)
+        phases = run_phases(run)
+        for channel, (measured, _, rail) in CHANNELS.items():
+            model = models.get((run.dataset, channel))
+            if measured not in run.measured or measured not in sim or not isinstance(model, NoiseModel):
+                continue
+            r = np.asarray(run.measured[measured], float) - sim[measured]
+            scale = model.sigma if model.sigma > 0 else 1.0
+            for lo, hi in _phase_segments(run, tf, phases, rail).values():
+                seg = r[lo:hi]
+                if seg.size - model.order < MIN_PHASE_SAMPLES:
+                    continue
+                e_rows.append(model.whiten(seg - seg.mean()) / scale)
+                block = np.zeros((e_rows[-1].size, len(free)))
+                for j, stepped in enumerate(cols):
+                    if stepped is None:
+                        continue
+                    d = (stepped[i][measured][lo:hi] - sim[measured][lo:hi]) / steps[j]
+                    block[:, j] = model.whiten(d - d.mean()) / scale
+                E_rows.append(block)
+    if not e_rows:
+        return sims, {**doc, "delta": {}, "rank": 0}
+    e, E = np.concatenate(e_rows), np.vstack(E_rows)
+    moving = np.flatnonzero(np.any(E != 0.0, axis=0))
+    for j in range(len(free)):
+        if cols[j] is not None and j not in set(moving.tolist()):
+            doc["left_out"][free[j].key] = "moves no tested sample"
+    delta = np.zeros(len(free))
+    rank = 0
+    if moving.size:
+        sol, _, rank, _ = np.linalg.lstsq(E[:, moving], e, rcond=None)
+        delta[moving] = sol
+    after = e - E @ delta
+    adjusted = []
+    for i, sim in enumerate(sims):
+        if sim is None:
+            adjusted.append(None)
+            continue
+        out = dict(sim)
+        for measured in sim:
+            corr = np.zeros_like(np.asarray(sim[measured], float))
+            for j, stepped in enumerate(cols):
+                if stepped is not None and delta[j] != 0.0:
+                    corr += delta[j] * (stepped[i][measured] - sim[measured]) / steps[j]
+            out[measured] = np.asarray(sim[measured], float) + corr
+        adjusted.append(out)
+    doc.update({"delta": {fp.key: float(dj) for fp, dj in zip(free, delta, strict=True)}, "rank": int(rank),
+                "rows": int(e.size), "sum_of_squares": [float(e @ e), float(after @ after)]})
+    return adjusted, doc
+
+
 def run_tests(run, sim: dict[str, np.ndarray], models: dict) -> list[dict]:
     """Every residual test of one run (unadjusted p-values)."""
     tf = np.asarray(run.t_full_s if run.t_full_s is not None else run.t_s, float)
@@ -463,13 +583,8 @@ def run_tests(run, sim: dict[str, np.ndarray], models: dict) -> list[dict]:
         if measured not in run.measured or measured not in sim or not isinstance(model, NoiseModel):
             continue
         r = np.asarray(run.measured[measured], float) - sim[measured]
-        valid = ~_censored(run, rail)
-        for phase in PHASES:
-            t_lo, t_hi = phases[phase]
+        for phase, (lo, hi) in _phase_segments(run, tf, phases, rail).items():
             base = {"run": run.name, "channel": channel, "phase": phase}
-            # the phase's last stretch of uncensored samples (a rail is met at rest)
-            stretches = _stretches((tf >= t_lo) & (tf < t_hi) & valid)
-            lo, hi = stretches[-1] if stretches else (0, 0)
             seg = r[lo:hi]
             e = model.whiten(seg - seg.mean()) if seg.size else np.empty(0)
             if e.size < MIN_PHASE_SAMPLES:
@@ -501,7 +616,7 @@ def run_tests(run, sim: dict[str, np.ndarray], models: dict) -> list[dict]:
 
 
 def residual_tests(spec, runs, n_jobs: int = 2, counter=None, alpha: float = ALPHA,
-                   sims: list | None = None) -> dict:
+                   sims: list | None = None, adjust_for_fit: bool = True) -> dict:
     """The residual tests of a model (``ModelSpec`` at its values) on ``runs``,
     Holm-controlled over the whole family at ``alpha``.
 
@@ -511,7 +626,10 @@ def residual_tests(spec, runs, n_jobs: int = 2, counter=None, alpha: float = ALP
     family-wise level at which whiteness is rejected), ``cross_correlation_p`` (the
     same for the input cross-correlations), ``structure_remains`` (a test rejects)
     and ``rejected`` (which).  ``sims``: the output of :func:`simulate_channels`, to
-    avoid simulating again.
+    avoid simulating again.  ``adjust_for_fit``: test what is left after the fit's
+    linearised estimation error (module docstring, item 6; :func:`fit_adjustment`,
+    ``fit_adjustment`` in the block); ``False`` tests the model exactly at its values
+    (the size at true parameters).
 
     Raises
     ------
@@ -525,6 +643,9 @@ def residual_tests(spec, runs, n_jobs: int = 2, counter=None, alpha: float = ALP
             f"{', '.join(r.name for r in runs)} has them")
     sims = sims if sims is not None else simulate_channels(spec, runs, n_jobs, counter)
     models = noise_models(runs)
+    adjustment = None
+    if adjust_for_fit:
+        sims, adjustment = fit_adjustment(spec, runs, sims, models, n_jobs, counter)
     tests, failed = [], []
     for run, sim in zip(runs, sims, strict=True):
         if sim is None:
@@ -548,7 +669,9 @@ def residual_tests(spec, runs, n_jobs: int = 2, counter=None, alpha: float = ALP
         "method": ("residuals of the directly measured channels, prewhitened by an AR(p) noise model "
                    "of the record's quiet parts (BIC), per phase (start, rise, plateau): Ljung-Box, "
                    "and Ljung's cross-correlation with the whitened command step and motor speed; "
-                   f"Holm over the family at {alpha:g}"),
+                   + ("after the fit's linearised estimation error is taken out; " if adjust_for_fit else "")
+                   + f"Holm over the family at {alpha:g}"),
+        "fit_adjustment": adjustment,
         "alpha": alpha,
         "whiteness_p": smallest(True),
         "cross_correlation_p": smallest(False),
