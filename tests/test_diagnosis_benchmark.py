@@ -277,6 +277,20 @@ def test_six_scenarios_every_stage_completes(tmp_path):
             assert a["refit"]["chisqr"] == pytest.approx(a["refit"]["chisqr_diagnosis"], rel=1e-3), e["id"]
         for c in a["checks"]:
             assert c["measured"] > 0 and c["within"] == (0.5 <= c["measured"] / c["predicted"] <= 2.0)
+    # the residual tests made again on the cached records (residual_retest.py) give the
+    # diagnoses' own decisions, and with the estimation error taken out say how
+    from hafo_id.diagnose.benchmark_advice import _diagnosis_path
+    from hafo_id.diagnose.benchmark_chain import residual_tests_of_chain
+
+    for e in doc["scenarios"]:
+        (d,) = (tmp_path / "work").glob(f"*/{e['id']}-*")
+        chain = json.loads((d / "chain.json").read_text())
+        args = (d, chain["datasets"]["lift"], _diagnosis_path(chain, d))
+        plain = residual_tests_of_chain(*args, adjust_for_fit=False)
+        assert (plain["baseline"]["structure_remains"], plain["final"]["structure_remains"]) == (
+            e["baseline_structure_remains"], e["final_structure_remains"]), e["id"]
+        adjusted = residual_tests_of_chain(*args)["final"]
+        assert adjusted["fit_adjustment"]["rank"] >= 1 and adjusted["n_tests"] == plain["final"]["n_tests"]
 
 
 def test_validation_report_section_reads_results_file(tmp_path):

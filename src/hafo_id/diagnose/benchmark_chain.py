@@ -155,8 +155,9 @@ def final_fit_of_chain(work_dir: str | Path, lift_dataset: str, diagnosis_json: 
     analyses that come after the diagnosis, e.g. :mod:`hafo_id.diagnose.disturbance`,
     run on it without refitting): ``(fit, selection runs, diagnosis doc)``, ``fit``
     holding ``spec`` (the baseline with the selected effects and the final values),
-    ``u``, ``baseline`` (the stage's baseline spec, at its starting values) and
-    ``dataset`` (the processed lift dataset).  The runs are prepared as the stage prepares them (the recorded speed
+    ``u``, ``baseline`` (the stage's baseline spec, at its starting values),
+    ``dataset`` (the processed lift dataset) and ``runs`` (every run, the test runs
+    too).  The runs are prepared as the stage prepares them (the recorded speed
     as input when every run has it; the drive's limit is then judged on the drive
     alone and is not part of the hydraulic model; the drive's architecture is the final
     model's)."""
@@ -192,8 +193,38 @@ def final_fit_of_chain(work_dir: str | Path, lift_dataset: str, diagnosis_json: 
     spec = spec.with_values({k: v["value"] for k, v in diag["final"]["parameters"].items()
                              if v.get("value") is not None})
     selection = set(diag["split"]["selection_runs"])
-    fit = types.SimpleNamespace(spec=spec, u=spec.u0(), baseline=baseline, dataset=ds)
+    fit = types.SimpleNamespace(spec=spec, u=spec.u0(), baseline=baseline, dataset=ds, runs=runs)
     return fit, [r for r in runs if r.name in selection], diag
+
+
+def residual_tests_of_chain(work_dir: str | Path, lift_dataset: str, diagnosis_json: str | Path,
+                            adjust_for_fit: bool = True, n_jobs: int = 1) -> dict[str, Any]:
+    """The residual tests of a chain's diagnosis made again on its records, at the
+    current code (:func:`hafo_id.diagnose.residual_tests.residual_tests`, on every run
+    as the diagnosis makes them): ``{"baseline": block, "final": block}`` for the
+    thesis model at the diagnosis's baseline values (with the drive it chose for it)
+    and for the final model at its final values (:func:`final_fit_of_chain`).  Nothing
+    is refitted; a results file's residual-test rows can so be measured again when the
+    tests change (``benchmarks/diagnosis_mc/scripts/residual_retest.py``)."""
+    import dataclasses
+
+    from hafo_id.diagnose.residual_tests import residual_tests
+    from hafo_id.identify.transient import drive_architecture, with_drive_architecture
+
+    rebuilt, _, diag = final_fit_of_chain(work_dir, lift_dataset, diagnosis_json)
+    base = rebuilt.baseline
+    chosen = (diag.get("drive_architecture") or {}).get("chosen")
+    if chosen and chosen != drive_architecture(base):
+        base = with_drive_architecture(base, chosen) or base
+    base = base.with_values({k: v["value"] for k, v in diag["baseline"]["parameters"].items()
+                             if v.get("value") is not None and k in {fp.key for fp in base.free}})
+    final = rebuilt.spec
+    rtol = ((diag.get("solver") or {}).get("final") or {}).get("rtol")
+    if rtol:
+        final = dataclasses.replace(final, rtol=float(rtol))
+    runs = rebuilt.runs
+    return {"baseline": residual_tests(base, runs, n_jobs, adjust_for_fit=adjust_for_fit),
+            "final": residual_tests(final, runs, n_jobs, adjust_for_fit=adjust_for_fit)}
 
 
 def record_scenario(scenario_id: str, raw_dir: str | Path, truth_json: str | Path,
