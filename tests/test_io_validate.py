@@ -211,3 +211,32 @@ def test_tab_separated_file_is_refused_with_one_message(raw_examples):
         "dataset pump-example, file speed_0459.csv, line 1: the file is separated by tabs; the "
         "contract's CSV files are separated by ',' (re-export it as comma-separated values with "
         "'.' as decimal mark)"]
+
+
+def test_quoted_names_and_values_read_as_plain_ones(raw_examples):
+    """RFC 4180 quoting, as R's write.csv (quoted names) and pandas' QUOTE_ALL (quoted
+    numbers too) write it, reads as the same table, without a warning."""
+    csv = raw_examples / "pump-example" / "speed_0459.csv"
+    plain = check_dataset(raw_examples / "pump-example").tables["speed_0459.csv"]
+    lines = csv.read_text().splitlines()
+    head = ",".join(f'"{c}"' for c in lines[0].split(","))
+    rows = [",".join(f'"{c}"' for c in ln.split(",")) if k % 2 else ln for k, ln in enumerate(lines[1:])]
+    csv.write_text("\n".join([head, *rows]) + "\n")
+    checked = check_dataset(raw_examples / "pump-example")
+    assert checked.ok, [str(p) for p in checked.problems]
+    table = checked.tables["speed_0459.csv"]
+    assert table.header == plain.header
+    np.testing.assert_array_equal(table.values, plain.values)
+    assert checked.warnings == []
+
+
+def test_a_leading_row_number_column_is_named_as_such(raw_examples):
+    """pandas' to_csv without index=False writes an unnamed row-number column first:
+    the problem says so and how to write the file without it."""
+    csv = raw_examples / "pump-example" / "speed_0459.csv"
+    lines = csv.read_text().splitlines()
+    csv.write_text("\n".join([f",{lines[0]}", *(f"{k},{ln}" for k, ln in enumerate(lines[1:]))]) + "\n")
+    problems = [str(p) for p in check_dataset(raw_examples / "pump-example").problems]
+    assert any("the first column must be time_s, not an unnamed column (the first column is a row "
+               "number ahead of time_s: pandas' to_csv writes one unless told index=False" in p
+               for p in problems), problems

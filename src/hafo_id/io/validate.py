@@ -10,6 +10,7 @@ Nothing here writes anything; raw data are only ever read.
 
 from __future__ import annotations
 
+import csv
 import datetime as _dt
 import difflib
 import math
@@ -214,10 +215,10 @@ def read_table(
                     i,
                 )
                 return None
-            header = [c.strip() for c in s.split(sep)]
+            header = [c.strip() for c in _cells(s, sep)]
             header_line = i
             continue
-        rows.append(s.split(sep))
+        rows.append(_cells(s, sep))
         row_lines.append(i)
     if header is None:
         rep.add("the file has no header row (only comments or blank lines)", name)
@@ -289,6 +290,15 @@ def read_table(
                 rep.add("the value is infinite", name, line, col, sort="infinite")
             values[r, c] = v
     return Table(name, header, values[keep], np.asarray(row_lines)[keep])
+
+
+def _cells(line: str, sep: str) -> list[str]:
+    """The fields of one line.  A field may be quoted as RFC 4180 allows (R's
+    ``write.csv``, pandas with ``quoting=csv.QUOTE_ALL`` and many loggers quote the
+    header's names): ``"time_s","position_V"`` reads as ``time_s``, ``position_V``."""
+    if '"' not in line:
+        return line.split(sep)
+    return next(csv.reader([line], delimiter=sep, quotechar='"', skipinitialspace=True))
 
 
 def _separator(header: str) -> str:
@@ -1015,8 +1025,17 @@ def check_dataset(
         first = table.header[0]
         allowed_first = ("time_s", "gait_percent") if kind == "gait" else ("time_s",)
         if first not in allowed_first:
+            index_hint = ""
+            if first in ("", "index", "Unnamed: 0") and len(table.header) > 1 \
+                    and table.header[1] in allowed_first:
+                index_hint = (
+                    f" (the first column is a row number ahead of {table.header[1]}: pandas' "
+                    "to_csv writes one unless told index=False, R's write.csv unless told "
+                    "row.names=FALSE; write the file without it)"
+                )
             rep.add(
-                f"the first column must be {' or '.join(allowed_first)}, not {first}",
+                f"the first column must be {' or '.join(allowed_first)}, not {first or 'an unnamed column'}"
+                + index_hint,
                 fname,
                 None,
                 first,
