@@ -135,3 +135,49 @@ def test_uncertainty_coverage_over_seeds():
             inside.append(abs(p["value"] - truth_value(truth, name)) <= 2 * p["stderr"])
     frac = float(np.mean(inside))
     assert frac >= 0.9, frac
+
+
+def _with_motor(ds, **motor):
+    """The same records, with the motor's metadata changed (as the lab would state it)."""
+    import copy
+
+    meta = copy.deepcopy(ds.metadata)
+    meta["motor"] = {**meta["motor"], **motor}
+    return Dataset(id=ds.id, kind=ds.kind, metadata=meta, runs=ds.runs)
+
+
+def test_a_stated_torque_constant_scales_the_fit_as_the_supply_side_invariance_says(bundled):
+    """Supply-side records fix (k, R, m, I_lim) only up to (a k, a^2 R, a m, I_lim / a):
+    stating a torque constant 0.8 times the datasheet's (1.5 times would need a
+    modulation above 1) gives the same fit scaled so, the source is written beside the
+    value, and an unknown motor without a stated constant is flagged."""
+    ds, doc, _, _ = bundled
+    a = 0.8
+    scaled, _ = identify_motor([_with_motor(ds, torque_constant_mNm_A=1e3 * a * 0.0357)])
+    p0, p1 = doc["parameters"], scaled["parameters"]
+    assert p1["torque_constant"]["value"] == pytest.approx(a * 0.0357, rel=1e-12)
+    assert p1["torque_constant"]["source"] == "dataset.yaml motor.torque_constant"
+    assert p1["resistance"]["value"] == pytest.approx(a**2 * p0["resistance"]["value"], rel=2e-3)
+    assert p1["current_limit"]["value"] == pytest.approx(p0["current_limit"]["value"] / a, rel=2e-3)
+    assert p1["modulation_max_cw"]["value"] == pytest.approx(a * p0["modulation_max_cw"]["value"], rel=2e-3)
+    # the shaft's friction torque is measured on the shaft: it does not scale
+    assert p1["friction_coulomb"]["value"] == pytest.approx(p0["friction_coulomb"]["value"], rel=2e-3)
+    assert scaled["flags"] == []
+    other, _ = identify_motor([_with_motor(ds, model="Faulhaber 3274 BP4")])
+    assert any("Faulhaber 3274 BP4" in f and "torque_constant_mNm_A" in f for f in other["flags"]), other["flags"]
+
+
+def test_the_torque_constant_key_is_in_the_contract(tmp_path):
+    import shutil
+
+    from hafo_id.io.validate import check_dataset
+
+    shutil.copytree(RAW / DYNO_ID, tmp_path / DYNO_ID)
+    y = tmp_path / DYNO_ID / "dataset.yaml"
+    text = y.read_text()
+    assert "nominal_voltage_V" in text
+    y.write_text(text.replace("nominal_voltage_V:", "torque_constant_mNm_A: 35.7, nominal_voltage_V:", 1))
+    checked = check_dataset(tmp_path / DYNO_ID)
+    assert checked.ok, [str(p) for p in checked.problems]
+    y.write_text(text.replace("nominal_voltage_V:", "torque_constant_Nm_V: 35.7, nominal_voltage_V:", 1))
+    assert not check_dataset(tmp_path / DYNO_ID).ok

@@ -357,19 +357,51 @@ def motor_envelope(pts: pd.DataFrame, loaded_fraction: float = 0.5) -> dict[str,
 
 
 # ------------------------------------------------------------------ stage
+def stated_torque_constant(datasets: list[Dataset]) -> tuple[float, str]:
+    """The torque constant the fit holds fixed [N m/A] and where it comes from.
+
+    Supply-side records (w, T, V, I_s) fix the torque constant only together with
+    the resistance, the modulation and the current limit (see the module's
+    docstring), so it is taken from the motor's datasheet: ``motor.torque_constant_Nm_A``
+    (or ``_mNm_A``) of ``dataset.yaml`` where the lab states it, else the thesis's
+    motor (maxon EC 45 flat 50 W, 370426: 35.7 mN m/A, Table 2.3).  Datasets that
+    state different values are an error."""
+    stated = {ds.id: (ds.metadata_si.get("motor") or {}).get("torque_constant_Nm_A") for ds in datasets}
+    values = {k: float(v) for k, v in stated.items() if v is not None}
+    if len(set(values.values())) > 1:
+        raise IdentificationError(
+            "motor stage: the dynamometer datasets state different torque constants ("
+            + ", ".join(f"{k}: {1e3 * v:g} mN m/A" for k, v in values.items())
+            + "); fit one motor at a time")
+    if values:
+        k = next(iter(values.values()))
+        if not 1e-4 < k < 10.0:
+            raise IdentificationError(
+                f"motor stage: dataset {next(iter(values))} states a torque constant of {k:g} N m/A "
+                "(dataset.yaml motor.torque_constant_*); a small motor's is 1e-4 to 10 N m/A")
+        return k, "dataset.yaml motor.torque_constant"
+    return DATASHEET_TORQUE_CONSTANT, "datasheet of the thesis's motor (maxon EC 45 flat 50 W, 370426)"
+
+
 def identify_motor(
     datasets: list[Dataset],
-    torque_constant: float = DATASHEET_TORQUE_CONSTANT,
+    torque_constant: float | None = None,
     calibration: dict[str, float] | None = None,
     **plateau_kw: Any,
 ) -> tuple[dict, pd.DataFrame]:
     """Identify the motor and speed controller from dynamometer datasets.
+
+    ``torque_constant`` [N m/A]: held fixed in the fit; ``None`` takes it from the
+    datasets (:func:`stated_torque_constant`).
 
     Returns ``(document, motor_points)``: the ``identified/motor.json`` document
     (results contract; the lead adds ``provenance``) and the per-plateau table
     (contract columns, then extra columns with standard errors)."""
     if not datasets:
         raise IdentificationError("motor stage: no dynamometer dataset given")
+    k_source = "given by the caller"
+    if torque_constant is None:
+        torque_constant, k_source = stated_torque_constant(datasets)
     pts = motor_points(datasets, **plateau_kw)
     n_dir = {d: int((pts.direction == d).sum()) for d in ("cw", "ccw")}
     if int(pts.held.sum()) < 4:
@@ -384,6 +416,15 @@ def identify_motor(
     names = list(result.var_names)
     env = motor_envelope(pts)
     flags = fit_flags(result)
+    if k_source.startswith("datasheet"):
+        other = sorted({str((ds.metadata.get("motor") or {}).get("model", "")) for ds in datasets
+                        if "370426" not in str((ds.metadata.get("motor") or {}).get("model", ""))})
+        if other:
+            flags.append(
+                f"the torque constant is the thesis motor's datasheet value ({1e3 * torque_constant:g} mN m/A), "
+                f"but the dynamometer tested {', '.join(repr(m) for m in other)}: state its datasheet value as "
+                "motor.torque_constant_mNm_A in dataset.yaml, or the resistance, limits and modulation are scaled "
+                "by the ratio of the two")
     for d in ("cw", "ccw"):
         if n_dir[d] == 0:
             flags.append(f"no {d} runs: modulation_max_{d} not identified")
@@ -402,7 +443,8 @@ def identify_motor(
     for name, unit in units.items():
         p = result.params[name]
         if not p.vary:
-            params[name] = param_entry(p.value, None, unit, fixed="datasheet")
+            params[name] = param_entry(p.value, None, unit, fixed="datasheet",
+                                       **({"source": k_source} if name == "torque_constant" else {}))
         elif cov is None or (name.startswith("modulation_max_") and n_dir[name.rsplit("_", 1)[1]] == 0):
             params[name] = param_entry(p.value, None, unit)
         else:

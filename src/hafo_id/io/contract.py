@@ -269,7 +269,8 @@ _COMMON_SCHEMA = {"id": LEAF, "kind": LEAF, "description": LEAF, "date": LEAF, "
 SCHEMA: dict[str, dict] = {
     "dynamometer": {
         **_COMMON_SCHEMA,
-        "motor": {"model": LEAF, _u("nominal_voltage", "voltage"): LEAF},
+        "motor": {"model": LEAF, _u("nominal_voltage", "voltage"): LEAF,
+                  _u("torque_constant", si="Nm_A"): LEAF},
         _u("supply_voltage", "voltage"): LEAF,
         _u("torque_program", "torque"): LEAF,
         _u("dwell", "time"): LEAF,

@@ -38,6 +38,8 @@ METADATA_UNITS: dict[str, tuple[str, float]] = {
     "ohm": ("ohm", 1.0),
     "mH": ("H", 1e-3),
     "H": ("H", 1.0),
+    "Nm_A": ("Nm_A", 1.0),
+    "mNm_A": ("Nm_A", 1e-3),
     "steps_min": ("steps_s", 1.0 / 60.0),
 }
 
