@@ -82,8 +82,10 @@ def summarise(rows: list[dict]) -> dict:
     for mech in mechanisms:
         sub = [r for r in ok if mech in r["outside"]]
         entry = {}
-        for label, pick in (("all", sub), *((cs, [r for r in sub if r["channel_set"] == cs])
-                                          for cs in sorted({r["channel_set"] for r in sub}))):
+        # "overall", then by channel set (whose "all" is every channel: the overall
+        # label was "all" too before 2026-12-25, and the channel set's overwrote it)
+        for label, pick in (("overall", sub), *((cs, [r for r in sub if r["channel_set"] == cs])
+                                              for cs in sorted({r["channel_set"] for r in sub}))):
             k1 = sum(r["step1_best"] == r["outside"][mech] for r in pick)
             ks = sum(r["outside"][mech] in [b for b, *_ in r["located"]] for r in pick)
             k_first = sum(bool(r["located"]) and r["located"][0][0] == r["outside"][mech] for r in pick)

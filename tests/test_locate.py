@@ -140,3 +140,53 @@ def test_a_delayed_reading_reads_as_a_lag_in_ms():
     lag_ms = 100 * lead["coefficient"] if lead["key"] == "p_delay_100ms" else -1e3 * lead["coefficient"]
     assert lag_ms == pytest.approx(30.0, rel=0.2)
     assert "lag" in entry["words"] and " ms" in entry["words"]
+
+
+def test_a_law_shared_by_the_runs_explains_as_much_on_held_out_runs():
+    """d = 20 N sign(v) + 300 N s/m v in every run: predicting each run from the
+    coefficients fitted on the others explains as much as the fit on all (within 2 %)."""
+    rng = np.random.default_rng(16)
+    bd = _disturbance(rng, {"sign_v": 20.0, "v": 300.0}, noise_sd=2.0)
+    entry, reg, _ = locate(bd)
+    assert reg.explained_fraction_held_out == pytest.approx(reg.explained_fraction, abs=0.02)
+    assert entry["explained_fraction_held_out"] == pytest.approx(0.6 * reg.explained_fraction_held_out)
+
+
+def test_a_term_that_describes_one_run_explains_nothing_held_out():
+    """y = X b in one run of four, zero in the others: in-sample the term explains a
+    quarter-weighted share; each run predicted from the others explains nothing
+    (the held-out share is at most zero)."""
+    from hafo_id.diagnose.locate import _held_out_fraction
+
+    rng = np.random.default_rng(3)
+    n = 400
+    run_index = np.repeat(np.arange(4), n)
+    X = rng.normal(size=(4 * n, 1))
+    y = np.where(run_index == 0, 2.0 * X[:, 0], 0.0) + rng.normal(0, 0.1, 4 * n)
+    xi = np.linalg.lstsq(X, y, rcond=None)[0]
+    in_sample = 1 - np.sum((y - X @ xi) ** 2) / np.sum(y**2)
+    held = _held_out_fraction(X, y, run_index, [0, 1, 2, 3], float(np.sum(y**2)))
+    assert in_sample > 0.2
+    assert held <= 0.0
+    assert _held_out_fraction(X[:n], y[:n], run_index[:n], [0], float(np.sum(y[:n] ** 2))) is None
+
+
+def test_a_located_term_below_the_registry_bar_is_not_reported_as_missing():
+    """The bar: a share of the residual that lowers its RMS by the registry's
+    min_improvement (10 % -> 0.19); an entry under it, or with no term, is not material
+    and its words say why."""
+    from hafo_id.diagnose.locate import mark_material, material_share
+
+    assert material_share({"settings": {"min_improvement": 0.10}}) == pytest.approx(0.19)
+    assert material_share(None) == pytest.approx(0.19)
+    assert material_share({"settings": {"min_improvement": 0.2}}) == pytest.approx(0.36)
+    above = {"terms": [{"key": "v"}], "explained_fraction": 0.5, "explained_fraction_held_out": 0.25,
+             "words": "Something is missing."}
+    below = {"terms": [{"key": "v"}], "explained_fraction": 0.5, "explained_fraction_held_out": 0.1,
+             "words": "Something is missing."}
+    none = {"terms": [], "explained_fraction": 0.0, "explained_fraction_held_out": None, "words": "x"}
+    assert mark_material(above, 0.19)["material"] is True
+    assert mark_material(below, 0.19)["material"] is False
+    assert below["words"].startswith("Not reported as missing: its terms explain 10 % of the residual on runs")
+    assert mark_material(none, 0.19)["material"] is False
+    assert "no term of the library describes it" in none["words"]

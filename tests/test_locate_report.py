@@ -48,6 +48,20 @@ def test_the_figure_says_nothing_is_located_when_nothing_is():
     assert "records no located term" in cap
 
 
+def test_the_words_say_why_a_significant_disturbance_below_the_bar_is_not_located():
+    """Disturbances significant against the noise whose terms explain less than the bar
+    on held-out runs: the figure and the report's paragraph say nothing is located and
+    name them, with the bar."""
+    from hafo_id.report.sections_diagnosis import _located_paragraphs
+
+    below = [{**LOCATED, "balance": "rod_flow", "material": False, "explained_fraction_held_out": 0.07}]
+    un = {"remaining": True, "located": [], "below_bar": below, "material_share": 0.19}
+    _, cap = plot_located(_traces(), {"dataset": "lift-example", "unexplained": un})
+    assert "no located term explains enough of the residual on held-out runs: nothing is located" in cap
+    words = "".join(x if isinstance(x, str) else json.dumps(x) for x in _located_paragraphs(un)[0])
+    assert "nothing is located" in words and "rod_flow" in words and "19 %" in words
+
+
 @pytest.mark.slow
 def test_the_report_says_what_is_missing_and_where(tmp_path):
     processed, reports = populate(tmp_path)

@@ -150,10 +150,13 @@ def test_oil_warming_without_temperature_is_a_viscosity_term(diagnosed):
 
 # ---------------------------------------------------------------- control
 @pytest.mark.xfail(strict=True, reason=(
-    "measured on mc-068 (no mechanism above its floor): every balance's disturbance is "
-    "'significant' (the plant is not the model: its residual is hundreds of noise deviations) "
-    "and three are located in turn: piston_force (p_rod, -2.3e-6 N/Pa), rod_flow (dp_rod/dt, "
-    "a constant, p_cap), motor_torque (a constant, Δp, T)"))
+    "measured on mc-068 (no mechanism above its floor) at 5de993c + the registry's bar for "
+    "located terms: every balance's disturbance is 'significant' against the noise (the plant "
+    "is not the model) and two are material: rod_flow (dp_rod/dt, p_cap, p_rod, |v|v: 28 % "
+    "of the residual on held-out runs) and piston_force (a constant, p_rod, dp_rod/dt, T: "
+    "21 %), above the 19 % bar; motor_torque (18 %) is below it.  Before the bar all three "
+    "were located (piston_force p_rod; rod_flow dp_rod/dt, a constant, p_cap; motor_torque "
+    "a constant, Δp, T)"))
 def test_a_control_locates_nothing(diagnosed):
     """No mechanism above its floor: nothing located."""
     sc, truth, doc, located = diagnosed("mc-068")

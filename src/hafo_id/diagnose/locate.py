@@ -72,6 +72,9 @@ COND_MAX = 30.0
 Z95 = 1.959963984540054
 #: a term stays when its HAC 95 % interval excludes zero
 ALPHA_TERM = 0.05
+#: the registry's held-out bar (config ``diagnosis.min_improvement``) when the diagnosis
+#: document does not state it: see :func:`material_share`
+MIN_IMPROVEMENT = 0.10
 
 #: the balances' equations in words, for the lab
 BALANCE_WORDS = {
@@ -341,6 +344,9 @@ class Regression:
     shares: dict = field(default_factory=dict)  # term key -> share of the whitened SS it alone explains
     n_used: int = 0  # samples the regression used (:func:`usable_samples`)
     used: np.ndarray | None = None  # which (on the full stacked grid)
+    #: as ``explained_fraction``, each run predicted by the coefficients fitted on the
+    #: other runs (leave one run out, on the same support); None with fewer than 2 runs
+    explained_fraction_held_out: float | None = None
 
 
 def _lag1(x: np.ndarray) -> float:
@@ -524,11 +530,30 @@ def sparse_regression(lib: Library, d: np.ndarray, sd: np.ndarray,
             share = share[order]
             return Regression(support, coef, ci, p, fitted, float(1.0 - rss / ss0), n_eff, tau_max, bic,
                               dropped, phi, float(1.0 - np.sum(w * (d - fitted) ** 2) / ss_d),
-                              {lib.terms[k].key: float(share[i]) for i, k in enumerate(support)})
+                              {lib.terms[k].key: float(share[i]) for i, k in enumerate(support)},
+                              explained_fraction_held_out=_held_out_fraction(A[:, support], y, lib.run_index,
+                                                                             runs, ss0))
         worst = max(bad, key=lambda i: p[i]) if bad else min(small, key=lambda i: share[i])
         dropped.append(support.pop(worst))
     return Regression([], np.zeros(0), np.zeros((0, 2)), np.zeros(0), np.zeros_like(d), 0.0,
-                      n_eff, tau_max, bic, dropped, phi, 0.0, {})
+                      n_eff, tau_max, bic, dropped, phi, 0.0, {},
+                      explained_fraction_held_out=0.0 if len(runs) > 1 else None)
+
+
+def _held_out_fraction(X: np.ndarray, y: np.ndarray, run_index: np.ndarray, runs: list[int],
+                       ss0: float) -> float | None:
+    """``1 - Σ_r |y_r - X_r ξ_(-r)|² / Σ y²``: each run's (whitened) disturbance
+    predicted by the coefficients fitted on the other runs (leave one run out).  A term
+    that describes one run's peculiarity (its temperature, a zero shift) explains it
+    in-sample and not here.  None with fewer than two runs."""
+    if len(runs) < 2 or ss0 <= 0:
+        return None
+    rss = 0.0
+    for r in runs:
+        m = run_index == r
+        xi = _wls(X[~m], y[~m], np.ones(int((~m).sum())))
+        rss += float(np.sum((y[m] - X[m] @ xi) ** 2))
+    return float(1.0 - rss / ss0)
 
 
 # --------------------------------------------------------------------------- words
@@ -607,6 +632,9 @@ def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
         terms.append(entry)
     frac_res = (float(bd.explained_fraction) * reg.explained_fraction
                 if bd.explained_fraction is not None else None)
+    frac_held = (float(bd.explained_fraction) * reg.explained_fraction_held_out
+                 if bd.explained_fraction is not None and reg.explained_fraction_held_out is not None
+                 else None)
     lag = reading_lag_s(bd.balance, terms)
     where = BALANCE_WORDS.get(bd.balance, bd.balance)
     if terms:
@@ -637,7 +665,9 @@ def located_entry(bd, reg: Regression, lib: Library, doc: dict | None) -> dict:
         words += f" The {expr} term has the form of the registry effect {eff}, {how}."
     return {"balance": bd.balance, "terms": terms,
             "explained_fraction": frac_res,
+            "explained_fraction_held_out": frac_held,
             "disturbance_explained_fraction": reg.explained_fraction,
+            "disturbance_explained_fraction_held_out": reg.explained_fraction_held_out,
             "disturbance_explained_fraction_plain": reg.explained_fraction_plain,
             "residual_explained_fraction": bd.explained_fraction,
             "unit": bd.unit,
@@ -803,7 +833,34 @@ def ranked_order(located: list[dict]) -> list[int]:
                                  -(located[i].get("loglik_gain") or 0.0)))
 
 
-def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: float = 0.01) -> dict:
+def material_share(doc: dict | None) -> float:
+    """The share of the residual a located term must explain on runs it was not fitted
+    on to be reported as missing: what lowers the residual's RMS by the registry's bar
+    (``diagnosis.min_improvement``, 10 %: a registry effect must lower the held-out error
+    by as much), ``1 - (1 - bar)²`` = 0.19."""
+    bar = float(((doc or {}).get("settings") or {}).get("min_improvement", MIN_IMPROVEMENT))
+    return 1.0 - (1.0 - bar) ** 2
+
+
+def mark_material(entry: dict, share_min: float) -> dict:
+    """Add ``material`` to a located entry (in place): its terms explain at least
+    ``share_min`` of the residual on held-out runs (in-sample with one run)."""
+    held = entry.get("explained_fraction_held_out")
+    used = held if held is not None else entry.get("explained_fraction")
+    entry["material"] = bool(entry["terms"]) and used is not None and used >= share_min
+    if not entry["material"]:
+        how = (f"its terms explain {100 * max(used or 0.0, 0.0):.0f} % of the residual on runs they were not "
+               f"fitted on" if entry["terms"] else "no term of the library describes it")
+        entry["words"] = (
+            f"Not reported as missing: {how}, under the {100 * share_min:.0f} % that lowers the residual as much "
+            "as a registry effect must lower the held-out error. Its disturbance is significant against the "
+            "instruments' noise, which every balance's is on a rig the model does not describe exactly. "
+            + entry["words"])
+    return entry
+
+
+def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: float = 0.01,
+                 share_min: float | None = None) -> dict:
     """``diagnosis.json``'s ``unexplained.located`` for the diagnosis's final fit (issue #16).
 
     Parameters
@@ -852,14 +909,21 @@ def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: flo
             entry["step"] = i + 1
             done.append((entry, (bd, reg, lib)))
         done = [done[i] for i in ranked_order([e for e, _ in done])]
-        located = [e for e, _ in done]
-        # the traces carry the first located balance (the report's figure)
+        share_min = material_share(doc) if share_min is None else share_min
+        for e, _ in done:
+            mark_material(e, share_min)
+        below = [e for e, _ in done if not e["material"]]
+        done = [(e, x) for e, x in done if e["material"]] or [(e, x) for e, x in done if not e["material"]][:1]
+        located = [e for e, _ in done if e["material"]]
+        # the traces carry the first located balance (the report's figure); with none
+        # material, the first of those below the bar
         traces = disturbance_traces(*done[0][1]) if done else []
     except (ValueError, np.linalg.LinAlgError, RuntimeError, ArithmeticError) as exc:
         msg = f"dataset {getattr(ds, 'id', '?')}: locating the missing term failed: {exc}"
         log.warning(msg)
         return {"located": None, "locate_error": msg, "_traces": []}
-    return {"located": located, "balances": tried[0] if tried else [], "balances_by_step": tried,
+    return {"located": located, "below_bar": below, "material_share": share_min,
+            "balances": tried[0] if tried else [], "balances_by_step": tried,
             "locate_cost": {"seconds": time.perf_counter() - t0,
                             "disturbance_seconds": getattr(found, "elapsed_s", None)},
             "_traces": traces}

@@ -43,7 +43,9 @@ def plot_located(traces: pd.DataFrame, diagnosis: dict):
         fig, ax = style.figure(figsize=(6.0, 1.8))
         ax.axis("off")
         why = (un.get("locate_error") or
-               ("no balance's disturbance is significant: nothing is located" if un.get("located") == []
+               ("no located term explains enough of the residual on held-out runs: nothing is located"
+                if un.get("located") == [] and un.get("below_bar") else
+                "no balance's disturbance is significant: nothing is located" if un.get("located") == []
                 else "the diagnosis records no located term (written before issue #16)"))
         ax.text(0.5, 0.5, why, ha="center", va="center", wrap=True)
         return fig, f"Located missing term of {ds}: {why}."

@@ -314,6 +314,17 @@ def _located_paragraphs(un: dict) -> list[list]:
     located = un.get("located")
     if located is None:
         return [["Locating the missing term failed: ", _sentence(un.get("locate_error") or "no reason recorded")]]
+    below = un.get("below_bar") or []
+    if not located and below:
+        share = un.get("material_share")
+        bar = f"{100 * share:.0f} %" if isinstance(share, int | float) else "the registry's bar"
+        names = []
+        for i, e in enumerate(below):
+            names += ([", "] if i else []) + [_code(e.get("balance", "?"))]
+        return [["Where the model is wrong: nothing is located. The disturbances of ", *names,
+                 " are significant against the instruments' noise, but no term of the library explains "
+                 f"{bar} of the residual on runs it was not fitted on (as much as a registry effect must "
+                 "lower the held-out error): the model's remaining error is spread, not one missing term."]]
     if not located:
         return [["Where the model is wrong: no balance's disturbance is significant after Holm's "
                  "correction over the balances tried, so nothing is located."]]
