@@ -25,13 +25,16 @@ and channel set.  One scenario takes 5-20 s on 2 cores.
 
 from __future__ import annotations
 
-import argparse
 import glob
 import json
 import math
 import sys
 import time
 from pathlib import Path
+
+sys.path.insert(0, str(Path(__file__).parent))
+
+from _results import chain_parser, chain_rows, median_elapsed  # noqa: E402
 
 
 def _wilson(k: int, n: int) -> list[float] | None:
@@ -100,45 +103,25 @@ def summarise(rows: list[dict]) -> dict:
                                                          "wilson95": _wilson(ks, len(pick))},
                             "step1_balances_named": named}
         out["by_mechanism"][mech] = entry
-    times = sorted(r["elapsed_s"] for r in ok)
-    out["elapsed_s_median"] = times[len(times) // 2] if times else None
+    out["elapsed_s_median"] = median_elapsed(ok)
     return out
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("work_dir", nargs="?")
+    ap = chain_parser(__doc__.splitlines()[0], "disturbance_outside_registry.json")
     ap.add_argument("--ids", nargs="*")
-    ap.add_argument("--rows", help="append each scenario's row (JSON lines) here")
-    ap.add_argument("--summarise", help="only summarise the rows of this JSON-lines file")
-    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "disturbance_outside_registry.json"))
-    ap.add_argument("--note", default="")
     args = ap.parse_args(argv)
     if args.summarise:
         rows = [json.loads(line) for line in Path(args.summarise).read_text().splitlines() if line.strip()]
     else:
         if not args.work_dir:
             ap.error("WORK_DIR or --summarise")
-        rows = []
-        for d in sorted(Path(args.work_dir).glob("mc-*-*")):
-            truth_file = d / "truth.json"
-            if not truth_file.exists():
-                continue
+        def outside(d, truth):
             sid = "-".join(d.name.split("-")[:2])
-            if args.ids and sid not in args.ids:
-                continue
-            truth = json.loads(truth_file.read_text())
-            if not any(v["status"] == "outside_registry" for v in truth["mechanisms"].values()):
-                continue
-            try:
-                row = one(d)
-            except Exception as exc:  # a scenario's failure is a row, the rest go on
-                row = {"id": sid, "error": f"{type(exc).__name__}: {exc}"}
-            rows.append(row)
-            print(json.dumps(row), flush=True)
-            if args.rows:
-                with open(args.rows, "a") as fh:
-                    fh.write(json.dumps(row) + "\n")
+            return (not args.ids or sid in args.ids) and any(
+                v["status"] == "outside_registry" for v in truth["mechanisms"].values())
+
+        rows = chain_rows(args.work_dir, one, keep=outside, rows_path=args.rows)
     from hafo_id import __version__
 
     doc = {"what": "disturbance estimation on the benchmark's outside-registry scenarios (issue #16)",

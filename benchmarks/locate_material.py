@@ -23,7 +23,6 @@ intervals, also by channel set.  One scenario takes 4-15 s on one core.
 
 from __future__ import annotations
 
-import argparse
 import json
 import sys
 import time
@@ -31,6 +30,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).parent))
 
+from _results import chain_parser, chain_rows, median_elapsed  # noqa: E402
 from bench_disturbance import _wilson, final_fit  # noqa: E402
 
 
@@ -90,18 +90,12 @@ def summarise(rows: list[dict]) -> dict:
             entry[label] = e
         out[name] = entry
     out["chain_agrees"] = _rate(ok, lambda r: sorted(r["chain_located"]) == sorted(x[0] for x in r["before"]))
-    times = sorted(r["elapsed_s"] for r in ok)
-    out["elapsed_s_median"] = times[len(times) // 2] if times else None
+    out["elapsed_s_median"] = median_elapsed(ok)
     return out
 
 
 def main(argv=None) -> int:
-    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("work_dir", nargs="?")
-    ap.add_argument("--rows", help="append each scenario's row (JSON lines) here; scenarios in it are skipped")
-    ap.add_argument("--summarise", help="only summarise the rows of this JSON-lines file")
-    ap.add_argument("--out", default=str(Path(__file__).parent / "results" / "locate_material.json"))
-    ap.add_argument("--note", default="")
+    ap = chain_parser(__doc__.splitlines()[0], "locate_material.json")
     args = ap.parse_args(argv)
     rows_path = Path(args.summarise or args.rows) if (args.summarise or args.rows) else None
     rows = ([json.loads(x) for x in rows_path.read_text().splitlines() if x.strip()]
@@ -109,21 +103,12 @@ def main(argv=None) -> int:
     if not args.summarise:
         if not args.work_dir:
             ap.error("WORK_DIR or --summarise")
-        seen = {r["id"] for r in rows}
-        for d in sorted(Path(args.work_dir).glob("mc-*-*")):
-            sid = "-".join(d.name.split("-")[:2])
+        def completed(d, truth):
             chain = d / "chain.json"
-            if sid in seen or not chain.exists() or not json.loads(chain.read_text())["completed"]:
-                continue
-            try:
-                row = one(d)
-            except Exception as exc:  # a scenario's failure is a row, the rest go on
-                row = {"id": sid, "error": f"{type(exc).__name__}: {exc}"}
-            rows.append(row)
-            print(json.dumps(row), flush=True)
-            if rows_path:
-                with rows_path.open("a") as fh:
-                    fh.write(json.dumps(row) + "\n")
+            return chain.exists() and json.loads(chain.read_text())["completed"]
+
+        rows += chain_rows(args.work_dir, one, keep=completed, skip={r["id"] for r in rows},
+                           rows_path=rows_path)
     from hafo_id import __version__
 
     doc = {"package_version": __version__, "note": args.note, "summary": summarise(rows), "rows": rows}
