@@ -875,14 +875,18 @@ def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: flo
         Simulation threads of the disturbance estimation.
     alpha : float
         Family-wise level of :func:`hafo_id.diagnose.disturbance.best_balance`.
+    share_min : float, optional
+        The materiality bar (:func:`material_share` of ``doc`` when None).
 
     Returns
     -------
     dict
-        ``located`` (the balances :func:`hafo_id.diagnose.disturbance.locate_sequentially`
-        locates, in the order they are named: :func:`ranked_order`; ``step``: the place
-        of each in the sequential location; empty when no balance's disturbance is
-        significant),
+        ``located`` (the material ones, :func:`mark_material`, of the balances
+        :func:`hafo_id.diagnose.disturbance.locate_sequentially` locates, in the order
+        they are named: :func:`ranked_order`; ``step``: the place of each in the
+        sequential location; empty when no balance's disturbance is significant or none
+        is material), ``below_bar`` (the significant ones that are not material, same
+        order) and ``material_share`` (the bar),
         ``balances`` (every balance tried in the first step: q, log-likelihood gain,
         ΔBIC, p-value, explained fraction; ``balances_by_step``: every step's),
         ``locate_cost`` (seconds) and ``_traces`` (the first located balance's per-run
@@ -913,10 +917,9 @@ def locate_block(final_fit, doc: dict | None, ds, n_jobs: int = 2, *, alpha: flo
         for e, _ in done:
             mark_material(e, share_min)
         below = [e for e, _ in done if not e["material"]]
-        done = [(e, x) for e, x in done if e["material"]] or [(e, x) for e, x in done if not e["material"]][:1]
-        located = [e for e, _ in done if e["material"]]
-        # the traces carry the first located balance (the report's figure); with none
-        # material, the first of those below the bar
+        done = [(e, x) for e, x in done if e["material"]]
+        located = [e for e, _ in done]
+        # the traces carry the first located balance (the report's figure)
         traces = disturbance_traces(*done[0][1]) if done else []
     except (ValueError, np.linalg.LinAlgError, RuntimeError, ArithmeticError) as exc:
         msg = f"dataset {getattr(ds, 'id', '?')}: locating the missing term failed: {exc}"
