@@ -72,9 +72,6 @@ COND_MAX = 30.0
 Z95 = 1.959963984540054
 #: a term stays when its HAC 95 % interval excludes zero
 ALPHA_TERM = 0.05
-#: the registry's held-out bar (config ``diagnosis.min_improvement``) when the diagnosis
-#: document does not state it: see :func:`material_share`
-MIN_IMPROVEMENT = 0.10
 
 #: the balances' equations in words, for the lab
 BALANCE_WORDS = {
@@ -838,7 +835,9 @@ def material_share(doc: dict | None) -> float:
     on to be reported as missing: what lowers the residual's RMS by the registry's bar
     (``diagnosis.min_improvement``, 10 %: a registry effect must lower the held-out error
     by as much), ``1 - (1 - bar)²`` = 0.19."""
-    bar = float(((doc or {}).get("settings") or {}).get("min_improvement", MIN_IMPROVEMENT))
+    from hafo_id.diagnose.selection import Settings  # the selection's default bar, where doc states none
+
+    bar = float(((doc or {}).get("settings") or {}).get("min_improvement", Settings.min_improvement))
     return 1.0 - (1.0 - bar) ** 2
 
 

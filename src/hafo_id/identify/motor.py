@@ -417,8 +417,8 @@ def identify_motor(
     env = motor_envelope(pts)
     flags = fit_flags(result)
     if k_source.startswith("datasheet"):
-        other = sorted({str((ds.metadata.get("motor") or {}).get("model", "")) for ds in datasets
-                        if "370426" not in str((ds.metadata.get("motor") or {}).get("model", ""))})
+        models = {str((ds.metadata.get("motor") or {}).get("model", "")) for ds in datasets}
+        other = sorted(m for m in models if "370426" not in m)
         if other:
             flags.append(
                 f"the torque constant is the thesis motor's datasheet value ({1e3 * torque_constant:g} mN m/A), "
