@@ -181,3 +181,52 @@ def test_the_torque_constant_key_is_in_the_contract(tmp_path):
     assert checked.ok, [str(p) for p in checked.problems]
     y.write_text(text.replace("nominal_voltage_V:", "torque_constant_Nm_V: 35.7, nominal_voltage_V:", 1))
     assert not check_dataset(tmp_path / DYNO_ID).ok
+
+
+def _runs(ds, keep):
+    """The same dataset cut to the runs whose file names ``keep`` accepts."""
+    return Dataset(ds.id, ds.kind, ds.metadata, [r for r in ds.runs if keep(r.file)])
+
+
+def test_a_record_of_one_direction_identifies_everything_but_the_other_modulation(bundled, tmp_path):
+    """A lab that tests only the direction its pump turns: the other direction's
+    modulation has no data.  Left free it drifted along a flat direction, the fit ran
+    to its evaluation budget (36 000) and no parameter had a standard error; held out,
+    the fit converges and recovers the rest as the two-direction record does."""
+    from hafo_id.report.figures_components import motor_torque_speed
+
+    ds, both, _, truth = bundled
+    for d, other in (("cw", "ccw"), ("ccw", "cw")):
+        doc, pts = identify_motor([_runs(ds, lambda f, d=d: f.startswith(f"{d}_"))])
+        assert doc["fit"]["success"] is True
+        p = doc["parameters"]
+        assert p[f"modulation_max_{other}"]["value"] is None
+        assert p[f"modulation_max_{other}"]["not_identified"] == f"no {other} runs"
+        assert p[f"u_max_{other}_24V"]["value"] is None
+        assert doc["flags"] == [f"no {other} runs: modulation_max_{other} not identified"]
+        for name in [n for n in FITTED if n != f"modulation_max_{other}"]:
+            assert p[name]["stderr"] is not None and p[name]["stderr"] > 0, (d, name)
+            assert abs(p[name]["value"] - truth_value(truth, name)) < 3 * p[name]["stderr"], (d, name)
+        assert p["max_continuous_torque"]["stderr"] is not None
+        paths = motor_torque_speed(json.loads(json.dumps(doc)), pts[POINT_COLUMNS], tmp_path / f"only_{d}")
+        assert all(q.stat().st_size > 1000 for q in paths)
+
+
+def test_a_limit_no_plateau_reaches_is_a_lower_bound_not_a_value(bundled):
+    """Two cw runs at 900 and 2000 rpm: the brake stalls the drive at its current
+    limit, never at its output voltage.  The modulation is then known only to exceed
+    what the plateaus needed (it was fitted as 0.48, against 0.736, with no standard
+    error anywhere); the true value lies above that bound and the current limit is
+    recovered within its uncertainty."""
+    ds, _, _, truth = bundled
+    doc, _ = identify_motor([_runs(ds, lambda f: f in ("cw_0900.csv", "cw_2000.csv"))])
+    m = doc["parameters"]["modulation_max_cw"]
+    assert m["value"] is None and m["not_identified"] == "no speed-limited plateau reaches it"
+    low = m["interval95"][0]
+    assert m["interval95"][1] is None
+    assert 0.2 < low < truth_value(truth, "modulation_max_cw")
+    assert doc["parameters"]["u_max_cw_24V"]["interval95"][0] == pytest.approx(24.0 * low)
+    il = doc["parameters"]["current_limit"]
+    assert abs(il["value"] - truth_value(truth, "current_limit")) < 3 * il["stderr"]
+    assert any(f.startswith("no speed-limited plateau reaches it: modulation_max_cw not identified (the measured "
+                            "plateaus need at least") for f in doc["flags"]), doc["flags"]

@@ -167,3 +167,28 @@ def test_uncertainty_coverage_over_seeds():
             inside.append(abs(p["value"] - truth_value(rec.truth, name)) <= 2 * p["stderr"])
     frac = float(np.mean(inside))
     assert frac >= 0.9, frac
+
+
+def test_two_speeds_keep_the_speed_dependence_of_the_pressure_friction(bundled):
+    """A stand run at two speeds only (the bundled record's 459 and 2012 rpm): the
+    pressure friction's speed scale cannot be told, its size can.  The torque
+    at nominal speed and pressure is then still the 2012 rpm run's, and eta_mech there
+    agrees with the four-speed fit and with the truth within its uncertainty; the
+    friction torques stay physical (a single slope for both speeds made the viscous
+    torque negative and eta_mech at nominal 0.681 +- 0.016 against 0.762)."""
+    ds, doc4, _, truth = bundled
+    two = Dataset(ds.id, ds.kind, ds.metadata, [r for r in ds.runs if r.file in ("speed_0459.csv",
+                                                                                  "speed_2012.csv")])
+    doc, _ = identify_pump([two])
+    p = doc["parameters"]
+    assert p["friction_stribeck_speed"]["stderr"] is None and "three speeds" in p["friction_stribeck_speed"]["fixed"]
+    assert p["friction_pressure_stribeck"]["stderr"] > 0
+    nominal, nominal4 = p["eta_mech_nominal"], doc4["parameters"]["eta_mech_nominal"]
+    both = math.hypot(nominal["stderr"], nominal4["stderr"])
+    assert abs(nominal["value"] - nominal4["value"]) < 3 * both
+    w_nom = 2000 * RPM_RAD_S
+    t = 1.0 / (1.0 + truth_value(truth, "friction_pressure_inf") + truth_value(truth, "friction_pressure_stribeck")
+               * math.exp(-w_nom / truth_value(truth, "friction_stribeck_speed")))
+    assert abs(nominal["value"] - t) < 3 * nominal["stderr"] + 0.01, (nominal, t)
+    for name in ("torque_coulomb", "torque_viscous"):
+        assert p[name]["value"] > 0, name

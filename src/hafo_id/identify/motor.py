@@ -280,17 +280,72 @@ def _minimize(a: dict[str, np.ndarray], start: lmfit.Parameters, sig: tuple[np.n
     )
 
 
+#: the drive's limits and the parameters each one alone sets: a limit that no
+#: speed-limited plateau reaches leaves its parameters without information
+LIMITS = {
+    "modulation_max_cw": ("modulation_max_cw",),
+    "modulation_max_ccw": ("modulation_max_ccw",),
+    "current_limit": ("current_limit", "current_limit_droop"),
+}
+
+
+def binding_limits(pv: dict[str, float], a: dict[str, np.ndarray]) -> dict[str, int]:
+    """How many speed-limited plateaus each of the drive's limits (``LIMITS``) sets
+    at the values ``pv``: the current limit where ``w_I`` is the smallest of the
+    model's three speeds (eq. in the module docstring), a direction's modulation
+    where ``w_U`` is."""
+    k, R, b, Tc = pv["torque_constant"], pv["resistance"], pv["friction_viscous"], pv["friction_coulomb"]
+    g, Il = pv["current_limit_droop"], pv["current_limit"]
+    lim = a["lim"]
+    wc, T, V, cw = a["wc"][lim], _limited_torque(pv, a), a["V"][lim], a["cw"][lim]
+    m = np.where(cw, pv["modulation_max_cw"], pv["modulation_max_ccw"])
+    w_i = (k * (Il + g * wc) - T - Tc) / (k * g + b)
+    w_u = (m * V - R * (T + Tc) / k) / (k + R * b / k)
+    by_u = (w_u < w_i) & (w_u < wc)
+    by_i = ~by_u & (w_i < wc)
+    return {"modulation_max_cw": int(np.sum(by_u & cw)), "modulation_max_ccw": int(np.sum(by_u & ~cw)),
+            "current_limit": int(np.sum(by_i))}
+
+
+def required_limits(pv: dict[str, float], pts: pd.DataFrame) -> dict[str, float | None]:
+    """The least value of each limit (``LIMITS``) that lets the drive run every plateau
+    as it was measured: the modulation ``(k w + R i) / V`` of each direction's
+    plateaus, ``i = (T + T_c + b w) / k``, and the motor current ``i`` of every
+    plateau for the current limit (without its droop).  ``None`` where a direction
+    has no plateau.  A limit no plateau reached is known to lie above this."""
+    k, R, b, Tc = pv["torque_constant"], pv["resistance"], pv["friction_viscous"], pv["friction_coulomb"]
+    w, T, V = (pts[c].to_numpy(dtype=float) for c in ("speed_rad_s", "torque_Nm", "voltage_V"))
+    i = (T + Tc + b * w) / k
+    m = (k * w + R * i) / V
+    out: dict[str, float | None] = {}
+    for d in ("cw", "ccw"):
+        sel = pts.direction.to_numpy() == d
+        out[f"modulation_max_{d}"] = float(np.max(m[sel])) if sel.any() else None
+    out["current_limit"] = float(np.max(i)) if i.size else None
+    return out
+
+
 def fit_motor(
     pts: pd.DataFrame, torque_constant: float = DATASHEET_TORQUE_CONSTANT, calibration: dict[str, float] | None = None
-) -> tuple[lmfit.minimizer.MinimizerResult, np.ndarray, np.ndarray | None, np.ndarray | None]:
+) -> tuple[lmfit.minimizer.MinimizerResult, np.ndarray, np.ndarray | None, np.ndarray | None, dict[str, str]]:
     """Weighted least-squares fit of the motor-and-controller model to the plateaus.
 
     Errors in variables: the torques of the speed-limited plateaus are nuisance
     parameters ``tau_j`` tied to their measured means (the speed there is very
     sensitive to torque; treating the noisy torque as exact biases the droop).
-    Returns (lmfit result, mask of speed-limited plateaus, statistical
-    covariance, total covariance = statistical + calibration-systematic) over the
-    varied parameters in ``result.var_names``.
+
+    A limit of the drive that no speed-limited plateau reaches (``binding_limits``:
+    a direction without runs, or whose plateaus all reach the command or stop at the
+    current limit; a record whose limited plateaus are all voltage-bound) carries no
+    information: left free, its parameter drifts along a flat direction, the
+    trust-region fit runs to its evaluation budget and the covariance of every
+    parameter is singular (a dynamometer record of one direction: 36 000 evaluations,
+    no standard errors).  Such a limit is held where it binds nothing (its upper
+    bound) and the fit repeated; the stage reports it as not identified.
+
+    Returns (lmfit result, mask of speed-limited plateaus, statistical covariance,
+    total covariance = statistical + calibration-systematic) over the varied
+    parameters in ``result.var_names``, and ``{limit: why it was held}``.
     """
     cal = DEFAULT_CALIBRATION if calibration is None else calibration
     a = _arrays(pts)
@@ -298,14 +353,30 @@ def fit_motor(
     params = _initial(pts, torque_constant)
     for j, T in enumerate(a["T"][limited]):
         params.add(f"tau_{j}", value=float(T))
-    result, sig = reweighted_fit(params, lambda pv: _effective_sigmas(pv, a),
-                                 lambda start, sig: _minimize(a, start, sig))
+    held: dict[str, str] = {}
+    n_dir = {d: int((pts.direction == d).sum()) for d in ("cw", "ccw")}
+    for d in ("cw", "ccw"):
+        if n_dir[d] == 0:
+            held[f"modulation_max_{d}"] = f"no {d} runs"
+    for _ in range(len(LIMITS)):
+        for name in held:
+            for par in LIMITS[name]:
+                params[par].set(value=params[par].max, vary=False)
+        result, sig = reweighted_fit(params, lambda pv: _effective_sigmas(pv, a),
+                                     lambda start, sig: _minimize(a, start, sig))
+        reached = binding_limits(result.params.valuesdict(), a)
+        new = {name: "no speed-limited plateau reaches it" for name, n in reached.items()
+               if n == 0 and name not in held}
+        if not new:
+            break
+        held.update(new)
+        params = result.params.copy()
     cov_stat = result.covar
     if cov_stat is None:
-        return result, limited, None, None
+        return result, limited, None, None, held
     cov_sys = fit_systematic_covariance(result, lambda pv, d: _weighted_residual(pv, d, sig), a,
                                         _calibration_sources(a, cal))
-    return result, limited, cov_stat, cov_stat + cov_sys
+    return result, limited, cov_stat, cov_stat + cov_sys, held
 
 
 # ------------------------------------------------------------------ envelope
@@ -403,7 +474,6 @@ def identify_motor(
     if torque_constant is None:
         torque_constant, k_source = stated_torque_constant(datasets)
     pts = motor_points(datasets, **plateau_kw)
-    n_dir = {d: int((pts.direction == d).sum()) for d in ("cw", "ccw")}
     if int(pts.held.sum()) < 4:
         raise IdentificationError(f"motor stage: only {int(pts.held.sum())} plateaus at the commanded speed; need at "
                                   "least 4 to fit resistance, friction and quiescent current")
@@ -411,8 +481,9 @@ def identify_motor(
     if lim.empty:
         raise IdentificationError("motor stage: no plateau where the controller loses speed; the current and voltage "
                                   "limits cannot be identified")
-    result, limited, cov_stat, cov = fit_motor(pts, torque_constant, calibration)
+    result, limited, cov_stat, cov, held = fit_motor(pts, torque_constant, calibration)
     pv = result.params.valuesdict()
+    need = required_limits(pv, pts)
     names = list(result.var_names)
     env = motor_envelope(pts)
     flags = fit_flags(result)
@@ -420,14 +491,18 @@ def identify_motor(
         models = {str((ds.metadata.get("motor") or {}).get("model", "")) for ds in datasets}
         other = sorted(m for m in models if "370426" not in m)
         if other:
+            tested = ("a motor whose model dataset.yaml does not name" if other == [""]
+                      else ", ".join(repr(m) for m in other if m))
             flags.append(
                 f"the torque constant is the thesis motor's datasheet value ({1e3 * torque_constant:g} mN m/A), "
-                f"but the dynamometer tested {', '.join(repr(m) for m in other)}: state its datasheet value as "
+                f"but the dynamometer tested {tested}: state its datasheet value as "
                 "motor.torque_constant_mNm_A in dataset.yaml, or the resistance, limits and modulation are scaled "
                 "by the ratio of the two")
-    for d in ("cw", "ccw"):
-        if n_dir[d] == 0:
-            flags.append(f"no {d} runs: modulation_max_{d} not identified")
+    for name, why in held.items():
+        bound = need.get(name)
+        unit = " A" if name == "current_limit" else ""
+        flags.append(f"{why}: {', '.join(LIMITS[name])} not identified"
+                     + (f" (the measured plateaus need at least {bound:.3g}{unit})" if bound is not None else ""))
     units = {
         "torque_constant": "N m/A",
         "resistance": "ohm",
@@ -442,22 +517,34 @@ def identify_motor(
     params: dict[str, Any] = {}
     for name, unit in units.items():
         p = result.params[name]
-        if not p.vary:
+        limit = next((lim for lim, pars in LIMITS.items() if name in pars and lim in held), None)
+        if limit is not None:
+            # not identified: no value (never the bound it was held at); the least value
+            # the measured plateaus need, where there is one
+            bound = need.get(limit) if name == limit else None
+            params[name] = param_entry(None, None, unit, interval95=(bound, None) if bound is not None else None,
+                                       not_identified=held[limit])
+        elif not p.vary:
             params[name] = param_entry(p.value, None, unit, fixed="datasheet",
                                        **({"source": k_source} if name == "torque_constant" else {}))
-        elif cov is None or (name.startswith("modulation_max_") and n_dir[name.rsplit("_", 1)[1]] == 0):
+        elif cov is None:
             params[name] = param_entry(p.value, None, unit)
         else:
             j = names.index(name)
             params[name] = param_entry(p.value, math.sqrt(cov[j, j]), unit,
                                        stderr_statistical=math.sqrt(cov_stat[j, j]))
 
-    def derived(fun, unit: str) -> dict:
+    def derived(fun, unit: str, limit: str) -> dict:
+        if limit in held:
+            bound = need.get(limit)
+            return param_entry(None, None, unit, interval95=(fun(pv | {limit: bound}), None)
+                               if bound is not None else None, not_identified=held[limit])
         return delta_method_entry(fun, pv, names, cov, unit, min_step=1e-12)
 
-    params["u_max_cw_24V"] = derived(lambda q: q["modulation_max_cw"] * 24.0, "V")
-    params["u_max_ccw_24V"] = derived(lambda q: q["modulation_max_ccw"] * 24.0, "V")
-    params["max_continuous_torque"] = derived(lambda q: float(max_continuous_torque(q, 3000 * RPM_RAD_S)), "N m")
+    params["u_max_cw_24V"] = derived(lambda q: q["modulation_max_cw"] * 24.0, "V", "modulation_max_cw")
+    params["u_max_ccw_24V"] = derived(lambda q: q["modulation_max_ccw"] * 24.0, "V", "modulation_max_ccw")
+    params["max_continuous_torque"] = derived(lambda q: float(max_continuous_torque(q, 3000 * RPM_RAD_S)), "N m",
+                                              "current_limit")
     params["max_continuous_torque"]["description"] = (
         "k I_lim - T_c - b w at 3000 rpm (model knee: beyond it the drive loses speed)")
     for d in ("cw", "ccw"):
@@ -480,7 +567,8 @@ def identify_motor(
                        dataset=", ".join(d.id for d in datasets), flags=flags, allowance=allowance,
                        allowance_note=f"speed, torque, voltage and current gain accuracy ±{100 * eff_acc:.2g} %"
                        if allowance else "", check=checks[name])
-    knees = {f"{int(round(c))}rpm": float(max_continuous_torque(pv, c * RPM_RAD_S))
+    knees = {f"{int(round(c))}rpm": float(max_continuous_torque(pv, c * RPM_RAD_S)) if "current_limit" not in held
+             else None
              for c in sorted(pts.speed_command_rpm.unique())}
     doc = {
         "stage": "motor",

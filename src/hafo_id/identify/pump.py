@@ -372,10 +372,14 @@ def fit_pump(pts: pd.DataFrame, calibration: dict[str, float] | None = None):
     cal = DEFAULT_CALIBRATION if calibration is None else calibration
     a = _arrays(pts)
     params = _initial(pts)
-    # the pressure-friction law needs at least three speeds; with fewer, fix its speed scale
+    # the pressure-friction law needs at least three speeds; with fewer, fix its speed
+    # scale (at the lowest speed) and keep its size: two speeds give two torque-pressure
+    # slopes, and f_inf + f_s exp(-w / w_s) with w_s fixed meets both.  Without the
+    # Stribeck term one slope is forced on both speeds, the intercepts take up the
+    # difference (viscous torque negative) and eta_mech at nominal came out 0.681 +-
+    # 0.016 on the bundled record's 459 and 2012 rpm runs against 0.762 from all four.
     if pts.run.nunique() < 3:
         params["friction_stribeck_speed"].set(vary=False)
-        params["friction_pressure_stribeck"].set(value=0.0, vary=False)
     def minimize(start, sig):
         return lmfit.minimize(lambda p: _resid(p.valuesdict(), a, sig), start, method="least_squares",
                               scale_covar=True, x_scale="jac", ftol=1e-12, xtol=1e-12, gtol=1e-12)
@@ -428,7 +432,9 @@ def identify_pump(datasets: list[Dataset], calibration: dict[str, float] | None 
     def entry(name: str) -> dict:
         p = result.params[name]
         if not p.vary:
-            return param_entry(p.value, None, PARAM_UNITS[name], fixed=True)
+            return param_entry(p.value, None, PARAM_UNITS[name],
+                               fixed="the lowest speed: fewer than three speeds cannot tell the pressure friction's "
+                                     "speed scale")
         if cov is None:
             return param_entry(p.value, None, PARAM_UNITS[name])
         j = names.index(name)

@@ -128,7 +128,11 @@ def pump_efficiency_power(doc: dict, points: pd.DataFrame, out: str | Path) -> l
 
 # ------------------------------------------------------------------ motor
 def _motor_model_curve(pv: dict[str, float], w_cmd: float, direction: str, V: float, tmax: float):
+    """The identified model's speed against torque; a limit the stage did not identify
+    (no value: no plateau reached it) limits nothing."""
     T = np.linspace(0.0, tmax, 120)
+    pv = {"modulation_max_cw": np.inf, "modulation_max_ccw": np.inf, "current_limit": np.inf,
+          "current_limit_droop": 0.0} | pv
     w = model_speed(pv, w_cmd, T, V, np.full(T.shape, direction))
     return T, w
 

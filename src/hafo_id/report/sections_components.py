@@ -35,6 +35,10 @@ def _param_rows(doc: dict) -> list[list]:
         value, stderr, unit = p.get("value"), p.get("stderr"), p.get("unit")
         if p.get("fixed"):
             note = f"fixed ({p['fixed']}), not estimated"
+        elif p.get("not_identified"):
+            low = (p.get("interval95") or [None])[0]
+            note = f"not identified: {p['not_identified']}" + (
+                f"; the data need at least {fmt_text(fmt(low))}" if low is not None else "")
         elif stderr is None:
             note = "not estimated"
         else:
