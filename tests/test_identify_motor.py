@@ -230,3 +230,19 @@ def test_a_limit_no_plateau_reaches_is_a_lower_bound_not_a_value(bundled):
     assert abs(il["value"] - truth_value(truth, "current_limit")) < 3 * il["stderr"]
     assert any(f.startswith("no speed-limited plateau reaches it: modulation_max_cw not identified (the measured "
                             "plateaus need at least") for f in doc["flags"]), doc["flags"]
+
+
+def test_a_limit_the_plateaus_do_not_need_is_not_claimed(bundled):
+    """900 and 1400 rpm runs, both directions: one clockwise plateau stops a little
+    below its command, which the current limit or the output voltage can explain
+    alike; the fit put it on the voltage and reported the modulation as 0.293 +- 0.001
+    (truth 0.736).  Held where it stops nothing the chi-square hardly rises (the
+    likelihood-ratio test), so the modulation is a lower bound and the current limit
+    is recovered within its uncertainty."""
+    ds, _, _, truth = bundled
+    doc, _ = identify_motor([_runs(ds, lambda f: f.split("_")[1] in ("0900.csv", "1400.csv"))])
+    m = doc["parameters"]["modulation_max_cw"]
+    assert m["value"] is None and m["not_identified"].startswith("the measured plateaus do not need it")
+    assert m["interval95"][0] < truth_value(truth, "modulation_max_cw")
+    il = doc["parameters"]["current_limit"]
+    assert abs(il["value"] - truth_value(truth, "current_limit")) < 3 * il["stderr"]

@@ -325,6 +325,46 @@ def required_limits(pv: dict[str, float], pts: pd.DataFrame) -> dict[str, float 
     return out
 
 
+#: level of the likelihood-ratio test that a limit stops some plateau (``fit_motor``)
+LIMIT_TEST_LEVEL = 0.05
+
+
+def _drop_unneeded_limits(a: dict[str, np.ndarray], result, sig, held: dict[str, str]):
+    """Hold each drive limit that the plateaus do not need, one at a time.
+
+    A limit that stops a plateau at the fit may still not be needed: a plateau a
+    little below its command can be stopped by the current limit or by the output
+    voltage, and with one such plateau either fits it (the bundled record cut to 900
+    and 1400 rpm fitted the clockwise modulation as 0.293 +- 0.001 against 0.736).
+    The likelihood-ratio test: refit with the limit held where it stops nothing, at
+    the same weights; it is needed when the chi-square rises by more than the
+    ``1 - LIMIT_TEST_LEVEL`` quantile of chi^2 with as many degrees of freedom as it
+    has parameters, scaled by the reduced chi-square when that exceeds 1 (Wilks;
+    the scaling as lmfit's ``scale_covar``).  The least needed is held first, and
+    the others tested again on the smaller model."""
+    from scipy.stats import chi2
+
+    while True:
+        trials = []
+        for name, pars in LIMITS.items():
+            if name in held or not any(result.params[q].vary for q in pars):
+                continue
+            start = result.params.copy()
+            for q in pars:
+                start[q].set(value=start[q].max, vary=False)
+            trial = _minimize(a, start, sig)
+            rise = float(trial.chisqr - result.chisqr)
+            bar = float(chi2.ppf(1.0 - LIMIT_TEST_LEVEL, len(pars))) * max(float(result.redchi), 1.0)
+            if rise < bar:
+                trials.append((rise / bar, name, trial, rise, bar))
+        if not trials:
+            return result, held
+        _, name, trial, rise, bar = min(trials, key=lambda t: t[0])
+        held = {**held, name: (f"the measured plateaus do not need it (held where it stops nothing, the fit's "
+                               f"chi-square rises by {rise:.3g}, less than {bar:.3g})")}
+        result = trial
+
+
 def fit_motor(
     pts: pd.DataFrame, torque_constant: float = DATASHEET_TORQUE_CONSTANT, calibration: dict[str, float] | None = None
 ) -> tuple[lmfit.minimizer.MinimizerResult, np.ndarray, np.ndarray | None, np.ndarray | None, dict[str, str]]:
@@ -371,6 +411,7 @@ def fit_motor(
             break
         held.update(new)
         params = result.params.copy()
+    result, held = _drop_unneeded_limits(a, result, sig, held)
     cov_stat = result.covar
     if cov_stat is None:
         return result, limited, None, None, held
