@@ -70,8 +70,8 @@ def pump_torque_characterised_Nm(pressure_difference_Pa, speed_rad_s, displaceme
     Coulomb drag ``T_C`` (``tanh`` regularises its sign at rest, with the motor's
     friction corner ``w_0``), viscous drag ``b`` (at the oil's viscosity), and a
     pressure-proportional friction that rises towards low speed (mixed lubrication
-    of the slippers and valve plate; ``f_s`` is 0 when the stand ran fewer than three
-    speeds).  Returns ``(T, dT/dw, dT/d dp)``."""
+    of the slippers and valve plate; ``w_s`` is held at the lowest speed when the
+    stand ran fewer than three speeds).  Returns ``(T, dT/dw, dT/d dp)``."""
     th = math.tanh(speed_rad_s / speed_scale_rad_s)
     ex = math.exp(-abs(speed_rad_s) / stribeck_speed_rad_s)
     f = 1.0 + pressure_friction_inf + pressure_friction_stribeck * ex

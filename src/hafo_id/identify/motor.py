@@ -138,12 +138,19 @@ def model_speed(pv: dict[str, float], w_cmd, T, V, direction):
     return _model_speed(pv, w_cmd, T, V, np.asarray(direction) == "cw")
 
 
-def _model_speed(pv: dict[str, float], w_cmd, T, V, is_cw):
+def _limit_speeds(pv: dict[str, float], w_cmd, T, V, is_cw):
+    """``(w_I, w_U)``: the current-limited and the voltage-limited steady speeds
+    (module docstring)."""
     k, R, b, Tc = pv["torque_constant"], pv["resistance"], pv["friction_viscous"], pv["friction_coulomb"]
     g, Il = pv["current_limit_droop"], pv["current_limit"]
     m = np.where(is_cw, pv["modulation_max_cw"], pv["modulation_max_ccw"])
     w_i = (k * (Il + g * w_cmd) - T - Tc) / (k * g + b)
     w_u = (m * V - R * (T + Tc) / k) / (k + R * b / k)
+    return w_i, w_u
+
+
+def _model_speed(pv: dict[str, float], w_cmd, T, V, is_cw):
+    w_i, w_u = _limit_speeds(pv, w_cmd, T, V, is_cw)
     return np.maximum(np.minimum(np.minimum(w_cmd, w_i), w_u), 0.0)
 
 
@@ -294,13 +301,9 @@ def binding_limits(pv: dict[str, float], a: dict[str, np.ndarray]) -> dict[str, 
     at the values ``pv``: the current limit where ``w_I`` is the smallest of the
     model's three speeds (eq. in the module docstring), a direction's modulation
     where ``w_U`` is."""
-    k, R, b, Tc = pv["torque_constant"], pv["resistance"], pv["friction_viscous"], pv["friction_coulomb"]
-    g, Il = pv["current_limit_droop"], pv["current_limit"]
     lim = a["lim"]
-    wc, T, V, cw = a["wc"][lim], _limited_torque(pv, a), a["V"][lim], a["cw"][lim]
-    m = np.where(cw, pv["modulation_max_cw"], pv["modulation_max_ccw"])
-    w_i = (k * (Il + g * wc) - T - Tc) / (k * g + b)
-    w_u = (m * V - R * (T + Tc) / k) / (k + R * b / k)
+    wc, cw = a["wc"][lim], a["cw"][lim]
+    w_i, w_u = _limit_speeds(pv, wc, _limited_torque(pv, a), a["V"][lim], cw)
     by_u = (w_u < w_i) & (w_u < wc)
     by_i = ~by_u & (w_i < wc)
     return {"modulation_max_cw": int(np.sum(by_u & cw)), "modulation_max_ccw": int(np.sum(by_u & ~cw)),
@@ -329,6 +332,12 @@ def required_limits(pv: dict[str, float], pts: pd.DataFrame) -> dict[str, float 
 LIMIT_TEST_LEVEL = 0.05
 
 
+def _hold(params: lmfit.Parameters, limit: str) -> None:
+    """Hold a limit's parameters (``LIMITS``) at their upper bounds, where it stops nothing."""
+    for q in LIMITS[limit]:
+        params[q].set(value=params[q].max, vary=False)
+
+
 def _drop_unneeded_limits(a: dict[str, np.ndarray], result, sig, held: dict[str, str]):
     """Hold each drive limit that the plateaus do not need, one at a time.
 
@@ -350,8 +359,7 @@ def _drop_unneeded_limits(a: dict[str, np.ndarray], result, sig, held: dict[str,
             if name in held or not any(result.params[q].vary for q in pars):
                 continue
             start = result.params.copy()
-            for q in pars:
-                start[q].set(value=start[q].max, vary=False)
+            _hold(start, name)
             trial = _minimize(a, start, sig)
             rise = float(trial.chisqr - result.chisqr)
             bar = float(chi2.ppf(1.0 - LIMIT_TEST_LEVEL, len(pars))) * max(float(result.redchi), 1.0)
@@ -400,8 +408,7 @@ def fit_motor(
             held[f"modulation_max_{d}"] = f"no {d} runs"
     for _ in range(len(LIMITS)):
         for name in held:
-            for par in LIMITS[name]:
-                params[par].set(value=params[par].max, vary=False)
+            _hold(params, name)
         result, sig = reweighted_fit(params, lambda pv: _effective_sigmas(pv, a),
                                      lambda start, sig: _minimize(a, start, sig))
         reached = binding_limits(result.params.valuesdict(), a)
